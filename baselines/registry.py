@@ -1,0 +1,98 @@
+"""Which agents exist for which environment.
+
+Modules that define agents call :func:`register_agent` at import time. :func:`agents_for`
+imports them (the list :data:`AGENT_MODULES`) and returns what is registered for an env id.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from baselines.agent import Agent, RandomAgent
+from medrob_gym.envs import ENV_IDS
+from medrob_gym.errors import InvalidArgumentError
+
+#: modules that register agents when imported
+AGENT_MODULES: tuple[str, ...] = (
+    "baselines.tracking",
+    "baselines.correlation",
+    "baselines.teleop",
+    "baselines.pid",
+    "baselines.rl.agents",
+)
+
+
+@dataclass(frozen=True)
+class AgentSpec:
+    """A registered agent: its name, what it is, and how to build one."""
+
+    env_id: str
+    name: str
+    factory: Callable[..., Agent]
+    description: str
+    #: keyword arguments passed to ``factory``
+    kwargs: dict[str, Any] = field(default_factory=dict)
+    #: "classical", "rl" or "reference" (random, none)
+    kind: str = "classical"
+
+    def make(self) -> Agent:
+        agent = self.factory(**self.kwargs)
+        agent.name = self.name
+        return agent
+
+
+_REGISTRY: dict[str, dict[str, AgentSpec]] = {env_id: {} for env_id in ENV_IDS}
+_loaded = False
+
+
+def register_agent(
+    env_id: str,
+    name: str,
+    factory: Callable[..., Agent],
+    description: str,
+    *,
+    kind: str = "classical",
+    **kwargs: Any,
+) -> None:
+    """Register ``factory(**kwargs)`` as agent ``name`` on ``env_id``."""
+    if env_id not in _REGISTRY:
+        raise InvalidArgumentError(
+            f"env_id: unknown environment {env_id!r}; known: {', '.join(ENV_IDS)}"
+        )
+    _REGISTRY[env_id][name] = AgentSpec(env_id, name, factory, description, dict(kwargs), kind)
+
+
+def _load_all() -> None:
+    global _loaded
+    if _loaded:
+        return
+    for mod in AGENT_MODULES:
+        importlib.import_module(mod)
+    _loaded = True
+
+
+def agents_for(env_id: str) -> dict[str, AgentSpec]:
+    """Every agent registered for ``env_id``, by name (``random`` always among them)."""
+    _load_all()
+    if env_id not in _REGISTRY:
+        raise InvalidArgumentError(
+            f"env: unknown environment {env_id!r}; known: {', '.join(ENV_IDS)}"
+        )
+    return dict(_REGISTRY[env_id])
+
+
+def make_agent(env_id: str, name: str) -> Agent:
+    """Build the agent registered as ``name`` for ``env_id``."""
+    specs = agents_for(env_id)
+    if name not in specs:
+        raise InvalidArgumentError(
+            f"agent: no agent {name!r} for {env_id}; available: {', '.join(sorted(specs))}"
+        )
+    return specs[name].make()
+
+
+for _env_id in ENV_IDS:
+    register_agent(_env_id, "random", RandomAgent, "uniformly random actions", kind="reference")

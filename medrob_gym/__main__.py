@@ -1,0 +1,7 @@
+"""``python -m medrob_gym`` is the ``medrob`` command."""
+
+import sys
+
+from medrob_gym.cli import main
+
+sys.exit(main())

@@ -1,0 +1,79 @@
+"""The ``medrob`` command line.
+
+Each subcommand lives in its own module ``medrob_gym.commands.<name>`` with
+
+- ``HELP``: a one-line summary,
+- ``configure(parser: argparse.ArgumentParser) -> None``: adds its arguments,
+- ``run(args: argparse.Namespace) -> int``: does the work and returns the exit status.
+
+Modules are imported lazily, so ``medrob --help`` stays fast and one broken optional dependency
+does not take every subcommand down. A :class:`~medrob_gym.errors.MedRobError` (a user's
+mistake) is printed as one line ``medrob <command>: error: ...`` with exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from medrob_gym.errors import MedRobError
+
+#: subcommand name -> module under medrob_gym.commands
+COMMANDS: dict[str, str] = {
+    "predict": "predict",
+    "train": "train",
+    "evaluate": "evaluate",
+    "leaderboard": "leaderboard",
+    "bench": "bench",
+}
+
+
+def _load(name: str):  # type: ignore[no-untyped-def]
+    return importlib.import_module(f"medrob_gym.commands.{COMMANDS[name]}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the full parser (imports every subcommand module)."""
+    parser = argparse.ArgumentParser(
+        prog="medrob",
+        description="medrob_gym: medical-robotics Gymnasium environments, baselines, leaderboard.",
+    )
+    from medrob_gym import __version__
+
+    parser.add_argument("--version", action="version", version=f"medrob_gym {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMANDS:
+        try:
+            mod = _load(name)
+        except ModuleNotFoundError as exc:
+            if exc.name != f"medrob_gym.commands.{COMMANDS[name]}":
+                raise
+            continue
+        p = sub.add_parser(name, help=mod.HELP, description=mod.HELP)
+        mod.configure(p)
+        p.set_defaults(_run=mod.run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``medrob`` console script."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args._run(args) or 0)
+    except MedRobError as exc:
+        print(f"medrob {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"medrob {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Subcommands of the ``medrob`` command line (see :mod:`medrob_gym.cli`)."""

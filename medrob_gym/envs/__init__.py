@@ -1,0 +1,45 @@
+"""Environment registration.
+
+Every environment id is registered here with a *string* entry point, so importing
+``medrob_gym`` stays cheap (MuJoCo is imported only when a MuJoCo env is made). Importing
+``medrob_gym`` runs :func:`register_envs`; it is idempotent.
+
+The ids (contracts; never rename):
+
+==========================  ==================================================
+``MedRob/Tracking-v0``      respiratory target tracking under latency
+``MedRob/Correlation-v0``   surrogate -> internal target correlation
+``MedRob/Teleop-v0``        master-replicator teleoperation with tremor and lag
+``MedRob/PIDTuning-v0``     PID tuning of a robot joint
+==========================  ==================================================
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+#: id -> keyword arguments of gymnasium.register
+ENV_SPECS: dict[str, dict[str, object]] = {
+    "MedRob/Tracking-v0": {
+        "entry_point": "medrob_gym.envs.tracking:TrackingEnv",
+        "vector_entry_point": "medrob_gym.envs.tracking_vector:TrackingVectorEnv",
+    },
+    "MedRob/Correlation-v0": {
+        "entry_point": "medrob_gym.envs.correlation:CorrelationEnv",
+    },
+    "MedRob/Teleop-v0": {
+        "entry_point": "medrob_gym.envs.teleop:TeleopEnv",
+    },
+    "MedRob/PIDTuning-v0": {
+        "entry_point": "medrob_gym.envs.pid_tuning:PIDTuningEnv",
+    },
+}
+
+ENV_IDS: tuple[str, ...] = tuple(ENV_SPECS)
+
+
+def register_envs() -> None:
+    """Register every medrob_gym environment with gymnasium (idempotent)."""
+    for env_id, kwargs in ENV_SPECS.items():
+        if env_id not in gym.registry:
+            gym.register(id=env_id, **kwargs)  # type: ignore[arg-type]

@@ -1,0 +1,32 @@
+"""Exceptions for user mistakes.
+
+Every error a *user* can cause (a bad argument, a broken data file, a malformed config) is a
+:class:`MedRobError`. Its message says what is wrong, where, and how to fix it. The ``medrob``
+command line prints such errors as one line and exits with status 2, never with a traceback;
+any other exception is a bug in medrob_gym and keeps its traceback.
+"""
+
+from __future__ import annotations
+
+
+class MedRobError(Exception):
+    """Base class of all errors caused by user input."""
+
+
+class InvalidArgumentError(MedRobError, ValueError):
+    """A function or constructor argument has the wrong shape, type or value.
+
+    The message starts with the argument's name, e.g. ``"lengths: must be > 0, got [1.0, -2.0]"``.
+    """
+
+
+class DataError(MedRobError, ValueError):
+    """A data file cannot be read. The message names the file, the line and the problem."""
+
+
+class ConfigError(MedRobError, ValueError):
+    """A configuration file (YAML) is malformed: unknown key, wrong type, bad value."""
+
+
+class DataRepairWarning(UserWarning):
+    """A data file had glitches that were repaired; the message names the file and the rows."""
