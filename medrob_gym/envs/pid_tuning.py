@@ -1,0 +1,433 @@
+"""``MedRob/PIDTuning-v0``: tune a robot joint's PID controller in a few closed-loop trials."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from medrob_gym._validation import check_choice, check_int, check_positive
+from medrob_gym.errors import InvalidArgumentError
+from medrob_gym.pid.experiments import IDENTIFICATION_FEATURES, Identification, identify
+from medrob_gym.pid.metrics import (
+    METRIC_NAMES,
+    CostWeights,
+    itae_cap,
+    response_cost,
+    response_metrics,
+    unstable_cost,
+)
+from medrob_gym.pid.plant import GRAVITY_MPS2, JointParams, sample_joint_params
+from medrob_gym.pid.simulate import StepScenario, simulate_closed_loop
+
+__all__ = ["PIDTuningEnv"]
+
+FloatArray = NDArray[np.float64]
+
+#: metric caps (upper observation bounds), as multiples of the scenario (see _metric_caps)
+_OVERSHOOT_CAP_PCT = 1000.0
+
+
+class PIDTuningEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
+    """
+    ## Description
+
+    A robot joint — the pendulum of the lecture notes, (m l² + J) θ̈ + b θ̇ + m g l sin θ = τ,
+    with a geared motor (reflected inertia J, viscous damping b), torque saturation, a motor
+    (transport) delay and a noisy angle sensor — is controlled by a discrete PID at 1 kHz.
+    Each episode is one randomised joint; the agent has ``iterations`` closed-loop trials to tune
+    it. In each step it proposes gains (K_p, K_i, K_d) (and, by default, a gravity feed-forward
+    gain); the env runs one closed-loop response — a setpoint step of ``setpoint_rad`` from the
+    hanging rest position, then a load-torque step of ``disturbance_nm`` at
+    ``disturbance_time_s`` — and returns its metrics. Before the first trial the env runs the
+    identification experiments a commissioning engineer would (an open-loop torque step and a
+    relay-feedback test, :func:`medrob_gym.pid.experiments.identify`); their features are in
+    the observation and in ``info["identification"]``. The hidden plant parameters are never
+    observed.
+
+    The simulator (:mod:`medrob_gym.pid.simulate`): fixed-step RK4 at 1/``dt_s``, PID with
+    derivative on the measurement (filter ``derivative_filter_s``) and clamping anti-windup,
+    torque saturation, motor delay, sensor noise. Metrics and cost: :mod:`medrob_gym.pid.metrics`.
+
+    ## Action Space
+
+    ``Box(-1, 1, (4,), float32)`` (``(3,)`` with ``feedforward=False``). Out-of-range actions
+    are clipped. Gains are log-scaled: ``gain = low · (high/low) ** ((a + 1) / 2)``.
+
+    | Num | Action                       | Range (a = −1 … +1)          | Unit          |
+    |-----|------------------------------|------------------------------|---------------|
+    | 0   | proportional gain K_p        | ``kp_range`` = 0.5 … 2000    | N·m/rad       |
+    | 1   | integral gain K_i            | ``ki_range`` = 0.5 … 20000   | N·m/(rad·s)   |
+    | 2   | derivative gain K_d          | ``kd_range`` = 0.005 … 50    | N·m·s/rad     |
+    | 3   | gravity feed-forward gain G  | 0 … ``feedforward_max_nm`` = 10, *linear* | N·m |
+
+    The feed-forward adds the Lagrange holding torque at the setpoint, u_ff = G sin r, to the
+    PID output (before saturation); G = m g l compensates gravity exactly. a₃ = −1 switches it
+    off. ``env.unwrapped.gains_to_action(kp, ki, kd, feedforward_nm)`` and
+    ``action_to_gains(action)`` convert between the two.
+
+    ## Observation Space
+
+    ``Box(float32)`` of 3 (+1) + 7 + 3 + 12 values; ``env.unwrapped.observation_names`` names
+    them. Metrics are clipped to their bounds (``observation_space.high``).
+
+    | Index     | Observation                                                | Unit      |
+    |-----------|------------------------------------------------------------|-----------|
+    | 0–2 (3)   | the last trial's action (normalised gains [, feed-forward]) | —        |
+    | next 7    | last response: iae, itae, overshoot_pct, rise_time_s,       | rad·s, rad·s², %, s, s, rad, — |
+    |           | settling_time_s, steady_state_error_rad, saturation_fraction |          |
+    | next 3    | last cost, best cost so far, progress (trials done / iterations) | —    |
+    | last 12   | identification: relay_height_nm, relay_amplitude_rad, ultimate_gain, | N·m, rad, N·m/rad, s, |
+    |           | ultimate_period_s, step_torque_nm, fopdt_gain_rad_per_nm,   | N·m, rad/(N·m), |
+    |           | fopdt_time_constant_s, fopdt_dead_time_s, tangent_dead_time_s, | s, s, s, |
+    |           | tangent_time_constant_s, gravity_torque_estimate_nm, noise_std_rad | s, N·m, rad |
+
+    After ``reset`` the metrics are those of the *initial* gains (the centre of the action box,
+    feed-forward off), so the first observation already describes a response.
+
+    ## Rewards
+
+    cost = log10(max(ITAE, 1e-6) / 1e-3) + ``overshoot_weight`` · min(overshoot %, 100) / 100
+    + ``saturation_weight`` · saturation fraction (ITAE in rad·s², each segment weighted from its
+    own event); see :mod:`medrob_gym.pid.metrics`. The reward is the improvement of the **best
+    cost so far**: r = best_before − min(best_before, cost) ∈ [0, cost_max − cost_min] (the
+    initial gains' response starts "best"); so the episode return is the total improvement over
+    the initial gains and exploring costs nothing. An unstable response (the joint went over the
+    top, or an error above 50 % of the step remains at the end) gives r = −``unstable_penalty``
+    and ends the episode. Rewards are always finite.
+
+    ## Starting State
+
+    A joint drawn by :func:`medrob_gym.pid.plant.sample_joint_params` (mass 0.5–2 kg log-uniform,
+    centre-of-mass distance 0.2–0.5 m, damping 1–4 N·m·s/rad, motor inertia 0.02–0.2 kg·m²,
+    gravity of ``body`` (Earth 9.78–9.83 m/s²), delay 2–10 ms, noise 0.05–0.5 mrad), at rest at
+    θ = 0; ``randomise=False`` uses the nominal :class:`~medrob_gym.pid.plant.JointParams`.
+    ``reset(options={"plant": JointParams(...)})`` sets a specific joint.
+
+    ## Episode End
+
+    Terminated after ``iterations`` trials (the tuning budget) or at the first unstable
+    response. No truncation. ``iterations=1`` is the one-shot (contextual bandit) variant.
+
+    ## Metrics
+
+    ``episode_metrics()`` describes the **best** (lowest-cost) response of the episode's trials
+    (the gains a tuner would keep): ``itae``, ``iae``, ``overshoot_pct``, ``rise_time_s``,
+    ``settling_time_s``, ``steady_state_error_rad``, ``saturation_fraction``,
+    ``disturbance_peak_rad``, ``cost``; plus ``unstable_fraction`` (unstable trials / trials),
+    ``final_cost`` and ``trials``.
+
+    ## Arguments
+
+    | Argument              | Default        | Meaning                                         |
+    |-----------------------|----------------|-------------------------------------------------|
+    | iterations            | 10             | trials per episode (1: contextual bandit)       |
+    | feedforward           | True           | 4th action component: gravity feed-forward gain |
+    | randomise             | True           | random joint per episode (False: nominal)       |
+    | body                  | "earth"        | gravity range: earth, moon, mars                |
+    | setpoint_rad          | 0.5            | setpoint step, rad                              |
+    | duration_s            | 3.0            | response length, s                              |
+    | disturbance_time_s    | 1.5            | load step time, s                               |
+    | disturbance_nm        | -1.0           | load torque step, N·m                           |
+    | dt_s                  | 0.001          | RK4 and controller step, s                      |
+    | derivative_filter_s   | 0.002          | derivative filter time constant, s              |
+    | torque_limit_nm       | 15.0           | torque saturation, N·m                          |
+    | kp_range              | (0.5, 2000.0)  | K_p range, N·m/rad                              |
+    | ki_range              | (0.5, 20000.0) | K_i range, N·m/(rad·s)                          |
+    | kd_range              | (0.005, 50.0)  | K_d range, N·m·s/rad                            |
+    | feedforward_max_nm    | 10.0           | largest feed-forward gain G, N·m                |
+    | overshoot_weight      | 1.0            | cost per 100 % overshoot                        |
+    | saturation_weight     | 1.0            | cost per 100 % of samples saturated             |
+    | unstable_penalty      | 1.0            | reward of an unstable trial is −this            |
+    | render_mode           | None           | None or "rgb_array" (plot of the last response) |
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}  # noqa: RUF012 (gymnasium API)
+
+    def __init__(
+        self,
+        iterations: int = 10,
+        feedforward: bool = True,
+        randomise: bool = True,
+        body: str = "earth",
+        setpoint_rad: float = 0.5,
+        duration_s: float = 3.0,
+        disturbance_time_s: float = 1.5,
+        disturbance_nm: float = -1.0,
+        dt_s: float = 0.001,
+        derivative_filter_s: float = 0.002,
+        torque_limit_nm: float = 15.0,
+        kp_range: tuple[float, float] = (0.5, 2000.0),
+        ki_range: tuple[float, float] = (0.5, 20000.0),
+        kd_range: tuple[float, float] = (0.005, 50.0),
+        feedforward_max_nm: float = 10.0,
+        overshoot_weight: float = 1.0,
+        saturation_weight: float = 1.0,
+        unstable_penalty: float = 1.0,
+        render_mode: str | None = None,
+    ) -> None:
+        self.iterations = check_int(iterations, "iterations", minimum=1)
+        self.feedforward = bool(feedforward)
+        self.randomise = bool(randomise)
+        self.body = check_choice(body, "body", tuple(GRAVITY_MPS2))
+        self.scenario = StepScenario(
+            setpoint_rad=setpoint_rad,
+            duration_s=duration_s,
+            disturbance_time_s=disturbance_time_s,
+            disturbance_nm=disturbance_nm,
+            dt_s=dt_s,
+            derivative_filter_s=derivative_filter_s,
+        )
+        self.torque_limit_nm = check_positive(torque_limit_nm, "torque_limit_nm")
+        ranges = []
+        for name, rng_ in (("kp_range", kp_range), ("ki_range", ki_range), ("kd_range", kd_range)):
+            lo, hi = (check_positive(x, name) for x in rng_)
+            if not lo < hi:
+                raise InvalidArgumentError(f"{name}: need low < high, got {rng_!r}")
+            ranges.append((lo, hi))
+        self.gain_low = np.array([r[0] for r in ranges])
+        self.gain_high = np.array([r[1] for r in ranges])
+        self.feedforward_max_nm = check_positive(feedforward_max_nm, "feedforward_max_nm")
+        self.weights = CostWeights(
+            overshoot=check_positive(overshoot_weight, "overshoot_weight", allow_zero=True),
+            saturation=check_positive(saturation_weight, "saturation_weight", allow_zero=True),
+        )
+        self.unstable_penalty = check_positive(
+            unstable_penalty, "unstable_penalty", allow_zero=True
+        )
+        if render_mode is not None:
+            check_choice(render_mode, "render_mode", self.metadata["render_modes"])
+        self.render_mode = render_mode
+
+        self.cost_min = float(np.log10(self.weights.itae_floor / self.weights.itae_ref))
+        self.cost_max = unstable_cost(self.scenario, self.weights)
+        n_act = 4 if self.feedforward else 3
+        self.action_space = spaces.Box(-1.0, 1.0, (n_act,), np.float32)
+        act_names = ["kp", "ki", "kd"] + (["feedforward"] if self.feedforward else [])
+        self.observation_names: tuple[str, ...] = (
+            *(f"action_{n}" for n in act_names),
+            *METRIC_NAMES,
+            "last_cost",
+            "best_cost",
+            "progress",
+            *IDENTIFICATION_FEATURES,
+        )
+        T = self.scenario.duration_s
+        metric_hi = [
+            np.pi * T,
+            itae_cap(self.scenario) * 2 * np.pi,
+            _OVERSHOOT_CAP_PCT,
+            T,
+            T,
+            np.pi,
+            1.0,
+        ]
+        ident_hi = [1e3, 10.0, 1e6, 1e3, 1e3, 1e3, 1e3, 1e3, 1e3, 1e3, 1e4, 1.0]
+        low = np.concatenate(
+            [-np.ones(n_act), np.zeros(7), [self.cost_min, self.cost_min, 0.0], np.zeros(12)]
+        )
+        high = np.concatenate(
+            [np.ones(n_act), metric_hi, [self.cost_max, self.cost_max, 1.0], ident_hi]
+        )
+        self.observation_space = spaces.Box(
+            low.astype(np.float32), high.astype(np.float32), dtype=np.float32
+        )
+        self._obs_low = low
+        self._obs_high = high
+
+        self.plant: JointParams = JointParams(torque_limit_nm=self.torque_limit_nm)
+        self.identification: Identification | None = None
+        self._reset_episode()
+
+    # ------------------------------------------------------------------ conversions
+
+    def action_to_gains(self, action: Any) -> tuple[FloatArray, float]:
+        """(gains (K_p, K_i, K_d) in SI units, feed-forward gain G in N·m) of an action."""
+        a = np.clip(np.asarray(action, dtype=np.float64).reshape(-1), -1.0, 1.0)
+        if a.shape != self.action_space.shape:
+            raise InvalidArgumentError(
+                f"action: expected shape {self.action_space.shape}, got {np.shape(action)}"
+            )
+        if not np.all(np.isfinite(a)):
+            raise InvalidArgumentError(f"action: contains NaN or inf ({action!r})")
+        u = (a[:3] + 1.0) / 2.0
+        gains = self.gain_low * (self.gain_high / self.gain_low) ** u
+        ff = float((a[3] + 1.0) / 2.0 * self.feedforward_max_nm) if self.feedforward else 0.0
+        return gains, ff
+
+    def gains_to_action(
+        self, kp: float, ki: float, kd: float, feedforward_nm: float = 0.0
+    ) -> NDArray[np.float32]:
+        """The action for the gains (clipped to the ranges) and feed-forward gain G (N·m)."""
+        g = np.clip(np.array([kp, ki, kd], dtype=np.float64), self.gain_low, self.gain_high)
+        a = 2.0 * np.log(g / self.gain_low) / np.log(self.gain_high / self.gain_low) - 1.0
+        if self.feedforward:
+            ff = np.clip(feedforward_nm / self.feedforward_max_nm, 0.0, 1.0) * 2.0 - 1.0
+            a = np.append(a, ff)
+        return np.clip(a, -1.0, 1.0).astype(np.float32)
+
+    # ------------------------------------------------------------------ episode
+
+    def _reset_episode(self) -> None:
+        self._trials = 0
+        self._responses: list[dict[str, float]] = []
+        self._best_cost = self.cost_max
+        self._last_action = np.zeros(len(self.gain_low) + int(self.feedforward))
+        self._last_metrics: dict[str, float] = dict.fromkeys(METRIC_NAMES, 0.0)
+        self._last_cost = self.cost_max
+        self._last_response: Any = None
+
+    def _run(self, action: Any) -> tuple[dict[str, float], float]:
+        gains, ff = self.action_to_gains(action)
+        resp = simulate_closed_loop(
+            self.plant, gains, self.scenario, feedforward_nm=ff, rng=self.np_random
+        )
+        m = response_metrics(resp, self.scenario)
+        cost = float(response_cost(m, self.scenario, self.weights)[0])
+        metrics = {k: float(v[0]) for k, v in m.items()}
+        metrics["cost"] = cost
+        self._last_response = resp
+        return metrics, cost
+
+    def _get_obs(self) -> NDArray[np.float32]:
+        feats = self.identification.features if self.identification is not None else {}
+        obs = np.concatenate(
+            [
+                self._last_action,
+                [self._last_metrics[k] for k in METRIC_NAMES],
+                [self._last_cost, self._best_cost, self._trials / self.iterations],
+                [feats.get(k, 0.0) for k in IDENTIFICATION_FEATURES],
+            ]
+        )
+        obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
+        return np.clip(obs, self._obs_low, self._obs_high).astype(np.float32)
+
+    def _get_info(self, metrics: dict[str, float] | None = None) -> dict[str, Any]:
+        gains, ff = self.action_to_gains(self._last_action)
+        feats = self.identification.features if self.identification is not None else {}
+        return {
+            "gains": gains,
+            "feedforward_nm": ff,
+            "metrics": dict(self._last_metrics if metrics is None else metrics),
+            "cost": self._last_cost,
+            "best_cost": self._best_cost,
+            "trial": self._trials,
+            "identification": dict(feats),
+        }
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        super().reset(seed=seed)
+        opts = options or {}
+        if "plant" in opts:
+            plant = opts["plant"]
+            if not isinstance(plant, JointParams):
+                raise InvalidArgumentError("options['plant']: expected a JointParams")
+            self.plant = plant
+        elif self.randomise:
+            self.plant = sample_joint_params(
+                self.np_random, body=self.body, torque_limit_nm=self.torque_limit_nm
+            )
+        else:
+            lo, hi = GRAVITY_MPS2[self.body]
+            self.plant = JointParams(
+                gravity_mps2=(lo + hi) / 2 if self.body != "earth" else 9.81,
+                torque_limit_nm=self.torque_limit_nm,
+            )
+        # the step test's torque: 0.5 N·m on Earth, scaled with the body's gravity (so that it
+        # stays well below the smallest joint's m g l and the joint settles)
+        g_mid = float(np.mean(GRAVITY_MPS2[self.body]))
+        self.identification = identify(
+            self.plant,
+            step_torque_nm=0.5 * g_mid / 9.81,
+            dt_s=self.scenario.dt_s,
+            rng=self.np_random,
+        )
+        self._reset_episode()
+        initial = self.gains_to_action(*np.sqrt(self.gain_low * self.gain_high))
+        metrics, cost = self._run(initial)
+        self._last_action = initial.astype(np.float64)
+        self._last_metrics = metrics
+        self._last_cost = cost
+        self._best_cost = cost
+        info = self._get_info()
+        ident = self.identification
+        # the raw records (measured angle, commanded torque; reset info only): what a grey-box
+        # model fit may use. The step record starts at the torque step (t = 0).
+        info["identification_records"] = {
+            "dt_s": self.scenario.dt_s,
+            "step_torque_nm": ident.step.step_torque_nm,
+            "step_y_rad": ident.step.y_rad.copy(),
+            "relay_y_rad": ident.relay.y_rad.copy(),
+            "relay_u_nm": ident.relay.u_nm.copy(),
+        }
+        return self._get_obs(), info
+
+    def step(
+        self, action: NDArray[np.float32]
+    ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        if self.identification is None:
+            raise RuntimeError("PIDTuningEnv.step called before reset()")
+        if self._trials >= self.iterations or (
+            self._responses and self._responses[-1]["unstable"] > 0
+        ):
+            raise RuntimeError("PIDTuningEnv.step called after the episode ended; call reset()")
+        metrics, cost = self._run(action)
+        self._trials += 1
+        self._responses.append(metrics)
+        self._last_action = np.clip(np.asarray(action, dtype=np.float64).reshape(-1), -1, 1)
+        self._last_metrics = metrics
+        self._last_cost = cost
+        unstable = metrics["unstable"] > 0
+        if unstable:
+            reward = -self.unstable_penalty
+        else:
+            reward = self._best_cost - min(self._best_cost, cost)
+            self._best_cost = min(self._best_cost, cost)
+        terminated = unstable or self._trials >= self.iterations
+        info = self._get_info(metrics)
+        info["unstable"] = unstable
+        return self._get_obs(), float(reward), bool(terminated), False, info
+
+    def episode_metrics(self) -> dict[str, float]:
+        """Metrics of the best trial of the episode (see the class docstring)."""
+        keys = (*METRIC_NAMES, "disturbance_peak_rad", "cost")
+        if not self._responses:
+            out = dict.fromkeys(keys, float("nan"))
+            out.update(unstable_fraction=0.0, final_cost=float("nan"), trials=0.0)
+            return out
+        best = min(self._responses, key=lambda m: m["cost"])
+        out = {k: best[k] for k in keys}
+        out["unstable_fraction"] = float(np.mean([m["unstable"] for m in self._responses]))
+        out["final_cost"] = self._responses[-1]["cost"]
+        out["trials"] = float(len(self._responses))
+        return out
+
+    def render(self) -> NDArray[np.uint8] | None:  # type: ignore[override]
+        if self.render_mode != "rgb_array" or self._last_response is None:
+            return None
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        resp = self._last_response
+        fig, ax = plt.subplots(figsize=(5, 3), dpi=80)
+        ax.plot(resp.t_s, resp.reference_rad, "k--", lw=1, label="setpoint")
+        ax.plot(resp.t_s, resp.theta_rad[0], lw=1.5, label="θ")
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("angle (rad)")
+        ax.legend(loc="lower right")
+        fig.tight_layout()
+        fig.canvas.draw()
+        img = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()  # type: ignore[attr-defined]
+        plt.close(fig)
+        return img
