@@ -29,6 +29,7 @@ ENV_SPECS: dict[str, dict[str, object]] = {
     },
     "MedRob/Teleop-v0": {
         "entry_point": "medrob_gym.envs.teleop:TeleopEnv",
+        "max_episode_steps": 2000,
     },
     "MedRob/PIDTuning-v0": {
         "entry_point": "medrob_gym.envs.pid_tuning:PIDTuningEnv",

@@ -1,0 +1,593 @@
+"""``MedRob/Teleop-v0``: master-replicator teleoperation with tremor, motion scaling and lag."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import mujoco
+import numpy as np
+from gymnasium import spaces, utils
+from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
+from numpy.typing import NDArray
+from scipy import signal
+
+from medrob_gym._validation import (
+    as_finite_array,
+    check_choice,
+    check_in_range,
+    check_int,
+    check_positive,
+)
+from medrob_gym.errors import InvalidArgumentError
+from medrob_gym.models.dynamics import PlanarArm
+from medrob_gym.teleop.channel import TeleopChannel
+from medrob_gym.teleop.controller import ReplicatorController
+from medrob_gym.teleop.master import MasterParams, MasterSimulator
+
+__all__ = ["TREMOR_BAND_HZ", "TeleopEnv", "band_rms", "replicator_arm"]
+
+FloatArray = NDArray[np.float64]
+
+#: the band in which tremor reduction is measured (Hz)
+TREMOR_BAND_HZ = (6.0, 16.0)
+#: observation entries are clipped to +-OBS_CLIP
+OBS_CLIP = 10.0
+#: home tip position of the replicator in the arm's (x, z) plane (mm); the workspace centre
+HOME_MM = (300.0, -150.0)
+_BLOCK = 1024  # master samples generated at a time
+
+
+def replicator_arm(links: int = 2) -> PlanarArm:
+    """The replicator's analytic model: a light 2- or 3-link arm (SI units)."""
+    check_choice(links, "links", (2, 3))
+    if links == 2:
+        return PlanarArm(lengths=(0.25, 0.20), masses=(0.6, 0.4), damping=0.05)
+    return PlanarArm(lengths=(0.20, 0.15, 0.10), masses=(0.5, 0.35, 0.2), damping=0.05)
+
+
+def band_rms(x: FloatArray, sample_rate_hz: float, band_hz: tuple[float, float]) -> float:
+    """RMS (same unit as ``x``) of the (T, d) signal ``x`` in ``band_hz``, summed over axes.
+
+    From the Welch PSD (``scipy.signal.welch``, Hann windows of ``min(256, T)`` samples, 50 %
+    overlap, linear detrend): ``sqrt(sum_axes sum_{f in band} PSD(f) * df)``. Below 256
+    samples the windows shrink to T (coarser bins); 0 below 8 samples.
+    """
+    if x.shape[0] < 8:
+        return 0.0
+    f, p = signal.welch(
+        x, fs=sample_rate_hz, nperseg=min(256, x.shape[0]), axis=0, detrend="linear"
+    )
+    m = (f >= band_hz[0]) & (f <= band_hz[1])
+    return float(np.sqrt(np.sum(p[m]) * (f[1] - f[0])))
+
+
+class TeleopEnv(MujocoEnv, utils.EzPickle):
+    """
+    ## Description
+
+    A surgeon moves the master; a MuJoCo replicator arm must reproduce the *intended* motion,
+    scaled down (``scale``, 0.2 = 5:1 as the dVRK default), although the master signal reaches
+    it ``delay_ms`` (+ jitter) late and carries physiological tremor. The master
+    (:mod:`medrob_gym.teleop.master`) produces minimum-jerk reaches between random targets in a
+    ±30 mm square (power < 2 Hz) plus 8-12 Hz tremor of ``tremor_um`` RMS with slowly drifting
+    frequency, amplitude and harmonics, plus ``noise_um`` sensor noise. The channel
+    (:mod:`medrob_gym.teleop.channel`) scales, delays (fixed + U(0, jitter) per packet), loses
+    packets with probability ``loss_prob`` and holds the newest packet. The replicator is the
+    MuJoCo model of :func:`replicator_arm` (``PlanarArm.to_mjcf()``, 2 or 3 links moving in a
+    vertical plane under gravity) driven by joint torques from
+    :class:`~medrob_gym.teleop.controller.ReplicatorController` (setpoint -> closed-form IK ->
+    PD + gravity compensation, 8 Hz bandwidth) or, with ``control_mode="torque"``, by the
+    action directly.
+
+    One step is one control period ``dt = 1 / sample_rate_hz`` (5 ms; ``frame_skip`` MuJoCo
+    steps of ``dt / frame_skip``). Positions are in mm in the arm's (x, z) plane; the
+    workspace centre (the replicator's home tip position) is ``HOME_MM`` = (300, -150) mm.
+
+    Timing: the decision of step ``k`` sees the newest packet received by step ``k``
+    (``info["master_mm"]``, sent ``info["master_age_ms"]`` ago); the torque is held for one
+    period and the reward compares the tip at ``k + 1`` with the scaled intended master position
+    at ``k + 1``. Passthrough therefore lags by ``delay + 1`` period plus the replicator's own
+    response; compensators predict that far ahead (``env.unwrapped.latency_steps``).
+
+    ## Action Space
+
+    ``control_mode="setpoint"`` (default): ``Box(-1, 1, (2,), float32)``, the replicator's
+    task-space setpoint relative to the newest master sample, in units of ``action_scale_mm``:
+    ``setpoint_mm = master_mm + clip(action, -1, 1) * action_scale_mm``
+    (:meth:`prediction_to_action` / :meth:`action_to_prediction` convert).
+
+    | Num | Action                                  | Min | Max | Unit            |
+    |-----|-----------------------------------------|-----|-----|-----------------|
+    | 0   | setpoint x - newest master sample x     | -1  | 1   | action_scale_mm |
+    | 1   | setpoint z - newest master sample z     | -1  | 1   | action_scale_mm |
+
+    ``control_mode="torque"``: ``Box(-1, 1, (links,), float32)``, joint torques in units of
+    ``torque_limit`` (N·m), no gravity compensation.
+
+    ## Observation Space
+
+    ``Box(-10, 10, (2 * history + 5 + 3 * links,), float32)`` (31 values for 2 links), every
+    entry O(1) and clipped to ±10 (``m`` = the newest master sample, ``S`` =
+    ``history_stride``, ``a`` = ``action_scale_mm``, ``w`` = ``scale * 30 mm``, the
+    replicator's workspace half-width):
+
+    | Num                | Observation                                             | Unit      |
+    |--------------------|---------------------------------------------------------|-----------|
+    | 0, 1               | ``m - HOME_MM`` (x, z)                                  | w         |
+    | 2 .. 2h-1          | received master ``S i`` steps ago minus ``m``, i = 1..h-1 (x, z) | a |
+    | 2h, 2h+1           | tip position minus ``m``                                | a         |
+    | 2h+2, 2h+3         | tip velocity                                            | 50 mm/s   |
+    | 2h+4 ..            | ``cos q_j``, then ``sin q_j``                           | -         |
+    | ..                 | joint velocities ``q̇_j``                                | 10 rad/s  |
+    | last               | age of ``m`` (time since it was sent)                   | 500 ms    |
+
+    ## Rewards
+
+    ``reward = -tracking_weight * min(|tip - s * intended|, max_error_mm)
+    - ctrl_cost_weight * |action|^2`` with ``|.|`` the Euclidean distance (mm) between the tip
+    and the scaled, tremor-free intended master position *now*. At the defaults it lies in
+    ``[-20, 0]``. ``info``: ``master_mm`` (newest delayed scaled master sample, a measurement),
+    ``master_age_ms``, ``tip_mm``, ``intended_mm`` (ground truth, not a measurement),
+    ``error_mm`` (tip - intended, (2,)), ``tracking_error_mm`` (its norm), and its split:
+    ``lag_error_mm`` = ``|s * intended(sent) - s * intended(now)|`` (what a perfect
+    tremor-free passthrough of the newest packet would miss because of the delay) and
+    ``tremor_error_mm`` = ``|m - s * intended(sent)|`` (tremor + noise in the newest packet),
+    plus ``reward_tracking`` and ``reward_ctrl``.
+
+    :meth:`episode_metrics`: ``rmse_mm``, ``relative_rms`` (RMSE / RMSE of holding the newest
+    master sample, on the same steps), ``tremor_reduction_pct`` = ``100 (1 - B(tip - s I) /
+    B(s M - s I))`` where ``B`` is the RMS in the 6-16 Hz band (:func:`band_rms`: Welch PSD),
+    ``I`` the intended and ``M`` the measured (raw, undelayed) master; it is the tremor
+    amplitude left on the replicator relative to the tremor the surgeon produced (> 0: less
+    tremor; 100 %: none). Also ``tip_band_rms_mm``, ``master_band_rms_mm``,
+    ``lag_rmse_mm``, ``max_error_mm``, ``steps``.
+
+    ## Starting State
+
+    The master is simulated from ``warmup`` samples before the first decision, so the channel
+    is full. The arm starts at rest with its tip on the newest received master sample.
+
+    ## Episode End
+
+    No termination. Truncation after 2000 steps (10 s) by the TimeLimit of the registration.
+
+    ## Arguments
+
+    ```python
+    gym.make("MedRob/Teleop-v0", delay_ms=200.0, tremor_um=150.0, links=3)
+    ```
+
+    | argument           | default      | meaning                                              |
+    |--------------------|--------------|------------------------------------------------------|
+    | `delay_ms`         | `100.0`      | fixed one-way delay (ms), 0-500                      |
+    | `jitter_ms`        | `10.0`       | extra delay U(0, jitter_ms) per packet (ms)          |
+    | `loss_prob`        | `0.0`        | packet loss probability (hold-last)                  |
+    | `tremor_um`        | `100.0`      | RMS tremor magnitude at the master (µm)              |
+    | `noise_um`         | `5.0`        | master sensor noise, RMS per axis (µm)               |
+    | `scale`            | `0.2`        | motion scaling replicator / master                   |
+    | `links`            | `2`          | 2 or 3 (3: tool link held vertical by the IK)        |
+    | `control_mode`     | `"setpoint"` | `"setpoint"` or `"torque"`                           |
+    | `sample_rate_hz`   | `200.0`      | control (= master sample = packet) rate (Hz)         |
+    | `frame_skip`       | `2`          | MuJoCo steps per control step                        |
+    | `history`          | `10`         | received master samples in the observation           |
+    | `history_stride`   | `2`          | steps between them                                   |
+    | `action_scale_mm`  | `None`       | mm per action unit; None: max(2, 40 mm/s * (delay + jitter)) |
+    | `torque_limit`     | `20.0`       | motor limit (N·m), also the torque action unit       |
+    | `tracking_weight`  | `1.0`        | weight of the tracking term of the reward            |
+    | `ctrl_cost_weight` | `0.0`        | weight of ``|action|^2``                              |
+    | `max_error_mm`     | `20.0`       | the error at which the tracking term is clipped (mm) |
+    | `master_params`    | `None`       | a full MasterParams (overrides tremor_um, noise_um)  |
+    | `render_mode`      | `None`       | None, `"rgb_array"` (headless with MUJOCO_GL=egl), `"human"` |
+
+    Also on the unwrapped env: ``sample_rate_hz``, ``latency_steps`` (mean channel delay + 1
+    step, rounded), ``action_scale_mm``, ``arm``, ``controller``, ``channel``, ``master``.
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    metadata = {  # noqa: RUF012 (the gymnasium convention: a class attribute)
+        "render_modes": ["human", "rgb_array", "depth_array"],
+        "render_fps": 200,
+    }
+
+    def __init__(
+        self,
+        delay_ms: float = 100.0,
+        jitter_ms: float = 10.0,
+        loss_prob: float = 0.0,
+        tremor_um: float = 100.0,
+        noise_um: float = 5.0,
+        scale: float = 0.2,
+        links: int = 2,
+        control_mode: str = "setpoint",
+        sample_rate_hz: float = 200.0,
+        frame_skip: int = 2,
+        history: int = 10,
+        history_stride: int = 2,
+        action_scale_mm: float | None = None,
+        torque_limit: float = 20.0,
+        tracking_weight: float = 1.0,
+        ctrl_cost_weight: float = 0.0,
+        max_error_mm: float = 20.0,
+        master_params: MasterParams | None = None,
+        render_mode: str | None = None,
+        width: int = 480,
+        height: int = 480,
+        **kwargs: Any,
+    ) -> None:
+        utils.EzPickle.__init__(
+            self,
+            delay_ms,
+            jitter_ms,
+            loss_prob,
+            tremor_um,
+            noise_um,
+            scale,
+            links,
+            control_mode,
+            sample_rate_hz,
+            frame_skip,
+            history,
+            history_stride,
+            action_scale_mm,
+            torque_limit,
+            tracking_weight,
+            ctrl_cost_weight,
+            max_error_mm,
+            master_params,
+            render_mode,
+            width,
+            height,
+            **kwargs,
+        )
+        self.control_mode = check_choice(control_mode, "control_mode", ("setpoint", "torque"))
+        self.links = check_choice(links, "links", (2, 3))
+        rate = check_in_range(sample_rate_hz, "sample_rate_hz", 50.0, 2000.0)
+        self.sample_rate_hz = rate
+        frame_skip = check_int(frame_skip, "frame_skip", minimum=1)
+        self.history = check_int(history, "history", minimum=1)
+        self.history_stride = check_int(history_stride, "history_stride", minimum=1)
+        self.torque_limit = check_positive(torque_limit, "torque_limit")
+        self.tracking_weight = check_positive(tracking_weight, "tracking_weight", allow_zero=True)
+        self.ctrl_cost_weight = check_positive(
+            ctrl_cost_weight, "ctrl_cost_weight", allow_zero=True
+        )
+        self.max_error_mm = check_positive(max_error_mm, "max_error_mm")
+        if master_params is None:
+            master_params = MasterParams(
+                sample_rate_hz=rate,
+                tremor_um=check_positive(tremor_um, "tremor_um", allow_zero=True),
+                noise_um=check_positive(noise_um, "noise_um", allow_zero=True),
+            )
+        elif master_params.sample_rate_hz != rate or master_params.dims != 2:
+            raise InvalidArgumentError(
+                "master_params: needs dims=2 and sample_rate_hz equal to the env's "
+                f"({rate} Hz), got dims={master_params.dims}, {master_params.sample_rate_hz} Hz"
+            )
+        self.master = MasterSimulator(master_params, seed=0)
+        self.channel = TeleopChannel(
+            scale=scale,
+            delay_ms=delay_ms,
+            jitter_ms=jitter_ms,
+            loss_prob=loss_prob,
+            sample_rate_hz=rate,
+        )
+        self.scale = self.channel.scale
+        if action_scale_mm is None:
+            action_scale_mm = max(
+                2.0, 40.0 * (self.channel.delay_ms + self.channel.jitter_ms) / 1e3
+            )
+        self.action_scale_mm = check_positive(action_scale_mm, "action_scale_mm")
+        #: steps a compensator must predict: mean channel delay + the one control period
+        self.latency_steps = round(self.channel.mean_delay_steps) + 1
+        self.workspace_mm = self.scale * master_params.workspace_mm
+        self.arm = replicator_arm(self.links)
+        self._xml = self.arm.to_mjcf(
+            timestep=1.0 / (rate * frame_skip),
+            integrator="implicitfast",
+            torque_limits=self.torque_limit,
+            model_name="teleop_replicator",
+            worldbody_extra=(
+                '    <body name="intended" mocap="true" pos="0 0 0">\n'
+                '      <site name="intended" size="0.004" rgba="0.1 0.8 0.2 0.8"/>\n'
+                "    </body>"
+            ),
+        )
+        self.metadata = {**type(self).metadata, "render_fps": round(rate)}
+        obs_size = 2 * self.history + 5 + 3 * self.links
+        observation_space = spaces.Box(-OBS_CLIP, OBS_CLIP, (obs_size,), np.float32)
+        # a MujocoEnv loads its model from a file; ours is generated, see _initialize_simulation
+        MujocoEnv.__init__(
+            self,
+            __file__,
+            frame_skip,
+            observation_space=observation_space,
+            render_mode=render_mode,
+            width=width,
+            height=height,
+            camera_name="side",
+            **kwargs,
+        )
+        self._tip_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, "tip")
+        self._mocap = 0
+        self._home = np.array(HOME_MM)
+        self._q_home = self._ik_home()
+        self.controller = ReplicatorController(
+            self.arm,
+            dt_s=self.dt,
+            q_home=self._q_home,
+            torque_limit=self.torque_limit,
+        )
+        self._obs = np.zeros(obs_size, dtype=np.float32)
+        self._hist_idx = np.arange(1, self.history) * self.history_stride
+        self._warmup = self.channel.max_delay_steps + self.history * self.history_stride + 1
+        self._reset_buffers()
+
+    # -- MujocoEnv plumbing -------------------------------------------------------------------
+    def _initialize_simulation(self) -> tuple[mujoco.MjModel, mujoco.MjData]:
+        model = mujoco.MjModel.from_xml_string(self._xml)
+        model.vis.global_.offwidth = max(model.vis.global_.offwidth, self.width)
+        model.vis.global_.offheight = max(model.vis.global_.offheight, self.height)
+        return model, mujoco.MjData(model)
+
+    def _set_action_space(self) -> spaces.Box:
+        n = 2 if self.control_mode == "setpoint" else self.links
+        self._n_act = n
+        self.action_space = spaces.Box(-1.0, 1.0, (n,), np.float32)
+        return self.action_space
+
+    def _ik_home(self) -> FloatArray:
+        ctrl = ReplicatorController(self.arm, dt_s=self.dt, q_home=np.zeros(self.links))
+        return ctrl.inverse_kinematics(self._home * 1e-3)
+
+    # -- episode buffers ----------------------------------------------------------------------
+    def _reset_buffers(self) -> None:
+        self._intended = np.zeros((0, 2))  # scaled intended, replicator frame (mm)
+        self._measured = np.zeros((0, 2))  # scaled measured (undelayed) master (mm)
+        self._received = np.zeros((0, 2))  # newest received packet at each step (mm)
+        self._recv_idx = np.zeros(0, dtype=np.int64)
+        self._tip_log = np.zeros((0, 2))
+        self._feat = np.zeros((0, 2 * self.history + 1), dtype=np.float32)
+        self._split: list[list[float]] = []  # per step: master age (ms), lag, tremor error (mm)
+        self._n = 0  # decisions taken in this episode
+        self._k = 0  # master sample index of "now"
+
+    def _extend(self) -> None:
+        """Simulate the next block of the master, push it through the channel, and precompute
+        everything per step that depends only on the master and the channel (the master part
+        of the observation, the error split), so that step() only indexes."""
+        block = self.master.generate(_BLOCK)
+        idx, recv = self.channel.transmit(block.measured_mm)
+        s = self.scale
+        k0 = self._intended.shape[0]
+        self._intended = np.concatenate([self._intended, self._home + s * block.intended_mm])
+        self._measured = np.concatenate([self._measured, self._home + s * block.measured_mm])
+        self._received = np.concatenate([self._received, self._home + recv])
+        self._recv_idx = np.concatenate([self._recv_idx, idx])
+        self._tip_log = np.concatenate([self._tip_log, np.zeros((_BLOCK, 2))])
+        ks = np.arange(k0, k0 + _BLOCK)
+        m = self._received[ks]
+        hist = self._received[np.maximum(ks[:, None] - self._hist_idx, 0)]  # (B, h-1, 2)
+        feat = np.empty((_BLOCK, 2 * self.history + 1))
+        feat[:, 0:2] = (m - self._home) / self.workspace_mm
+        feat[:, 2 : 2 * self.history] = ((hist - m[:, None, :]) / self.action_scale_mm).reshape(
+            _BLOCK, -1
+        )
+        age = ks - idx
+        feat[:, -1] = age / (0.5 * self.sample_rate_hz)
+        np.clip(feat, -OBS_CLIP, OBS_CLIP, out=feat)
+        i_sent = self._intended[idx]
+        split = np.stack(
+            [
+                age * 1e3 / self.sample_rate_hz,
+                np.linalg.norm(i_sent - self._intended[ks], axis=1),
+                np.linalg.norm(m - i_sent, axis=1),
+            ],
+            axis=1,
+        )
+        self._feat = np.concatenate([self._feat, feat.astype(np.float32)])
+        self._split = self._split + split.tolist()
+
+    def reset_model(self) -> NDArray[np.float32]:  # type: ignore[override]
+        seeds = self.np_random.integers(0, 2**63 - 1, size=2)
+        self.master.reset(int(seeds[0]))
+        self.channel.reset(int(seeds[1]))
+        self._reset_buffers()
+        while self._intended.shape[0] <= self._warmup + 1:
+            self._extend()
+        self._k = self._warmup
+        q0 = self.controller.inverse_kinematics(self._received[self._k] * 1e-3)
+        self.set_state(q0, np.zeros(self.links))
+        self.controller.reset(q0)
+        return self._get_obs()
+
+    # -- measurements ---------------------------------------------------------------------------
+    @property
+    def master_mm(self) -> FloatArray:
+        """The newest received (delayed, scaled) master sample (mm), a copy."""
+        return self._received[self._k].copy()
+
+    def tip_mm(self) -> FloatArray:
+        """Replicator tip position (x, z) (mm)."""
+        p = self.data.site_xpos[self._tip_id]
+        return np.array((p[0] * 1e3, p[2] * 1e3))
+
+    def _tip_velocity_mm_s(self, q: list[float], qd: list[float]) -> tuple[float, float]:
+        # v = sum_k l_k phidot_k (-sin phi_k, cos phi_k): the arm's Jacobian times qd
+        phi = phid = vx = vz = 0.0
+        for li, qi, qdi in zip(self.controller._l, q, qd, strict=True):
+            phi += qi
+            phid += qdi
+            vx -= li * phid * math.sin(phi)
+            vz += li * phid * math.cos(phi)
+        return vx * 1e3, vz * 1e3
+
+    def _get_obs(self) -> NDArray[np.float32]:
+        k = self._k
+        m = self._received[k]
+        a = self.action_scale_mm
+        q = self.data.qpos.tolist()
+        qd = self.data.qvel.tolist()
+        p = self.data.site_xpos[self._tip_id]
+        vx, vz = self._tip_velocity_mm_s(q, qd)
+        live = [(p[0] * 1e3 - m[0]) / a, (p[2] * 1e3 - m[1]) / a, vx / 50.0, vz / 50.0]
+        live += [math.cos(v) for v in q]
+        live += [math.sin(v) for v in q]
+        live += [v / 10.0 for v in qd]
+        c = OBS_CLIP
+        o = self._obs
+        f = self._feat[k]
+        h2 = 2 * self.history
+        o[:h2] = f[:h2]
+        o[h2:-1] = [min(c, max(-c, v)) for v in live]
+        o[-1] = f[-1]
+        return o.copy()
+
+    # -- action conversion -----------------------------------------------------------------------
+    def prediction_to_action(self, setpoint_mm: FloatArray) -> NDArray[np.float32]:
+        """Action that commands the replicator's tip to ``setpoint_mm`` (x, z) (mm), clipped."""
+        if self.control_mode != "setpoint":
+            raise InvalidArgumentError("prediction_to_action: only with control_mode='setpoint'")
+        sp = as_finite_array(setpoint_mm, "setpoint_mm", shape=(2,))
+        a = (sp - self._received[self._k]) / self.action_scale_mm
+        return np.clip(a, -1.0, 1.0).astype(np.float32)
+
+    def action_to_prediction(self, action: FloatArray) -> FloatArray:
+        """Setpoint (mm) that ``action`` commands at the current step (inverse of the above)."""
+        a = np.clip(as_finite_array(action, "action", shape=(2,)), -1.0, 1.0)
+        return np.asarray(self._received[self._k] + a * self.action_scale_mm)
+
+    # -- step -------------------------------------------------------------------------------------
+    def step(  # type: ignore[override]
+        self, action: NDArray[np.float32]
+    ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        # plain floats throughout: numpy's per-call overhead dominates for 2-3 numbers
+        act = [min(1.0, max(-1.0, float(v))) for v in action]
+        if len(act) != self._n_act:
+            raise ValueError(f"action: expected {self._n_act} values, got {len(act)}")
+        if self.control_mode == "setpoint":
+            m = self._received[self._k]
+            s = self.action_scale_mm * 1e-3
+            q = self.data.qpos.tolist()
+            qd = self.data.qvel.tolist()
+            tau = self.controller.torque_xz(
+                m[0] * 1e-3 + act[0] * s, m[1] * 1e-3 + act[1] * s, q, qd
+            )
+        else:
+            tau = [v * self.torque_limit for v in act]
+        self.data.ctrl[:] = tau
+        mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
+        self._k += 1
+        self._n += 1
+        if self._k + 1 >= self._intended.shape[0]:
+            self._extend()
+        reward, info = self._get_rew(act)
+        obs = self._get_obs()
+        if self.render_mode == "human":
+            self.render()
+        return obs, reward, False, False, info
+
+    def _get_rew(self, action: list[float]) -> tuple[float, dict[str, Any]]:
+        k = self._k
+        p = self.data.site_xpos[self._tip_id]
+        tip = self._tip_log[self._n - 1]
+        tip[0] = p[0] * 1e3
+        tip[1] = p[2] * 1e3
+        intended = self._intended[k]
+        err = tip - intended
+        e = math.hypot(err[0], err[1])
+        age_ms, lag, tremor = self._split[k]
+        reward_tracking = -self.tracking_weight * min(e, self.max_error_mm)
+        reward_ctrl = -self.ctrl_cost_weight * sum(v * v for v in action)
+        info = {
+            "master_mm": self._received[k],
+            "master_age_ms": age_ms,
+            "tip_mm": tip,
+            "intended_mm": intended,
+            "error_mm": err,
+            "tracking_error_mm": e,
+            "lag_error_mm": lag,
+            "tremor_error_mm": tremor,
+            "reward_tracking": reward_tracking,
+            "reward_ctrl": reward_ctrl,
+        }
+        return reward_tracking + reward_ctrl, info
+
+    def _get_reset_info(self) -> dict[str, Any]:
+        k = self._k
+        return {
+            "master_mm": self._received[k],
+            "master_age_ms": self._split[k][0],
+            "tip_mm": self.tip_mm(),
+            "intended_mm": self._intended[k],
+        }
+
+    def render(self) -> Any:
+        self.data.mocap_pos[self._mocap] = (
+            self._intended[self._k][0] * 1e-3,
+            0.0,
+            self._intended[self._k][1] * 1e-3,
+        )
+        return super().render()
+
+    # -- pickling (the full state, so that a clone continues the same episode) ---------------
+    def __getstate__(self) -> dict[str, Any]:
+        state = {
+            k: v for k, v in self.__dict__.items() if k not in ("model", "data", "mujoco_renderer")
+        }
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        mj = np.empty(mujoco.mj_stateSize(self.model, spec))
+        mujoco.mj_getState(self.model, self.data, mj, spec)
+        state["_mj_state"] = mj
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        state = dict(state)
+        mj = state.pop("_mj_state")
+        TeleopEnv.__init__(self, *state["_ezpickle_args"], **state["_ezpickle_kwargs"])
+        self.__dict__.update(state)
+        mujoco.mj_setState(self.model, self.data, mj, mujoco.mjtState.mjSTATE_INTEGRATION)
+        mujoco.mj_forward(self.model, self.data)
+
+    # -- metrics ------------------------------------------------------------------------------------
+    def episode_metrics(self) -> dict[str, float]:
+        """Physical metrics of the episode so far (see the class docstring)."""
+        n = self._n
+        nan, inf = float("nan"), float("inf")
+        if n == 0:
+            keys = (
+                "rmse_mm",
+                "relative_rms",
+                "tremor_reduction_pct",
+                "tip_band_rms_mm",
+                "master_band_rms_mm",
+                "lag_rmse_mm",
+                "max_error_mm",
+            )
+            return {**dict.fromkeys(keys, nan), "steps": 0.0}
+        ks = np.arange(self._warmup + 1, self._warmup + 1 + n)
+        tip = self._tip_log[:n]
+        intended = self._intended[ks]
+        err = tip - intended
+        e = np.hypot(err[:, 0], err[:, 1])
+        hold = self._received[ks] - intended
+        lag = self._intended[self._recv_idx[ks]] - intended
+        rmse = float(np.sqrt(np.mean(e**2)))
+        hold_rmse = float(np.sqrt(np.mean(np.sum(hold**2, axis=1))))
+        b_tip = band_rms(err, self.sample_rate_hz, TREMOR_BAND_HZ)
+        b_master = band_rms(self._measured[ks] - intended, self.sample_rate_hz, TREMOR_BAND_HZ)
+        # no tremor at the master (tremor_um = noise_um = 0): nothing to reduce, 0 %
+        reduction = 100.0 * (1.0 - b_tip / b_master) if b_master > 0 else 0.0
+        return {
+            "rmse_mm": rmse,
+            "relative_rms": rmse / hold_rmse if hold_rmse > 0 else (0.0 if rmse == 0 else inf),
+            "tremor_reduction_pct": reduction,
+            "tip_band_rms_mm": b_tip,
+            "master_band_rms_mm": b_master,
+            "lag_rmse_mm": float(np.sqrt(np.mean(np.sum(lag**2, axis=1)))),
+            "max_error_mm": float(e.max()),
+            "steps": float(n),
+        }

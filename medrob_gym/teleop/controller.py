@@ -1,0 +1,175 @@
+"""The replicator's low-level controller, built on the analytic :class:`PlanarArm`.
+
+Task-space setpoint ``x_d`` (m, in the arm's x-z plane) -> closed-form inverse kinematics
+``q_d`` -> joint PD with velocity feed-forward and gravity compensation::
+
+    q_d     = IK(x_d)                                   (closed form, see below)
+    qd_d    = (q_d[k] - q_d[k-1]) / dt                  (finite difference of the setpoints)
+    tau     = M(q_home) (Kp (q_d - q) + Kd (qd_d - qd)) + g(q)
+    Kp      = w_n^2,  Kd = 2 zeta w_n,  w_n = 2 pi bandwidth_hz
+
+Multiplying the PD by the arm's inertia at the home pose makes the bandwidth (about
+``bandwidth_hz``) nearly the same for every joint; ``g(q)`` is :meth:`PlanarArm.gravity`.
+
+IK: two links use the closed form of :func:`~medrob_gym.models.kinematics.planar_2link_ik`
+(the elbow solution is chosen at construction). Three links keep the last link (the tool) at a
+fixed absolute angle ``tool_angle_rad`` (default pointing straight down, as a surgical
+instrument held vertically), which makes the first two links a 2-link problem for the wrist.
+Targets out of reach are pulled onto the workspace boundary.
+
+Why hand-written formulas instead of calling ``arm.inverse_kinematics`` / ``arm.gravity`` each
+step: those validate their arguments and broadcast over batches, ~10-25 µs per call; the env's
+whole step must stay near 30 µs. The formulas here are the same and are checked against the
+arm's methods in ``tests/test_teleop_env.py``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from medrob_gym._validation import as_finite_array, check_in_range, check_positive
+from medrob_gym.errors import InvalidArgumentError
+from medrob_gym.models.dynamics import PlanarArm
+
+__all__ = ["ReplicatorController"]
+
+FloatArray = NDArray[np.float64]
+
+
+class ReplicatorController:
+    """Setpoint -> IK -> PD + gravity compensation for a 2- or 3-link :class:`PlanarArm`.
+
+    Args:
+        arm: the analytic model of the replicator (the MuJoCo arm is ``arm.to_mjcf()``).
+        dt_s: control period (s); the torque is held over it.
+        q_home: joint angles (rad) whose inertia scales the PD gains.
+        bandwidth_hz: natural frequency of the PD loop (Hz).
+        damping_ratio: zeta of the PD loop.
+        elbow: ``"down"`` (q2 >= 0) or ``"up"`` IK solution.
+        tool_angle_rad: absolute angle of the last link for 3 links (rad, -pi/2 = down).
+        torque_limit: |tau| clip per joint (N·m), None for none.
+    """
+
+    def __init__(
+        self,
+        arm: PlanarArm,
+        *,
+        dt_s: float,
+        q_home: FloatArray,
+        bandwidth_hz: float = 8.0,
+        damping_ratio: float = 1.0,
+        elbow: str = "down",
+        tool_angle_rad: float = -math.pi / 2,
+        torque_limit: float | None = None,
+    ) -> None:
+        if arm.n not in (2, 3):
+            raise InvalidArgumentError(f"arm: the controller supports 2 or 3 links, got {arm.n}")
+        self.arm = arm
+        self.dt_s = check_positive(dt_s, "dt_s")
+        self.q_home = as_finite_array(q_home, "q_home", shape=(arm.n,))
+        self.bandwidth_hz = check_positive(bandwidth_hz, "bandwidth_hz")
+        self.damping_ratio = check_in_range(damping_ratio, "damping_ratio", 0.1, 5.0)
+        if elbow not in ("down", "up"):
+            raise InvalidArgumentError(f"elbow: must be 'down' or 'up', got {elbow!r}")
+        self._sign = 1.0 if elbow == "down" else -1.0
+        self.tool_angle_rad = float(tool_angle_rad)
+        self.torque_limit = (
+            None if torque_limit is None else check_positive(torque_limit, "torque_limit")
+        )
+        wn = 2 * math.pi * self.bandwidth_hz
+        m0 = arm.mass_matrix(self.q_home)
+        self._kp = (m0 * wn * wn).tolist()  # N·m/rad (matrix: M0 Kp)
+        self._kd = (m0 * (2 * self.damping_ratio * wn)).tolist()  # N·m·s/rad
+        self._l = tuple(float(v) for v in arm.lengths)
+        self._gw = tuple(arm.g * float(v) for v in arm._w_vec)  # g w_k (N·m)
+        self.reset(self.q_home)
+
+    def reset(self, q_d: FloatArray) -> None:
+        """Start from the joint setpoint ``q_d`` (no velocity feed-forward on the first step)."""
+        self.q_d_ = [float(v) for v in q_d]
+
+    # -- analytic model, fast paths (plain floats: numpy's per-call overhead would dominate) ----
+    def _gravity(self, q: list[float]) -> list[float]:
+        phi = 0.0
+        terms = []
+        for qi, gw in zip(q, self._gw, strict=True):
+            phi += qi
+            terms.append(gw * math.cos(phi))
+        acc = 0.0
+        for i in range(len(terms) - 1, -1, -1):
+            acc += terms[i]
+            terms[i] = acc
+        return terms
+
+    def gravity(self, q: FloatArray) -> FloatArray:
+        """``g(q)`` (N·m), the same as :meth:`PlanarArm.gravity` (reverse cumsum of g w cos phi)."""
+        return np.array(self._gravity([float(v) for v in q]))
+
+    def _ik2(self, x: float, z: float, l1: float, l2: float) -> tuple[float, float]:
+        r2 = x * x + z * z
+        lo, hi = abs(l1 - l2) * 1.0001, (l1 + l2) * 0.9999
+        r = math.sqrt(r2)
+        if r > hi or r < lo:  # pull the target onto the reachable annulus
+            k = (hi if r > hi else lo) / max(r, 1e-12)
+            x, z, r2 = x * k, z * k, r2 * k * k
+        c2 = (r2 - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)
+        c2 = min(1.0, max(-1.0, c2))
+        s2 = self._sign * math.sqrt(1.0 - c2 * c2)
+        q2 = math.atan2(s2, c2)
+        q1 = math.atan2(z, x) - math.atan2(l2 * s2, l1 + l2 * c2)
+        return q1, q2
+
+    def _ik(self, x: float, z: float) -> tuple[float, ...]:
+        if len(self._l) == 2:
+            return self._ik2(x, z, self._l[0], self._l[1])
+        phi3 = self.tool_angle_rad
+        l3 = self._l[2]
+        q1, q2 = self._ik2(x - l3 * math.cos(phi3), z - l3 * math.sin(phi3), self._l[0], self._l[1])
+        q3 = phi3 - q1 - q2
+        return q1, q2, math.atan2(math.sin(q3), math.cos(q3))
+
+    def inverse_kinematics(self, target_m: FloatArray) -> FloatArray:
+        """Joint angles (rad) putting the tip at ``target_m`` = (x, z) (m); see module doc."""
+        return np.array(self._ik(float(target_m[0]), float(target_m[1])))
+
+    # -- control law ---------------------------------------------------------------------------
+    def torque_xz(self, x_m: float, z_m: float, q: list[float], qd: list[float]) -> list[float]:
+        """Joint torques (N·m) for the setpoint ``(x_m, z_m)`` (m) at state ``(q, qd)`` (lists)."""
+        q_d = self._ik(x_m, z_m)
+        n = len(q_d)
+        two_pi, pi = 2 * math.pi, math.pi
+        prev = self.q_d_
+        e = [0.0] * n
+        ed = [0.0] * n
+        inv_dt = 1.0 / self.dt_s
+        for i in range(n):
+            # unwrap: IK angles live in (-pi, pi]; a wrap must not look like a 2 pi jump
+            dq = (q_d[i] - prev[i] + pi) % two_pi - pi
+            prev[i] += dq
+            e[i] = (prev[i] - q[i] + pi) % two_pi - pi
+            ed[i] = dq * inv_dt - qd[i]
+        tau = self._gravity(q)
+        kp, kd = self._kp, self._kd
+        lim = self.torque_limit
+        for i in range(n):
+            t = tau[i]
+            for j in range(n):
+                t += kp[i][j] * e[j] + kd[i][j] * ed[j]
+            if lim is not None:
+                t = min(lim, max(-lim, t))
+            tau[i] = t
+        return tau
+
+    def torque(self, setpoint_m: FloatArray, q: FloatArray, qd: FloatArray) -> FloatArray:
+        """Joint torques (N·m) for the task-space ``setpoint_m`` (m) at state ``(q, qd)``."""
+        return np.array(
+            self.torque_xz(
+                float(setpoint_m[0]),
+                float(setpoint_m[1]),
+                [float(v) for v in q],
+                [float(v) for v in qd],
+            )
+        )
