@@ -68,6 +68,8 @@ def test_gymnasium_check_env(env_id: str) -> None:
     env = gym.make(env_id)
     with warnings.catch_warnings():
         warnings.simplefilter("error", category=UserWarning)
+        # unbounded observation boxes are legitimate (as in gymnasium's MuJoCo envs)
+        warnings.filterwarnings("ignore", message=r".*(infinity|-inf|inf).*", category=UserWarning)
         gym_check_env(env.unwrapped, skip_render_check=True)
     env.close()
 

@@ -1,0 +1,406 @@
+"""The physics of the tracking environments, written once (gymnax / phys2d style).
+
+:class:`TrackingParams` (frozen) holds every setting; :func:`transition` is the one pure
+transition function (robot motion under a speed limit, beam error; :func:`reward` the task's
+reward), used unchanged by
+:class:`~medrob_gym.envs.tracking.TrackingEnv` (arrays of shape ``(d,)``) and
+:class:`~medrob_gym.envs.tracking_vector.TrackingVectorEnv` (shape ``(num_envs, d)``);
+:func:`make_episode` draws an episode's whole target and measurement trace at reset (so a
+step only indexes precomputed arrays) and :func:`observation` builds observations, for both.
+
+Timing (one step = one sample period ``dt = 1 / sample_rate_hz``; ``L = latency_steps``):
+the whole system latency is lumped into the measurement. The decision of step ``k`` sees the
+measurements up to ``m[k - L] = y[k - L] + noise`` (the newest one is ``info["measurement_mm"]``)
+and the command moves the beam to ``b[k]``, compared with the true target ``y[k]``. The command
+therefore acts ``L`` samples after its newest measurement, which is what a real system with
+measurement delay plus actuation delay does (only the sum matters for the error sequence),
+and each reward belongs to the action that caused it (no delayed credit). An oracle commanding
+``y[k]`` (the target one latency ahead of the newest measurement) gets reward 0; holding the
+newest measurement at ``L = 0`` without noise is exact.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field, fields
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+from numpy.typing import ArrayLike, NDArray
+
+from medrob_gym._validation import check_choice, check_int, check_positive
+from medrob_gym.errors import InvalidArgumentError
+from medrob_gym.signals.breathing import BreathingModel
+from medrob_gym.signals.datasets import DATASETS, load_dataset
+from medrob_gym.signals.loaders import load_traces
+from medrob_gym.signals.trace import Trace, project_1d, resample
+
+__all__ = [
+    "Episode",
+    "TrackingParams",
+    "episode_metrics_from",
+    "load_episode_traces",
+    "make_episode",
+    "observation",
+    "prepare_episode",
+    "reward",
+    "synthetic_patients",
+    "transition",
+]
+
+# np.clip is a Python wrapper (~3 µs on tiny arrays); the clip ufunc underneath is not.
+_clip: Any = (
+    getattr(getattr(np, "_core", np), "umath", np).clip if hasattr(np, "_core") else np.clip
+)
+
+#: default action scale: max(10 mm, latency * this speed), enough for breathing velocities
+_SCALE_SPEED_MM_S = 80.0
+
+
+@dataclass(frozen=True)
+class TrackingParams:
+    """Every setting of a tracking environment (see the env docstring for meanings)."""
+
+    sample_rate_hz: float = 26.0
+    latency_ms: float = 115.0
+    axes: int = 1
+    history: int = 16
+    noise_mm: float = 0.2
+    max_speed_mm_s: float | None = 200.0
+    action_scale_mm: float | None = None
+    max_error_mm: float = 50.0
+    episode_s: float = 60.0
+
+    def __post_init__(self) -> None:
+        check_positive(self.sample_rate_hz, "sample_rate_hz")
+        check_positive(self.latency_ms, "latency_ms", allow_zero=True)
+        check_choice(self.axes, "axes", (1, 3))
+        check_int(self.history, "history", minimum=1)
+        check_positive(self.noise_mm, "noise_mm", allow_zero=True)
+        if self.max_speed_mm_s is not None:
+            check_positive(self.max_speed_mm_s, "max_speed_mm_s")
+        if self.action_scale_mm is not None:
+            check_positive(self.action_scale_mm, "action_scale_mm")
+        check_positive(self.max_error_mm, "max_error_mm")
+        check_positive(self.episode_s, "episode_s")
+        self._derive()
+        if self.n_steps < 1:
+            raise InvalidArgumentError(
+                f"episode_s: {self.episode_s} s at {self.sample_rate_hz} Hz gives no step"
+            )
+
+    # derived values, computed once (the step function reads them as plain attributes)
+    dt_s: float = field(init=False, repr=False)
+    latency_steps: int = field(init=False, repr=False)
+    scale_mm: float = field(init=False, repr=False)
+    inv_scale: float = field(init=False, repr=False)
+    max_step_mm: float = field(init=False, repr=False)
+    n_steps: int = field(init=False, repr=False)
+    warmup: int = field(init=False, repr=False)
+    obs_dim: int = field(init=False, repr=False)
+    # the clip bounds as (axes,) arrays: ufuncs take arrays much faster than Python floats
+    step_lo: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    step_hi: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    max_error_mm_neg: float = field(init=False, repr=False)
+
+    @classmethod
+    def pick(cls, kwargs: dict[str, Any]) -> TrackingParams:
+        """The params from an env constructor's ``locals()`` (the arguments named like fields)."""
+        names = [f.name for f in fields(cls) if f.init]
+        return cls(**{k: kwargs[k] for k in names if k in kwargs})
+
+    def _derive(self) -> None:
+        rate = float(self.sample_rate_hz)
+        dt = 1.0 / rate
+        lat = round(self.latency_ms * 1e-3 * rate)
+        if self.action_scale_mm is not None:
+            scale = float(self.action_scale_mm)
+        else:
+            scale = max(10.0, lat * dt * _SCALE_SPEED_MM_S)
+        derived: dict[str, Any] = {
+            # dt_s: sample period (s)
+            "dt_s": dt,
+            # latency in samples (rounded): 115 ms at 26 Hz -> 3
+            "latency_steps": lat,
+            # mm per unit of action and observation
+            "scale_mm": scale,
+            "inv_scale": 1.0 / scale,
+            # largest beam move per sample and axis (mm; inf without a speed limit)
+            "max_step_mm": math.inf
+            if self.max_speed_mm_s is None
+            else float(self.max_speed_mm_s) * dt,
+            # steps of a full-length episode
+            "n_steps": round(self.episode_s * rate),
+            # samples before the first decision (history + latency)
+            "warmup": self.history + lat,
+            "obs_dim": (self.history + 1) * self.axes,
+        }
+        step_units = derived["max_step_mm"] / scale  # the speed limit in action units
+        derived["step_lo"] = np.full(self.axes, -step_units)
+        derived["step_hi"] = np.full(self.axes, step_units)
+        derived["max_error_mm_neg"] = -float(self.max_error_mm)
+
+        for k, v in derived.items():
+            object.__setattr__(self, k, v)
+
+
+def check_render_mode(render_mode: str | None, modes: Sequence[str]) -> str | None:
+    """``render_mode`` if it is None or one of ``modes``; InvalidArgumentError otherwise."""
+    if render_mode is not None and render_mode not in modes:
+        allowed = ", ".join(repr(m) for m in (None, *modes))
+        raise InvalidArgumentError(f"render_mode: must be one of {allowed}; got {render_mode!r}")
+    return render_mode
+
+
+def transition(
+    beam: NDArray[np.float64],
+    action: ArrayLike,
+    newest: NDArray[np.float64],
+    target: NDArray[np.float64],
+    next_newest: NDArray[np.float64],
+    params: TrackingParams,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """One step of the robot: returns ``(beam, gap, error)``; pure and shape-generic.
+
+    All positions are in *action units* (mm / ``scale_mm``), arrays of shape ``(..., d)``:
+    ``beam`` the beam position, ``newest`` the newest measurement the action was chosen on,
+    ``target`` the true target this step, ``next_newest`` the newest measurement of the next
+    decision. The command is ``newest + action``; the beam goes there, but moves at most
+    ``max_step_mm`` per axis (speed limit). Returns the new beam, ``gap = beam -
+    next_newest`` (the observation's beam entry) and ``error = target - beam``. The task's
+    reward is ``-min(|error| * scale_mm, max_error_mm)`` (:func:`reward`).
+    """
+    command: NDArray[np.float64] = newest + action  # type: ignore[operator, assignment]
+    # clip(command, beam - lim, beam + lim), not beam + clip(command - beam): a reachable
+    # command is then hit exactly (no rounding), so holding an exact measurement is exact.
+    # The clip ufunc is faster on a few elements, maximum/minimum on many (clip is ~10x
+    # slower on 1024); both give the same numbers.
+    if command.size <= 16:
+        _clip(command, beam + params.step_lo, beam + params.step_hi, out=command)
+    else:
+        np.maximum(command, beam + params.step_lo, out=command)
+        np.minimum(command, beam + params.step_hi, out=command)
+    return command, command - next_newest, target - command
+
+
+def reward(
+    error: NDArray[np.float64], params: TrackingParams
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``(distance_mm, reward)`` for a batch of errors ``(n, d)`` in action units.
+
+    ``distance_mm`` is the Euclidean error in mm, ``reward = -min(distance_mm, max_error_mm)``
+    in ``[-max_error_mm, 0]``. The single env computes the same two numbers with ``math``.
+    """
+    distance = np.sqrt(np.einsum("ij,ij->i", error, error)) * params.scale_mm
+    return distance, -np.minimum(distance, params.max_error_mm)
+
+
+def observation(
+    window: NDArray[np.float32],
+    gap: NDArray[np.float64],
+    params: TrackingParams,
+) -> NDArray[np.float32]:
+    """Observation from the last ``history + 1`` measurements (oldest first) and the gap.
+
+    ``window``: ``(..., history + 1, d)`` float32 measurements in action units
+    (mm / ``scale_mm``); ``gap``: ``(..., d)`` = beam - newest measurement (action units).
+    Returns float32 ``(..., (history + 1) * d)``: the ``history`` older measurements minus the
+    newest, then the gap (row-major: entry ``i * d + j`` is sample ``i``, axis ``j``).
+    """
+    rel = window - window[..., -1:, :]
+    rel[..., -1, :] = gap
+    return rel.reshape((*rel.shape[:-2], params.obs_dim))
+
+
+#: length of each synthetic patient's breathing recording (s), if episodes are shorter
+SYNTHETIC_PATIENT_S = 600.0
+
+
+@lru_cache(maxsize=16)
+def synthetic_patients(
+    n_patients: int,
+    sample_rate_hz: float,
+    axes: int,
+    duration_s: float,
+    breathing: BreathingModel | None,
+) -> tuple[Trace, ...]:
+    """``n_patients`` noise-free synthetic breathing traces (seed 0), shared and cached.
+
+    Each patient has its own :meth:`BreathingModel.draw` (unless ``breathing`` is given) and
+    breathes for ``duration_s``; episodes are windows of these traces, like real recordings.
+    Drawing the bank once keeps a reset cheap (a 60 s breathing synthesis costs more than
+    the 1560 steps of the episode in a vector env).
+    """
+    rng = np.random.default_rng(0)
+    bank = []
+    for k in range(n_patients):
+        model = breathing if breathing is not None else BreathingModel.draw(rng)
+        bank.append(model.sample(duration_s, sample_rate_hz, rng, axes=axes, name=f"patient{k}"))
+    return tuple(bank)
+
+
+def load_episode_traces(
+    dataset: str | Path | Sequence[str | Path],
+    params: TrackingParams,
+    *,
+    synthetic_patients_n: int | None = None,
+    breathing: BreathingModel | None = None,
+) -> tuple[Trace, ...] | None:
+    """The traces episodes are cut from, resampled to the env rate.
+
+    ``"synthetic"``: None (a fresh breathing pattern per episode) or, with
+    ``synthetic_patients_n``, that many cached :func:`synthetic_patients`. Real traces:
+    ``axes=1`` projects each trace on its principal axis; ``axes=3`` needs 3-D traces and
+    removes each trace's mean. Traces too short for one step raise InvalidArgumentError.
+    """
+    if isinstance(dataset, str) and dataset == "synthetic":
+        if synthetic_patients_n is None:
+            return None
+        n = check_int(synthetic_patients_n, "synthetic_patients", minimum=1)
+        duration = max(SYNTHETIC_PATIENT_S, (params.n_steps + params.warmup + 2) * params.dt_s)
+        return synthetic_patients(n, params.sample_rate_hz, params.axes, duration, breathing)
+    if isinstance(dataset, str) and dataset in DATASETS:
+        raw: Sequence[Trace] = load_dataset(dataset)
+    elif isinstance(dataset, str | Path) and not Path(dataset).exists():
+        raise InvalidArgumentError(
+            f"dataset: {str(dataset)!r} is neither 'synthetic', a bundled dataset "
+            f"({', '.join(DATASETS)}) nor an existing trace file or folder"
+        )
+    else:
+        raw = load_traces(dataset)
+    out = []
+    for tr in raw:
+        if params.axes == 1:
+            tr = project_1d(tr)
+        elif tr.n_axes != 3:
+            raise InvalidArgumentError(
+                f"axes: 3 needs 3-D traces, but {tr.source or tr.name} has {tr.n_axes} axis; "
+                "use axes=1"
+            )
+        else:
+            tr = Trace(
+                tr.name,
+                tr.t_s,
+                tr.position_mm - tr.position_mm.mean(axis=0),
+                tr.sample_rate_hz,
+                tr.source,
+                tr.repairs,
+            )
+        tr = resample(tr, params.sample_rate_hz)
+        if tr.n_samples < params.warmup + 2:
+            raise InvalidArgumentError(
+                f"dataset: trace {tr.source or tr.name} lasts {tr.duration_s:.2f} s, too short "
+                f"for history={params.history} and latency {params.latency_ms} ms"
+            )
+        out.append(tr)
+    return tuple(out)
+
+
+def make_episode(
+    params: TrackingParams,
+    traces: tuple[Trace, ...] | None,
+    rng: np.random.Generator,
+    breathing: BreathingModel | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], int]:
+    """Draw one episode: ``(target_mm, measured_mm, n_steps)``, arrays ``(warmup+n_steps+1, d)``.
+
+    Decision ``i`` (0-based) targets sample ``warmup + i``; the extra last sample serves only
+    the final observation. Synthetic: a breathing model (``breathing`` or one drawn from the
+    literature ranges) sampled with time 0 at the first decision. Traces: one trace and a
+    start offset drawn by ``rng``; the episode is shorter if the trace is.
+    """
+    w = params.warmup
+    if traces is None:
+        model = breathing if breathing is not None else BreathingModel.draw(rng)
+        total = w + params.n_steps + 1
+        t = (np.arange(total) - w) * params.dt_s
+        pattern = model.pattern(params.episode_s, rng, margin_s=w * params.dt_s + 1.0)
+        target = model.positions(pattern, t, params.axes)
+        n = params.n_steps
+    else:
+        tr = traces[int(rng.integers(len(traces)))]
+        n = min(params.n_steps, tr.n_samples - w - 1)
+        start = int(rng.integers(tr.n_samples - (w + n + 1) + 1))
+        target = np.array(tr.position_mm[start : start + w + n + 1])
+    measured = target + params.noise_mm * rng.standard_normal(target.shape)
+    return target, measured, n
+
+
+def windows(measured: NDArray[Any], params: TrackingParams) -> NDArray[Any]:
+    """View ``(..., T - history, history + 1, d)`` of ``measured`` ``(..., T, d)``: row ``i`` is
+    the measurement window of decision ``i``, ``measured[..., i : i + history + 1, :]``."""
+    # sliding_window_view puts the window axis last: (..., n, d, k+1) -> (..., n, k+1, d)
+    return np.swapaxes(sliding_window_view(measured, params.history + 1, axis=-2), -1, -2)
+
+
+class Episode(NamedTuple):
+    """An episode's arrays, as both envs index them (decision ``i`` in ``0 .. n-1``)."""
+
+    n: int
+    #: true target of decision i, mm and action units, ``(n, d)``
+    target_mm: NDArray[np.float64]
+    target_u: NDArray[np.float64]
+    #: newest measurement at decision i (row n: after the last step), ``(n + 1, d)``
+    newest_mm: NDArray[np.float64]
+    newest_u: NDArray[np.float64]
+    #: all measurements in action units as float32 (the observation's precision), ``(T, d)``
+    measured_f32: NDArray[np.float32]
+    #: error of holding the newest measurement at decision i (mm), ``(n,)``
+    no_prediction_mm: NDArray[np.float64]
+
+
+def prepare_episode(
+    target: NDArray[np.float64], measured: NDArray[np.float64], n: int, params: TrackingParams
+) -> Episode:
+    """Cut the arrays of :func:`make_episode` into what a step reads (computed once at reset)."""
+    w, h = params.warmup, params.history
+    measured_u = measured * params.inv_scale
+    target_mm = target[w : w + n]
+    newest_mm = measured[h : h + n + 1]
+    err = target_mm - newest_mm[:n]
+    return Episode(
+        n=n,
+        target_mm=target_mm,
+        target_u=target_mm * params.inv_scale,
+        newest_mm=newest_mm,
+        newest_u=measured_u[h : h + n + 1],
+        measured_f32=measured_u.astype(np.float32),
+        no_prediction_mm=np.sqrt(np.add.reduce(err * err, axis=-1)),
+    )
+
+
+def episode_metrics_from(
+    abs_error_mm: NDArray[np.float64], no_prediction_error_mm: NDArray[np.float64]
+) -> dict[str, float]:
+    """Metrics of the steps taken so far (arrays of the per-step Euclidean errors, mm).
+
+    ``relative_rms`` = RMS error / RMS error of holding the newest measurement on the same
+    steps (NaN if that is 0, e.g. zero latency without noise, or before the first step).
+    """
+    n = int(abs_error_mm.shape[0])
+    if n == 0:
+        nan = math.nan
+        return {
+            "rmse_mm": nan,
+            "relative_rms": nan,
+            "no_prediction_rmse_mm": nan,
+            "mean_abs_error_mm": nan,
+            "max_abs_error_mm": nan,
+            "p95_abs_error_mm": nan,
+            "steps": 0.0,
+        }
+    rmse = float(np.sqrt(np.mean(abs_error_mm**2)))
+    base = float(np.sqrt(np.mean(no_prediction_error_mm**2)))
+    return {
+        "rmse_mm": rmse,
+        "relative_rms": rmse / base if base > 0 else math.nan,
+        "no_prediction_rmse_mm": base,
+        "mean_abs_error_mm": float(np.mean(abs_error_mm)),
+        "max_abs_error_mm": float(np.max(abs_error_mm)),
+        "p95_abs_error_mm": float(np.percentile(abs_error_mm, 95)),
+        "steps": float(n),
+    }

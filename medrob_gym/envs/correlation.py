@@ -1,0 +1,382 @@
+"""``MedRob/Correlation-v0``: infer a breathing target seen only on sparse X-rays from a surrogate."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import ArrayLike, NDArray
+
+from medrob_gym._validation import check_choice, check_int, check_positive
+from medrob_gym.envs._tracking_core import (
+    TrackingParams,
+    check_render_mode,
+    episode_metrics_from,
+    transition,
+)
+from medrob_gym.errors import InvalidArgumentError
+from medrob_gym.signals.breathing import BreathingModel
+from medrob_gym.signals.pairs import CorrelationModel
+
+__all__ = ["CorrelationEnv", "XRayParams"]
+
+
+@dataclass(frozen=True)
+class XRayParams:
+    """The X-ray schedule of :class:`CorrelationEnv` (see its docstring)."""
+
+    interval_s: float = 3.0
+    delay_ms: float | None = None
+    noise_mm: float = 0.3
+    initial: int = 6
+    memory: int = 4
+    surrogate_axes: int = 1
+
+    def __post_init__(self) -> None:
+        check_positive(self.interval_s, "xray_interval_s")
+        if self.delay_ms is not None:
+            check_positive(self.delay_ms, "xray_delay_ms", allow_zero=True)
+        check_positive(self.noise_mm, "xray_noise_mm", allow_zero=True)
+        check_int(self.initial, "initial_xrays", minimum=2)
+        check_int(self.memory, "xray_memory", minimum=1)
+        if self.memory > self.initial:
+            raise InvalidArgumentError(
+                f"xray_memory: must be <= initial_xrays ({self.initial}), got {self.memory}"
+            )
+        check_choice(self.surrogate_axes, "surrogate_axes", (1, 3))
+
+
+class CorrelationEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
+    """
+    ## Description
+
+    Correlation-based tracking (CyberKnife Synchrony): the tumour (internal target) is seen
+    only on X-ray images taken every ``xray_interval_s`` seconds (±30 % jitter), each
+    available ``xray_delay_ms`` after its acquisition; an external chest marker (surrogate) is
+    measured every step, ``latency_ms`` late. The agent must estimate the internal target one
+    latency ahead from the surrogate, i.e. learn and apply the surrogate -> target relation,
+    which has a phase shift, hysteresis and drifts over minutes
+    (:mod:`medrob_gym.signals.pairs`; a new relation and breathing pattern each episode).
+    Before the episode ``initial_xrays`` X-rays were taken to build a first model; they come
+    in the reset ``info``. Correlation models (linear, polynomial, SVR) and RL agents compete
+    here; the physics (beam motion under a speed limit) is Tracking-v0's
+    :func:`~medrob_gym.envs._tracking_core.transition`.
+
+    Timing (``L = latency_steps``; ``y`` internal target, ``s`` measured surrogate, ``b``
+    beam): the decision of step ``k`` sees ``s[k-L-history .. k-L]`` and the X-rays that
+    arrived by then; its command moves the beam to ``b[k]``, compared with ``y[k]``.
+
+    ## Action Space
+
+    ``Box(-1, 1, (axes,), float32)``: the estimated internal target position one latency
+    ahead as an offset from the reference ``reference_mm`` (the mean of the initial X-rays),
+    in units of ``scale_mm`` (``action_scale_mm``, default 20 mm):
+    ``command_mm = reference_mm + action * scale_mm``. :meth:`prediction_to_action` converts
+    (and clips). The beam moves at most ``max_speed_mm_s / sample_rate_hz`` per axis and step.
+
+    ## Observation Space
+
+    ``Box(-inf, inf, (n,), float32)``; internal positions relative to ``reference_mm`` in units
+    of ``scale_mm``, surrogate positions relative to ``surrogate_reference_mm`` (the mean
+    surrogate at the initial X-rays) in units of ``surrogate_scale_mm`` (10 mm):
+
+    | Part | Observation                                                        | Size               |
+    |------|--------------------------------------------------------------------|--------------------|
+    | 1    | surrogate ``s[k-L-history .. k-L]`` (oldest first)                 | (history+1) * surrogate_axes |
+    | 2    | the last ``xray_memory`` X-rays: internal position (newest first)  | xray_memory * axes |
+    | 3    | the surrogate at those X-rays' acquisitions (newest first)         | xray_memory * surrogate_axes |
+    | 4    | age of the newest X-ray, in units of ``xray_interval_s``           | 1                  |
+    | 5    | the beam ``b[k-1]`` (action units)                                 | axes               |
+
+    ## Rewards
+
+    ``reward = -min(|y[k] - b[k]|, max_error_mm)`` (Euclidean, mm), in ``[-max_error_mm, 0]``
+    = ``[-50, 0]`` at the defaults. :meth:`episode_metrics`: ``rmse_mm``, ``relative_rms`` (RMS
+    error / RMS error of holding the newest X-ray position, on the same steps), ...
+
+    ## Info (contracts; the correlation agents read these)
+
+    * ``surrogate_mm`` ``(surrogate_axes,)``: the newest (delayed) surrogate measurement;
+    * ``xray_new`` (bool): an X-ray arrived for this decision (never at reset: the initial
+      X-rays come in ``xray_history_mm``);
+    * ``xray_mm`` ``(axes,)``: the newest X-ray's internal target position (new iff
+      ``xray_new``; it is never NaN, so ``check_env``'s info comparison works);
+    * ``xray_surrogate_mm`` ``(surrogate_axes,)``: the measured surrogate at that X-ray's
+      acquisition time;
+    * ``xray_age_s``: age of the newest X-ray (s) at this decision;
+    * after a step also ``target_mm``, ``abs_error_mm``, ``no_prediction_error_mm``;
+    * at reset also ``xray_history_mm`` ``(initial_xrays, axes)`` and
+      ``xray_history_surrogate_mm`` ``(initial_xrays, surrogate_axes)``: the initial X-rays,
+      oldest first (fit your first model on them), and ``reference_mm``.
+
+    On the unwrapped env: ``sample_rate_hz``, ``latency_steps``, ``xray_delay_steps``,
+    ``reference_mm``, ``scale_mm``, :meth:`prediction_to_action`, :meth:`action_to_prediction`.
+
+    ## Starting State
+
+    The beam starts at ``reference_mm``; the breathing starts at a random point of a cycle.
+
+    ## Episode End
+
+    No termination; truncation after ``episode_s`` seconds (the env truncates itself).
+
+    ## Arguments
+
+    | argument          | default | meaning                                                      |
+    |-------------------|---------|--------------------------------------------------------------|
+    | `axes`            | `1`     | internal target axes: 1 (SI) or 3 (SI, AP, LR)                |
+    | `surrogate_axes`  | `1`     | surrogate axes: 1 (AP chest motion) or 3                      |
+    | `latency_ms`      | `115.0` | system latency (ms)                                          |
+    | `sample_rate_hz`  | `26.0`  | surrogate and control rate (Hz)                              |
+    | `noise_mm`        | `0.2`   | std of the surrogate measurement noise (mm)                  |
+    | `history`         | `16`    | older surrogate samples in the observation                    |
+    | `xray_interval_s` | `3.0`   | mean time between X-rays (s)                                 |
+    | `xray_delay_ms`   | `None`  | acquisition -> availability delay (ms); None: ``latency_ms``  |
+    | `xray_noise_mm`   | `0.3`   | std of the X-ray target localisation noise (mm)              |
+    | `initial_xrays`   | `6`     | X-rays taken before the episode (reset info)                 |
+    | `xray_memory`     | `4`     | X-rays in the observation                                    |
+    | `max_speed_mm_s`  | `200.0` | robot speed limit per axis (mm/s); None: unlimited           |
+    | `action_scale_mm` | `20.0`  | mm per action unit                                           |
+    | `max_error_mm`    | `50.0`  | the error at which the reward is clipped (mm)                |
+    | `episode_s`       | `60.0`  | episode length (s)                                           |
+    | `breathing`       | `None`  | a fixed BreathingModel; None: one drawn per episode           |
+    | `correlation`     | `None`  | a fixed CorrelationModel; None: one drawn per episode         |
+    | `render_mode`     | `None`  | None or `"rgb_array"`                                        |
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 26}  # noqa: RUF012 (gymnasium convention)
+
+    #: mm per observation unit of the surrogate
+    surrogate_scale_mm = 10.0
+
+    def __init__(
+        self,
+        axes: int = 1,
+        surrogate_axes: int = 1,
+        latency_ms: float = 115.0,
+        sample_rate_hz: float = 26.0,
+        noise_mm: float = 0.2,
+        history: int = 16,
+        xray_interval_s: float = 3.0,
+        xray_delay_ms: float | None = None,
+        xray_noise_mm: float = 0.3,
+        initial_xrays: int = 6,
+        xray_memory: int = 4,
+        max_speed_mm_s: float | None = 200.0,
+        action_scale_mm: float = 20.0,
+        max_error_mm: float = 50.0,
+        episode_s: float = 60.0,
+        breathing: BreathingModel | None = None,
+        correlation: CorrelationModel | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        self.params = p = TrackingParams.pick(locals())
+        self.xray = x = XRayParams(
+            interval_s=xray_interval_s,
+            delay_ms=xray_delay_ms,
+            noise_mm=xray_noise_mm,
+            initial=initial_xrays,
+            memory=xray_memory,
+            surrogate_axes=surrogate_axes,
+        )
+        self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
+        self.breathing = breathing
+        self.correlation = correlation
+        self.sample_rate_hz = float(p.sample_rate_hz)
+        self.latency_steps = p.latency_steps
+        self.scale_mm = p.scale_mm
+        delay = latency_ms if x.delay_ms is None else x.delay_ms
+        self.xray_delay_steps = round(delay * 1e-3 * p.sample_rate_hz)
+        self._interval = max(1, round(x.interval_s * p.sample_rate_hz))
+        self.metadata = {**self.metadata, "render_fps": self.sample_rate_hz}
+        ds = x.surrogate_axes
+        self._obs_dim = (p.history + 1) * ds + x.memory * (p.axes + ds) + 1 + p.axes
+        self.action_space = spaces.Box(-1.0, 1.0, (p.axes,), np.float32)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (self._obs_dim,), np.float32)
+        self.reference_mm = np.zeros(p.axes)
+        self.surrogate_reference_mm = np.zeros(ds)
+        self._n = 0
+        self._i = 0
+        self._episode: dict[str, Any] = {}
+
+    # -- episode generation -------------------------------------------------------------
+    def _draw_episode(self) -> None:
+        p, x, rng = self.params, self.xray, self.np_random
+        d, ds, iv, dl = p.axes, x.surrogate_axes, self._interval, self.xray_delay_steps
+        n = p.n_steps
+        # samples before decision 0: the initial X-rays (gaps <= 1.3 intervals), the delays
+        pre = math.ceil((x.initial + 1) * 1.3 * iv) + p.history + p.latency_steps + dl + 2
+        total = pre + n + 1
+        t = (np.arange(total) - pre) * p.dt_s
+        bm = self.breathing if self.breathing is not None else BreathingModel.draw(rng)
+        cm = self.correlation if self.correlation is not None else CorrelationModel.draw(rng)
+        pattern = bm.pattern(p.episode_s, rng, margin_s=pre * p.dt_s + 1.0 + abs(cm.phase_shift_s))
+        y = bm.positions(pattern, t, d)
+        s = cm.surrogate(bm, pattern, t, ds) + p.noise_mm * rng.standard_normal((total, ds))
+        # X-ray acquisitions: jittered gaps; the `initial` first ones arrive by decision 0
+        gaps = np.maximum(1, np.round(iv * rng.uniform(0.7, 1.3, x.initial + n // iv + 2)))
+        last_initial = pre - dl - int(rng.integers(iv))
+        before = last_initial - np.concatenate([[0], np.cumsum(gaps[: x.initial - 1])])[::-1]
+        after = last_initial + np.cumsum(gaps[x.initial - 1 :])
+        acq = np.concatenate([before, after]).astype(np.intp)
+        acq = acq[acq + dl <= pre + n]
+        xr = y[acq] + x.noise_mm * rng.standard_normal((acq.size, d))
+        xs = s[acq]
+        arrival = acq + dl - pre  # the decision at which each X-ray is available
+        m = x.initial
+        self.reference_mm = xr[:m].mean(axis=0)
+        self.surrogate_reference_mm = xs[:m].mean(axis=0)
+        scale, s_scale = p.scale_mm, self.surrogate_scale_mm
+        dec = np.arange(n + 1)
+        newest_idx = np.searchsorted(arrival, dec, side="right") - 1  # newest X-ray per decision
+        # observation table (the beam entries are written per step)
+        lat, h = p.latency_steps, p.history
+        win = np.lib.stride_tricks.sliding_window_view(s, h + 1, axis=0)  # (., ds, h+1)
+        sur = win[pre - lat - h + dec].transpose(0, 2, 1)  # (n+1, h+1, ds)
+        mem = newest_idx[:, None] - np.arange(x.memory)[None, :]  # (n+1, memory)
+        obs = np.concatenate(
+            [
+                ((sur - self.surrogate_reference_mm) / s_scale).reshape(n + 1, -1),
+                ((xr[mem] - self.reference_mm) / scale).reshape(n + 1, -1),
+                ((xs[mem] - self.surrogate_reference_mm) / s_scale).reshape(n + 1, -1),
+                ((dec - arrival[newest_idx]) / iv)[:, None],
+                np.zeros((n + 1, d)),
+            ],
+            axis=1,
+        ).astype(np.float32)
+        new = np.zeros(n + 1, dtype=bool)
+        new[arrival[arrival >= 1]] = True
+        # xray_mm / xray_surrogate_mm always hold the newest X-ray (never NaN: gymnasium's
+        # check_env compares infos with allclose, and NaN != NaN); xray_new marks arrivals
+        x_new = xr[newest_idx]
+        s_new = xs[newest_idx]
+        target = y[pre : pre + n]
+        hold = xr[newest_idx[:n]]  # no prediction: hold the newest X-ray position
+        err = target - hold
+        self._n = n
+        self._episode = {
+            "t_s": t[pre : pre + n + 1],
+            "target_mm": target,
+            "target_u": (target - self.reference_mm) / scale,
+            "surrogate_mm": s[pre - lat : pre - lat + n + 1],
+            "obs": obs,
+            "xray_new": new,
+            "xray_mm": x_new,
+            "xray_surrogate_mm": s_new,
+            "xray_age_s": ((dec - arrival[newest_idx]) * p.dt_s).tolist(),
+            "history_mm": xr[:m],
+            "history_surrogate_mm": xs[:m],
+            "nopred": np.sqrt(np.add.reduce(err * err, axis=-1)),
+            "xray_t_s": (acq - pre) * p.dt_s,
+            "xray_all_mm": xr,
+            "abs_err": np.zeros(n),
+            "beam_hist": np.zeros((n, d)),
+        }
+
+    # -- gymnasium API ---------------------------------------------------------------------
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        super().reset(seed=seed)
+        self._draw_episode()
+        self._i = 0
+        d = self.params.axes
+        self._beam = np.zeros(d)  # action units relative to the reference
+        self._zero = np.zeros(d)
+        ep = self._episode
+        self._obs_gap = ep["obs"][:, -d:]
+        self._nopred_list = ep["nopred"].tolist()
+        info = self._xray_info(0)
+        info["xray_history_mm"] = ep["history_mm"].copy()
+        info["xray_history_surrogate_mm"] = ep["history_surrogate_mm"].copy()
+        info["reference_mm"] = self.reference_mm.copy()
+        return ep["obs"][0], info
+
+    def _xray_info(self, i: int) -> dict[str, Any]:
+        ep = self._episode
+        return {
+            "surrogate_mm": ep["surrogate_mm"][i],
+            "xray_new": bool(ep["xray_new"][i]),
+            "xray_mm": ep["xray_mm"][i],
+            "xray_surrogate_mm": ep["xray_surrogate_mm"][i],
+            "xray_age_s": ep["xray_age_s"][i],
+        }
+
+    def step(
+        self, action: ArrayLike
+    ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        i = self._i
+        if i >= self._n:
+            raise RuntimeError("CorrelationEnv.step() called after the episode ended; call reset()")
+        p, ep = self.params, self._episode
+        # the command is relative to the fixed reference: "newest" = 0 in action units
+        beam, gap, error = transition(
+            self._beam, action, self._zero, ep["target_u"][i], self._zero, p
+        )
+        self._beam = beam
+        distance = math.sqrt(error.dot(error)) * p.scale_mm
+        ep["abs_err"][i] = distance
+        ep["beam_hist"][i] = beam
+        i += 1
+        self._i = i
+        self._obs_gap[i] = gap
+        info = self._xray_info(i)
+        info["target_mm"] = ep["target_mm"][i - 1]
+        info["abs_error_mm"] = distance
+        info["no_prediction_error_mm"] = self._nopred_list[i - 1]
+        rew = -distance if distance < p.max_error_mm else p.max_error_mm_neg
+        return ep["obs"][i], rew, False, i >= self._n, info
+
+    def render(self) -> NDArray[np.uint8] | None:  # type: ignore[override]
+        if self.render_mode != "rgb_array" or not self._episode:
+            return None
+        from medrob_gym.envs._tracking_render import render_series
+
+        ep, i = self._episode, self._i
+        lo = max(0, i - int(15 * self.sample_rate_hz))
+        t = ep["t_s"][lo : max(i, lo + 1)]
+        xt = ep["xray_t_s"]
+        sel = (xt >= t[0]) & (xt <= t[-1])
+        series = {
+            "internal target": ep["target_mm"][lo:i, 0],
+            "surrogate (delayed)": ep["surrogate_mm"][lo:i, 0],
+            "beam": self.reference_mm[0] + ep["beam_hist"][lo:i, 0] * self.scale_mm,
+        }
+        m = self.episode_metrics()
+        return render_series(
+            t,
+            series,
+            title=f"MedRob/Correlation-v0  RMSE={m['rmse_mm']:.2f} mm",
+            markers={"X-ray": (xt[sel], ep["xray_all_mm"][sel, 0])},
+        )
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        # pickling copies numpy views as separate arrays: rebuild the views into the tables
+        self.__dict__.update(state)
+        if self._episode:
+            self._obs_gap = self._episode["obs"][:, -self.params.axes :]
+
+    # -- contracts ---------------------------------------------------------------------
+    def prediction_to_action(self, pred_mm: ArrayLike) -> NDArray[np.float32]:
+        """The action that commands ``pred_mm`` (estimated internal target, mm); clipped."""
+        rel = (np.asarray(pred_mm, dtype=np.float64) - self.reference_mm) / self.scale_mm
+        return np.clip(rel, -1.0, 1.0).astype(np.float32).reshape(self.action_space.shape)
+
+    def action_to_prediction(self, action: ArrayLike) -> NDArray[np.float64]:
+        """The commanded position (mm) that ``action`` stands for."""
+        return self.reference_mm + np.asarray(action, dtype=np.float64) * self.scale_mm
+
+    def episode_metrics(self) -> dict[str, float]:
+        """``rmse_mm``, ``relative_rms`` (vs holding the newest X-ray), ... of the episode so far."""
+        if not self._episode:
+            return episode_metrics_from(np.zeros(0), np.zeros(0))
+        i = self._i
+        return episode_metrics_from(self._episode["abs_err"][:i], self._episode["nopred"][:i])

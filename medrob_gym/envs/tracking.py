@@ -1,0 +1,285 @@
+"""``MedRob/Tracking-v0``: keep a radiotherapy beam on a breathing target despite latency."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import ArrayLike, NDArray
+
+from medrob_gym.envs._tracking_core import (
+    TrackingParams,
+    check_render_mode,
+    episode_metrics_from,
+    load_episode_traces,
+    make_episode,
+    observation,
+    prepare_episode,
+    transition,
+    windows,
+)
+from medrob_gym.signals.breathing import BreathingModel
+
+__all__ = ["TrackingEnv"]
+
+_AXIS_NAMES = ("SI", "AP", "LR")
+
+
+class TrackingEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
+    """
+    ## Description
+
+    A CyberKnife-style robot carries the treatment beam and must keep it on a tumour that
+    moves with breathing. It sees the target only through measurements that are ``latency_ms``
+    old by the time its command is executed (CyberKnife Synchrony: about 115 ms), so it has to
+    *predict* the target one latency ahead. Each step is one sample period. The action reads
+    as that prediction, so any motion predictor can act as a policy
+    (:meth:`prediction_to_action`), and RL agents learn the same thing.
+
+    The target is synthetic breathing (the Lujan model with cycle-to-cycle variability, drift
+    and irregular breaths, :mod:`medrob_gym.signals.breathing`) or real recordings
+    (``dataset="extmarker"`` or your own files, resampled to ``sample_rate_hz``). Each episode
+    is a window of one trace: a trace and a start offset are drawn per episode. Synthetic
+    traces are ``synthetic_patients`` (64) ten-minute recordings of patients with period ~
+    U(3, 6) s and SI amplitude ~ U(5, 25) mm, synthesised once (seed 0) and cached, so that a
+    reset costs little; ``synthetic_patients=None`` synthesises a fresh pattern each episode
+    instead. Measurements add Gaussian noise ``noise_mm``.
+
+    Timing (``L = latency_steps``; ``y`` target, ``m = y + noise`` measurements, ``b`` beam):
+    the decision of step ``k`` sees ``m[k-L-history .. k-L]`` (newest: ``m[k-L]``,
+    ``info["measurement_mm"]``), its command moves the beam to ``b[k]`` and the reward compares
+    ``b[k]`` with ``y[k]``: the command acts one latency after its newest measurement. An
+    oracle commanding ``y[k]`` gets reward 0; at ``latency_ms=0`` and ``noise_mm=0`` holding the
+    newest measurement is exact.
+
+    ## Action Space
+
+    ``Box(-1, 1, (axes,), float32)``: the predicted target position one latency ahead, as an
+    offset from the newest measurement in units of ``scale_mm``:
+    ``command_mm = measurement_mm + action * scale_mm``. ``scale_mm`` = ``action_scale_mm``
+    or, by default, ``max(10 mm, latency * 80 mm/s)`` (10 mm at the defaults). Actions are not
+    clipped by ``step``; :meth:`prediction_to_action` clips to the box. The beam moves towards
+    the command by at most ``max_speed_mm_s / sample_rate_hz`` per axis and step.
+
+    | Num | Action                                   | Min | Max | Unit         |
+    |-----|------------------------------------------|-----|-----|--------------|
+    | j   | predicted target - newest measurement, axis j (SI, AP, LR) | -1 | 1 | scale_mm |
+
+    ## Observation Space
+
+    ``Box(-10, 10, ((history + 1) * axes,), float32)``, all in units of ``scale_mm``
+    (clipped to ±10, i.e. ±100 mm at the defaults), relative to the newest measurement
+    ``m[k-L]`` (so the observation is translation invariant and well scaled for RL):
+
+    | Num                  | Observation                                  | Unit     |
+    |----------------------|----------------------------------------------|----------|
+    | (i, j), i < history  | ``m[k-L-history+i] - m[k-L]`` on axis j (oldest first) | scale_mm |
+    | (history, j)         | robot (beam) position ``b[k-1] - m[k-L]`` on axis j   | scale_mm |
+
+    Flattened row-major: index ``i * axes + j``.
+
+    ## Rewards
+
+    ``reward = -min(|y[k] - b[k]|, max_error_mm)`` (Euclidean error in mm), so it lies in
+    ``[-max_error_mm, 0]`` = ``[-50, 0]`` at the defaults; 0 means the beam is on the target.
+    ``info`` holds the error terms: ``target_mm``, ``beam_mm``, ``error_mm`` (target - beam,
+    ``(axes,)``), ``abs_error_mm``, ``no_prediction_error_mm`` (the error of holding the
+    newest measurement on this step) and ``measurement_mm`` (the newest measurement for the
+    *next* decision; at reset: for the first). :meth:`episode_metrics` gives ``rmse_mm``,
+    ``relative_rms`` (RMS error / RMS error of no prediction on the same steps), ...
+
+    ## Starting State
+
+    The beam starts at the newest measurement; the first decision already has ``history``
+    older measurements. Synthetic breathing starts at a random point of a cycle.
+
+    ## Episode End
+
+    No termination. Truncation after ``episode_s`` seconds (``round(episode_s *
+    sample_rate_hz)`` steps, 1560 at the defaults), or earlier when a real trace ends (the
+    env truncates itself; the registration adds no TimeLimit).
+
+    ## Arguments
+
+    ```python
+    gym.make("MedRob/Tracking-v0", dataset="extmarker", axes=3, latency_ms=200.0)
+    ```
+
+    | argument         | default       | meaning                                                    |
+    |------------------|---------------|------------------------------------------------------------|
+    | `dataset`        | `"synthetic"` | `"synthetic"`, `"extmarker"`, or path(s) to trace files/folders |
+    | `axes`           | `1`           | 1: SI (traces: projected on their principal axis); 3: SI, AP, LR (traces: x, y, z minus mean) |
+    | `latency_ms`     | `115.0`       | system latency (ms), rounded to whole samples              |
+    | `sample_rate_hz` | `26.0`        | measurement and control rate (Hz), one step per sample     |
+    | `noise_mm`       | `0.2`         | std of the Gaussian measurement noise (mm)                 |
+    | `history`        | `16`          | number of older measurements in the observation            |
+    | `max_speed_mm_s` | `200.0`       | robot speed limit per axis (mm/s); None: unlimited         |
+    | `action_scale_mm`| `None`        | mm per action unit; None: max(10, latency_s * 80)          |
+    | `max_error_mm`   | `50.0`        | the error at which the reward is clipped (mm)              |
+    | `episode_s`      | `60.0`        | episode length (s)                                         |
+    | `breathing`      | `None`        | a fixed BreathingModel; None: one drawn per patient/episode |
+    | `synthetic_patients` | `64`      | synthetic: episodes are windows of this many 10-min patients; None: a fresh pattern each episode |
+    | `render_mode`    | `None`        | None or `"rgb_array"` (target, measurements, beam over time) |
+
+    Also available on the unwrapped env: ``sample_rate_hz``, ``latency_steps``, ``scale_mm``,
+    ``params`` (:class:`~medrob_gym.envs._tracking_core.TrackingParams`).
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 26}  # noqa: RUF012 (gymnasium convention)
+
+    def __init__(
+        self,
+        dataset: str | Path | Sequence[str | Path] = "synthetic",
+        axes: int = 1,
+        latency_ms: float = 115.0,
+        sample_rate_hz: float = 26.0,
+        noise_mm: float = 0.2,
+        history: int = 16,
+        max_speed_mm_s: float | None = 200.0,
+        action_scale_mm: float | None = None,
+        max_error_mm: float = 50.0,
+        episode_s: float = 60.0,
+        breathing: BreathingModel | None = None,
+        synthetic_patients: int | None = 64,
+        render_mode: str | None = None,
+    ) -> None:
+        self.params = TrackingParams.pick(locals())
+        self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
+        self.dataset = dataset
+        self.breathing = breathing
+        self._traces = load_episode_traces(
+            dataset, self.params, synthetic_patients_n=synthetic_patients, breathing=breathing
+        )
+        p = self.params
+        self.sample_rate_hz = float(p.sample_rate_hz)
+        self.latency_steps = p.latency_steps
+        self.scale_mm = p.scale_mm
+        self.metadata = {**self.metadata, "render_fps": self.sample_rate_hz}
+        self.action_space = spaces.Box(-1.0, 1.0, (p.axes,), np.float32)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (p.obs_dim,), np.float32)
+        self._n = 0
+        self._i = 0
+        self._kd = p.history * p.axes
+        self._record = render_mode == "rgb_array"  # keep the beam history only for rendering
+        self._empty()
+
+    def _empty(self) -> None:
+        d = self.params.axes
+        self._target_mm = np.zeros((1, d))
+        self._newest_mm = np.zeros((2, d))
+        self._target_u = np.zeros((1, d))
+        self._newest_u = np.zeros((2, d))
+        self._nopred = np.zeros(1)
+        self._nopred_list: list[float] = [0.0]
+        self._abs_err = np.zeros(1)
+        self._beam_hist = np.zeros((1, d))
+        self._beam = np.zeros(d)
+        self._obs = np.zeros((2, self.params.obs_dim), np.float32)
+        self._obs_gap = self._obs[:, self._kd :]
+
+    # -- gymnasium API ---------------------------------------------------------------------
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        super().reset(seed=seed)
+        p = self.params
+        ep = prepare_episode(*make_episode(p, self._traces, self.np_random, self.breathing), p)
+        # the whole episode is precomputed: a step only indexes these arrays
+        self._n = n = ep.n
+        self._i = 0
+        self._target_mm, self._target_u = ep.target_mm, ep.target_u
+        self._newest_mm, self._newest_u = ep.newest_mm, ep.newest_u
+        self._nopred = ep.no_prediction_mm
+        self._nopred_list = self._nopred.tolist()
+        win = windows(ep.measured_f32, p)[: n + 1]
+        self._obs = observation(win, np.zeros((n + 1, p.axes)), p)  # gaps: written per step
+        self._obs_gap = self._obs[:, self._kd :]
+        self._abs_err = np.zeros(n)
+        self._beam_hist = np.zeros((n, p.axes))
+        self._beam = self._newest_u[0].copy()
+        return self._obs[0], {"measurement_mm": self._newest_mm[0]}
+
+    def step(
+        self, action: ArrayLike
+    ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        i = self._i
+        if i >= self._n:
+            raise RuntimeError("TrackingEnv.step() called after the episode ended; call reset()")
+        p = self.params
+        beam, gap, error = transition(
+            self._beam, action, self._newest_u[i], self._target_u[i], self._newest_u[i + 1], p
+        )
+        self._beam = beam
+        # the task (as _tracking_core.reward): reward = -min(|error| in mm, max_error_mm)
+        distance = math.sqrt(error.dot(error)) * p.scale_mm
+        self._abs_err[i] = distance
+        if self._record:
+            self._beam_hist[i] = beam
+        i += 1
+        self._i = i
+        self._obs_gap[i] = gap
+        info = {
+            "measurement_mm": self._newest_mm[i],
+            "target_mm": self._target_mm[i - 1],
+            "abs_error_mm": distance,
+            "no_prediction_error_mm": self._nopred_list[i - 1],
+        }
+        rew = -distance if distance < p.max_error_mm else p.max_error_mm_neg
+        return self._obs[i], rew, False, i >= self._n, info
+
+    @property
+    def beam_mm(self) -> NDArray[np.float64]:
+        """The beam (robot) position now, mm ``(axes,)``."""
+        return self._beam * self.params.scale_mm
+
+    def render(self) -> NDArray[np.uint8] | None:  # type: ignore[override]
+        if self.render_mode != "rgb_array":
+            return None
+        from medrob_gym.envs._tracking_render import render_series
+
+        i, dt = self._i, 1.0 / self.sample_rate_hz
+        lo = max(0, i - int(10 * self.sample_rate_hz))  # the last 10 s
+        t = np.arange(lo, max(i, lo + 1)) * dt
+        ax = _AXIS_NAMES[0]
+        series = {
+            f"target {ax}": self._target_mm[lo:i, 0],
+            f"measured {ax} (delayed {self.latency_steps * dt * 1e3:.0f} ms)": self._newest_mm[
+                lo:i, 0
+            ],
+            f"beam {ax}": self._beam_hist[lo:i, 0] * self.scale_mm,
+        }
+        m = self.episode_metrics()
+        title = f"MedRob/Tracking-v0  t={i * dt:.1f} s  RMSE={m['rmse_mm']:.2f} mm"
+        return render_series(t, series, title=title)
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        # pickling copies numpy views as separate arrays: rebuild the views into the tables
+        self.__dict__.update(state)
+        self._obs_gap = self._obs[:, self._kd :]
+
+    # -- contracts ---------------------------------------------------------------------
+    def prediction_to_action(self, pred_mm: ArrayLike) -> NDArray[np.float32]:
+        """The action that commands ``pred_mm`` (predicted target one latency ahead, mm).
+
+        Uses the newest measurement of the current decision; clipped to the action box.
+        """
+        rel = (np.asarray(pred_mm, dtype=np.float64) - self._newest_mm[self._i]) / self.scale_mm
+        return np.clip(rel, -1.0, 1.0).astype(np.float32).reshape(self.action_space.shape)
+
+    def action_to_prediction(self, action: ArrayLike) -> NDArray[np.float64]:
+        """The commanded position (mm) that ``action`` stands for at the current decision."""
+        return self._newest_mm[self._i] + np.asarray(action, dtype=np.float64) * self.scale_mm
+
+    def episode_metrics(self) -> dict[str, float]:
+        """``rmse_mm``, ``relative_rms``, ``no_prediction_rmse_mm``, ``mean/max/p95_abs_error_mm``,
+        ``steps`` of the episode so far (reset clears them)."""
+        return episode_metrics_from(self._abs_err[: self._i], self._nopred[: self._i])

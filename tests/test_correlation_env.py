@@ -1,0 +1,132 @@
+"""MedRob/Correlation-v0: checks, X-ray schedule and info contracts, oracle, a linear model."""
+
+from __future__ import annotations
+
+import pickle
+import warnings
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+import medrob_gym  # noqa: F401
+from medrob_gym.envs.correlation import CorrelationEnv
+from medrob_gym.errors import InvalidArgumentError
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [{}, {"axes": 3, "surrogate_axes": 3}, {"xray_interval_s": 1.0, "xray_delay_ms": 400.0}],
+    ids=["default", "3d", "fast-xray"],
+)
+def test_check_env_on_correlation(kwargs: dict[str, Any]) -> None:
+    env = gym.make("MedRob/Correlation-v0", **kwargs)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*infinity.*")
+        check_env(env.unwrapped, skip_render_check=True)
+        sb3_check_env(env.unwrapped, warn=False)
+
+
+def _run(env: gym.Env[Any, Any], policy: Any, seed: int) -> list[dict[str, Any]]:
+    _, info = env.reset(seed=seed)
+    infos = [info]
+    truncated = False
+    while not truncated:
+        _, _, _, truncated, info = env.step(policy(info))
+        infos.append(info)
+    return infos
+
+
+def test_xray_schedule_and_info_contract() -> None:
+    env = gym.make("MedRob/Correlation-v0", xray_interval_s=3.0, noise_mm=0.0)
+    u = env.unwrapped
+    assert u.latency_steps == 3 and u.xray_delay_steps == 3
+    zero = np.zeros(1, np.float32)
+    infos = _run(env, lambda info: zero, seed=0)
+    first = infos[0]
+    assert first["xray_history_mm"].shape == (6, 1)
+    assert first["xray_history_surrogate_mm"].shape == (6, 1)
+    np.testing.assert_allclose(first["reference_mm"], first["xray_history_mm"].mean(axis=0))
+    assert not first["xray_new"]
+    arrivals = [k for k, info in enumerate(infos) if info["xray_new"]]
+    gaps = np.diff(arrivals) / u.sample_rate_hz
+    assert 18 <= len(arrivals) <= 23  # ~60 s / 3 s
+    assert gaps.min() >= 0.7 * 3.0 - 0.05 and gaps.max() <= 1.3 * 3.0 + 0.05
+    # with equal delays, the surrogate at the X-ray's acquisition is the newest surrogate
+    for k in arrivals:
+        np.testing.assert_array_equal(infos[k]["xray_surrogate_mm"], infos[k]["surrogate_mm"])
+    # between arrivals the newest X-ray is repeated (never NaN)
+    for k in range(arrivals[0], arrivals[1]):
+        np.testing.assert_array_equal(infos[k]["xray_mm"], infos[arrivals[0]]["xray_mm"])
+    assert all(np.all(np.isfinite(i["xray_mm"])) for i in infos)
+    # the X-ray shows the internal target at its acquisition (latency) time, +- noise 0.3 mm
+    for k in arrivals[:5]:
+        assert abs(infos[k]["xray_mm"][0] - infos[k - 3 + 1]["target_mm"][0]) < 1.5
+
+
+def test_oracle_gets_reward_zero_and_hold_has_relative_rms_one() -> None:
+    env = gym.make("MedRob/Correlation-v0", max_speed_mm_s=None)  # beam starts at the reference
+    u = env.unwrapped
+
+    def oracle(info: dict[str, Any]) -> np.ndarray:
+        return (u._episode["target_mm"][u._i] - u.reference_mm) / u.scale_mm
+
+    _run(env, oracle, seed=1)
+    assert u.episode_metrics()["rmse_mm"] < 1e-9
+
+    def hold(info: dict[str, Any]) -> np.ndarray:
+        return u.prediction_to_action(info["xray_mm"])
+
+    _run(env, hold, seed=1)
+    assert u.episode_metrics()["relative_rms"] == pytest.approx(1.0, abs=1e-5)
+
+
+def test_a_linear_correlation_model_beats_holding_the_xray() -> None:
+    env = gym.make("MedRob/Correlation-v0")
+    u = env.unwrapped
+    for seed in range(3):
+        _, info = env.reset(seed=seed)
+        xs = list(info["xray_history_surrogate_mm"][:, 0])
+        ys = list(info["xray_history_mm"][:, 0])
+        truncated = False
+        while not truncated:
+            coef = np.polyfit(xs[-8:], ys[-8:], 1)
+            pred = np.polyval(coef, info["surrogate_mm"][0])
+            _, _, _, truncated, info = env.step(u.prediction_to_action([pred]))
+            if info["xray_new"]:
+                xs.append(info["xray_surrogate_mm"][0])
+                ys.append(info["xray_mm"][0])
+        assert u.episode_metrics()["relative_rms"] < 0.6
+
+
+def test_same_seed_same_episode_and_pickling() -> None:
+    a = _run(gym.make("MedRob/Correlation-v0"), lambda i: np.zeros(1, np.float32), seed=3)
+    b = _run(gym.make("MedRob/Correlation-v0"), lambda i: np.zeros(1, np.float32), seed=3)
+    c = _run(gym.make("MedRob/Correlation-v0"), lambda i: np.zeros(1, np.float32), seed=4)
+    np.testing.assert_array_equal([i["surrogate_mm"] for i in a], [i["surrogate_mm"] for i in b])
+    assert not np.allclose(a[0]["surrogate_mm"], c[0]["surrogate_mm"])
+    env = gym.make("MedRob/Correlation-v0")
+    env.reset(seed=5)
+    env.step(np.zeros(1, np.float32))
+    clone = pickle.loads(pickle.dumps(env))
+    for _ in range(30):
+        o1, r1, *_ = env.step(np.full(1, 0.1, np.float32))
+        o2, r2, *_ = clone.step(np.full(1, 0.1, np.float32))
+        np.testing.assert_array_equal(o1, o2)
+        assert r1 == r2
+
+
+def test_render_and_bad_arguments() -> None:
+    env = gym.make("MedRob/Correlation-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    for _ in range(100):
+        env.step(env.action_space.sample())
+    frame = env.render()
+    assert frame.shape[2] == 3 and frame.dtype == np.uint8
+    with pytest.raises(InvalidArgumentError, match="xray_memory"):
+        CorrelationEnv(xray_memory=10, initial_xrays=4)
+    with pytest.raises(InvalidArgumentError, match="xray_interval_s"):
+        CorrelationEnv(xray_interval_s=0.0)

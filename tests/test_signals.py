@@ -1,0 +1,208 @@
+"""Synthetic breathing, internal/external pairs, resampling and projections."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from medrob_gym.errors import InvalidArgumentError
+from medrob_gym.signals import (
+    BreathingModel,
+    CorrelationModel,
+    Trace,
+    internal_external_pair,
+    principal_axis,
+    project_1d,
+    resample,
+    synthetic_trace,
+)
+
+REGULAR = BreathingModel(period_cv=0.0, amplitude_cv=0.0, drift_mm_per_min=0.0, irregular_prob=0.0)
+
+
+def test_regular_breathing_is_the_lujan_closed_form() -> None:
+    rng = np.random.default_rng(3)
+    pattern = REGULAR.pattern(30.0, rng)
+    t = np.linspace(0.0, 30.0, 2001)
+    z = REGULAR.positions(pattern, t)[:, 0]
+    # theta(t) = -pi/2 + pi (t - t0) / tau  =>  z = z0 - b cos^2n(pi t / tau - phi)
+    tau, b, n = REGULAR.period_s, REGULAR.amplitude_mm, REGULAR.n
+    phi = np.pi * pattern.phase_t_s[0] / tau + np.pi / 2
+    expected = REGULAR.baseline_mm - b * np.cos(np.pi * t / tau - phi) ** (2 * n)
+    np.testing.assert_allclose(z, expected, atol=1e-9)
+    assert z.max() == pytest.approx(0.0, abs=1e-6)  # exhale rest z0
+    assert z.min() == pytest.approx(-b, abs=0.05)  # end-inhale z0 - b
+
+
+def test_same_seed_same_trace_different_seed_differs() -> None:
+    a = synthetic_trace(60.0, 26.0, seed=5, noise_mm=0.2, axes=3)
+    b = synthetic_trace(60.0, 26.0, seed=5, noise_mm=0.2, axes=3)
+    c = synthetic_trace(60.0, 26.0, seed=6, noise_mm=0.2, axes=3)
+    np.testing.assert_array_equal(a.position_mm, b.position_mm)
+    assert not np.allclose(a.position_mm, c.position_mm)
+
+
+def test_variability_changes_cycle_lengths() -> None:
+    model = dataclasses.replace(REGULAR, period_cv=0.15)
+    pattern = model.pattern(300.0, np.random.default_rng(0))
+    ends = pattern.phase_t_s[3::3]  # exhale-rest knots: one per cycle
+    periods = np.diff(ends)
+    cv = periods.std() / periods.mean()
+    assert 0.08 < cv < 0.25
+    assert periods.mean() == pytest.approx(model.period_s, rel=0.1)
+
+
+def test_irregular_breaths_appear_with_the_given_probability() -> None:
+    model = dataclasses.replace(REGULAR, irregular_prob=1.0)
+    pattern = model.pattern(600.0, np.random.default_rng(1))
+    n_cycles = pattern.amp_scale.size // 2
+    deep = np.sum(pattern.amp_scale[::2] >= 1.5)
+    holds = np.sum(np.diff(pattern.phase_t_s[1:].reshape(-1, 3)[:, :2], axis=1) > 1.9)
+    coughs = pattern.cough_t_s.size
+    assert deep + holds + coughs == n_cycles
+    for count in (deep, holds, coughs):
+        assert count > n_cycles / 6
+
+
+def test_breath_hold_keeps_the_position() -> None:
+    model = dataclasses.replace(REGULAR, irregular_prob=1.0)
+    pattern = model.pattern(300.0, np.random.default_rng(1))
+    knots = pattern.phase_t_s[1:].reshape(-1, 3)
+    k = int(np.argmax(knots[:, 1] - knots[:, 0] > 1.9))
+    t = np.linspace(knots[k, 0], knots[k, 1], 50)
+    z = model.positions(pattern, t)[:, 0]
+    assert np.ptp(z) < 1e-9
+
+
+def test_signal_is_continuous_and_slow() -> None:
+    model = dataclasses.replace(BreathingModel(), irregular_prob=0.3, amplitude_mm=25.0)
+    tr = model.sample(300.0, 100.0, np.random.default_rng(2), axes=3)
+    speed = np.abs(np.diff(tr.position_mm, axis=0)).max() * 100.0
+    assert speed < 150.0  # mm/s: below the default robot speed limit of 200 mm/s
+
+
+def test_noise_has_the_requested_std() -> None:
+    rng = np.random.default_rng(4)
+    clean = REGULAR.sample(200.0, 26.0, np.random.default_rng(4))
+    noisy = REGULAR.sample(200.0, 26.0, rng, noise_mm=0.3)
+    assert np.std(noisy.position_mm - clean.position_mm) == pytest.approx(0.3, rel=0.1)
+
+
+def test_three_axes_have_their_gains_and_lags() -> None:
+    tr = REGULAR.sample(120.0, 50.0, np.random.default_rng(0), axes=3)
+    ptp = np.ptp(tr.position_mm, axis=0)
+    np.testing.assert_allclose(ptp / ptp[0], REGULAR.axis_gains, rtol=0.05)
+    # the AP axis lags SI by axis_lags_s[1]: cross-correlation peak
+    si, ap = (tr.position_mm[:, j] - tr.position_mm[:, j].mean() for j in (0, 1))
+    lags = np.arange(-50, 51)
+    cc = [np.dot(si[50:-50], np.roll(ap, -k)[50:-50]) for k in lags]
+    assert lags[int(np.argmax(cc))] / 50.0 == pytest.approx(REGULAR.axis_lags_s[1], abs=0.03)
+
+
+def test_draw_stays_in_the_literature_ranges() -> None:
+    rng = np.random.default_rng(0)
+    models = [BreathingModel.draw(rng) for _ in range(200)]
+    assert all(3.0 <= m.period_s <= 6.0 for m in models)
+    assert all(5.0 <= m.amplitude_mm <= 25.0 for m in models)
+
+
+def test_invalid_model_parameters_raise() -> None:
+    with pytest.raises(InvalidArgumentError, match="period_s"):
+        BreathingModel(period_s=-1.0)
+    with pytest.raises(InvalidArgumentError, match="axes"):
+        synthetic_trace(axes=2)
+
+
+def test_pair_phase_shift_is_recovered() -> None:
+    cm = CorrelationModel(phase_shift_s=0.4, hysteresis_mm=0.0, gain_drift_per_min=0.0)
+    internal, external = internal_external_pair(
+        120.0, 50.0, seed=1, breathing=REGULAR, correlation=cm
+    )
+    y = -(internal.position_mm[:, 0] - internal.position_mm[:, 0].mean())
+    s = external.position_mm[:, 0] - external.position_mm[:, 0].mean()
+    lags = np.arange(0, 60)
+    cc = [np.dot(y[60:-60], np.roll(s, k)[60:-60]) for k in lags]
+    assert lags[int(np.argmax(cc))] / 50.0 == pytest.approx(0.4, abs=0.03)
+
+
+def test_pair_hysteresis_separates_inhale_and_exhale() -> None:
+    def loop_gap(h: float) -> float:
+        cm = CorrelationModel(phase_shift_s=0.0, hysteresis_mm=h, gain_drift_per_min=0.0)
+        cm = dataclasses.replace(cm, offset_drift_mm_per_min=0.0)
+        internal, external = internal_external_pair(
+            40.0, 50.0, seed=2, breathing=REGULAR, correlation=cm
+        )
+        y, s = internal.position_mm[:, 0], external.position_mm[:, 0]
+        inhale = np.gradient(y) < 0  # the internal target moves to -b on inhale
+        mid = np.abs(y + REGULAR.amplitude_mm / 2) < 1.0
+        return float(abs(s[mid & inhale].mean() - s[mid & ~inhale].mean()))
+
+    assert loop_gap(0.0) < 0.05
+    assert loop_gap(2.0) > 1.0
+
+
+def test_pair_relation_drifts() -> None:
+    cm = CorrelationModel(gain_drift_per_min=0.2, hysteresis_mm=0.0, phase_shift_s=0.0)
+    internal, external = internal_external_pair(
+        600.0, 10.0, seed=0, breathing=REGULAR, correlation=cm
+    )
+    y, s = internal.position_mm[:, 0], external.position_mm[:, 0]
+    first, last = slice(0, 600), slice(-600, None)
+    gain_first = np.polyfit(y[first], s[first], 1)[0]
+    gain_last = np.polyfit(y[last], s[last], 1)[0]
+    assert abs(gain_last) > 1.5 * abs(gain_first)
+
+
+def _trace(t: np.ndarray, p: np.ndarray) -> Trace:
+    return Trace("t", t, p, 1.0 / float(np.median(np.diff(t))), "test")
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    rate=st.floats(1.0, 100.0),
+    slope=st.floats(-50.0, 50.0),
+    jitter=st.floats(0.0, 0.4),
+)
+def test_resample_linear_is_exact_on_lines(rate: float, slope: float, jitter: float) -> None:
+    rng = np.random.default_rng(0)
+    t = np.cumsum(0.1 * (1.0 + jitter * rng.uniform(-1, 1, 80)))
+    tr = _trace(t, (2.0 + slope * t)[:, None])
+    r = resample(tr, rate)
+    assert r.is_uniform and r.sample_rate_hz == rate
+    assert r.t_s[0] == t[0] and r.t_s[-1] <= t[-1] + 1e-12
+    np.testing.assert_allclose(r.position_mm[:, 0], 2.0 + slope * r.t_s, atol=1e-9)
+
+
+def test_resample_cubic_follows_a_sine() -> None:
+    t = np.cumsum(np.full(200, 0.1))
+    tr = _trace(t, np.sin(t)[:, None])
+    r = resample(tr, 26.0, method="cubic")
+    np.testing.assert_allclose(r.position_mm[:, 0], np.sin(r.t_s), atol=1e-4)
+
+
+def test_principal_axis_and_projection() -> None:
+    t = np.arange(500) * 0.1
+    direction = np.array([0.6, 0.0, 0.8])
+    p = np.outer(5 * np.sin(t), direction) + 0.01 * np.random.default_rng(0).normal(size=(500, 3))
+    tr = _trace(t, p + np.array([-490.0, 4.0, 64.0]))
+    np.testing.assert_allclose(principal_axis(tr), direction, atol=1e-3)
+    one = project_1d(tr)
+    assert one.n_axes == 1
+    np.testing.assert_allclose(
+        one.position_mm[:, 0], 5 * np.sin(t) - 5 * np.sin(t).mean(), atol=0.05
+    )
+
+
+def test_trace_validates_its_arrays() -> None:
+    with pytest.raises(InvalidArgumentError, match="increasing"):
+        Trace("x", np.array([0.0, 1.0, 1.0]), np.zeros((3, 1)), 1.0)
+    with pytest.raises(InvalidArgumentError, match="samples"):
+        Trace("x", np.array([0.0, 1.0]), np.zeros((3, 1)), 1.0)
+    tr = Trace("x", np.array([0.0, 1.0]), np.zeros(2), 1.0)
+    assert tr.position_mm.shape == (2, 1)
+    with pytest.raises(ValueError):
+        tr.position_mm[0, 0] = 1.0  # read-only
