@@ -1,0 +1,108 @@
+"""Motion predictors as policies for ``MedRob/Tracking-v0``.
+
+The agent sees only what a real tracking system sees: the newest (delayed) measurement
+``info["measurement_mm"]`` and, at the first decision of an episode, the older measurements in
+the observation. It feeds them to an online predictor with ``horizon = latency_steps`` and
+commands the prediction through ``env.unwrapped.prediction_to_action``::
+
+    agent = make_agent("MedRob/Tracking-v0", "fast-lane")
+
+Registered: ``none`` (reference), ``mulin``, ``lms``, ``nlms``, ``rls``, ``kalman``, ``svr``,
+``fast-lane`` — each with the default hyperparameters of :mod:`medrob_gym.predictors`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from baselines.agent import Agent
+from baselines.registry import register_agent
+from medrob_gym.predictors import PREDICTORS, Predictor, make_predictor
+
+__all__ = ["PredictorAgent"]
+
+ENV_ID = "MedRob/Tracking-v0"
+
+
+class PredictorAgent(Agent):
+    """Commands the prediction, one latency ahead, of an online predictor.
+
+    Parameters
+    ----------
+    predictor:
+        A name of :data:`medrob_gym.predictors.PREDICTORS`.
+    warm_start:
+        Feed the older measurements of the first observation to the predictor before the
+        first decision (they are measurements, so a real system has them too).
+    **params:
+        Hyperparameters of the predictor.
+    """
+
+    def __init__(self, predictor: str = "nlms", warm_start: bool = True, **params: Any) -> None:
+        self.predictor = predictor
+        self.warm_start = warm_start
+        self.params = params
+        self._env: Any = None
+        self._pred: Predictor | None = None
+        self._first = True
+
+    def reset(self, env: gym.Env[Any, Any], *, seed: int | None = None) -> None:
+        u: Any = env.unwrapped
+        self._env = u
+        self._latency = int(u.latency_steps)
+        self._pred = make_predictor(
+            self.predictor, max(1, self._latency), float(u.sample_rate_hz), **self.params
+        )
+        self._first = True
+
+    def _history(self, observation: Any, newest: np.ndarray) -> np.ndarray:
+        """The older measurements (mm, oldest first) encoded in the first observation."""
+        u = self._env
+        obs = np.asarray(observation, dtype=np.float64).ravel()
+        d = newest.shape[0]
+        n_hist = int(getattr(getattr(u, "params", None), "history", 0) or 0)
+        if n_hist <= 0 or obs.size < (n_hist + 1) * d:
+            return np.zeros((0, d))
+        rel = obs[: n_hist * d].reshape(n_hist, d)
+        if np.any(np.abs(rel) >= 10.0):  # clipped observation: not a faithful measurement
+            return np.zeros((0, d))
+        return np.asarray(newest + rel * float(u.scale_mm))
+
+    def act(self, observation: Any, info: dict[str, Any]) -> np.ndarray:
+        if self._pred is None:
+            raise RuntimeError("PredictorAgent.act called before reset(env)")
+        y = np.asarray(info["measurement_mm"], dtype=np.float64)
+        if self._first:
+            self._first = False
+            if self.warm_start:
+                for old in self._history(observation, y):
+                    self._pred.update(old)
+        pred = self._pred.update(y)
+        if self._latency < 1:  # no latency: the newest measurement is the target
+            pred = y
+        return np.asarray(self._env.prediction_to_action(pred))
+
+
+_DESCRIPTIONS = {
+    "none": "no prediction: hold the newest measurement (the reference)",
+    "mulin": "MULIN (order 1, exponential smoothing), Ernst & Schweikard 2008",
+    "lms": "the lecture notes' scalar-weight LMS",
+    "nlms": "normalised LMS on the increments (8 taps)",
+    "rls": "recursive least squares on the increments",
+    "kalman": "Kalman predictor (filterpy; constant velocity model)",
+    "svr": "SVRpred: sklearn SVR on lagged increments, retrained online",
+    "fast-lane": "fast lane over nLMS and MULIN lanes (Ernst et al. 2008)",
+}
+
+for _name in PREDICTORS:
+    register_agent(
+        ENV_ID,
+        _name,
+        PredictorAgent,
+        _DESCRIPTIONS.get(_name, _name),
+        kind="reference" if _name == "none" else "classical",
+        predictor=_name,
+    )

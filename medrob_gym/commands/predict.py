@@ -1,0 +1,237 @@
+"""``medrob predict``: run the online predictors on recorded breathing traces.
+
+Example::
+
+    medrob predict --data medrob_gym/signals/data/extmarker --json results/predict.json \\
+        --plot results/predict.png
+
+The protocol (warm-up, resampling, horizon rounding) is in
+:mod:`medrob_gym.predictors.protocol` and written into the JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from medrob_gym._validation import check_positive
+from medrob_gym.errors import InvalidArgumentError
+from medrob_gym.io import atomic_path, atomic_write_json
+
+HELP = "run the online motion predictors on breathing traces (files or folders)"
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    from medrob_gym.predictors import PREDICTORS
+    from medrob_gym.predictors.protocol import DEFAULT_HORIZONS_MS, DEFAULT_WARMUP_S
+
+    parser.add_argument(
+        "--data",
+        nargs="+",
+        required=True,
+        metavar="PATH",
+        help="trace files or folders of them (ExtMarker format or time,x[,y,z] CSV)",
+    )
+    parser.add_argument(
+        "--horizon-ms",
+        nargs="+",
+        type=float,
+        default=list(DEFAULT_HORIZONS_MS),
+        metavar="H",
+        help="prediction horizons in ms, rounded to whole samples (default: 200 400 1000)",
+    )
+    parser.add_argument(
+        "--predictor",
+        nargs="+",
+        default=list(PREDICTORS),
+        metavar="NAME",
+        help=f"predictors to run (default: all: {', '.join(PREDICTORS)})",
+    )
+    parser.add_argument(
+        "--warmup-s",
+        type=float,
+        default=DEFAULT_WARMUP_S,
+        metavar="S",
+        help="seconds at the start of each trace used for learning only, not scored (default 20)",
+    )
+    parser.add_argument("--json", type=Path, metavar="FILE", help="write the results as JSON")
+    parser.add_argument("--plot", type=Path, metavar="FILE", help="write a PNG plot")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def _load(paths: list[str]) -> list[Any]:
+    from medrob_gym.errors import DataRepairWarning
+    from medrob_gym.signals import load_traces
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", DataRepairWarning)
+        traces = load_traces(paths)
+    for w in caught:
+        if issubclass(w.category, DataRepairWarning):
+            print(f"medrob predict: note: {w.message}", file=sys.stderr)
+    return traces
+
+
+def format_table(results: list[Any]) -> str:
+    """The per-run table and the mean over traces, as Markdown."""
+    lines = [
+        "| trace | predictor | horizon ms | RMSE mm | rel. RMS | max mm | p95 mm | jitter mm "
+        "| µs/sample |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in results:
+        lines.append(
+            f"| {r.trace} | {r.predictor} | {r.horizon_ms:g} | {r.rmse_mm:.3f} | "
+            f"{r.relative_rms:.3f} | {r.max_error_mm:.2f} | {r.p95_error_mm:.2f} | "
+            f"{r.jitter_mm:.3f} | {r.us_per_sample:.1f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def format_summary(results: list[Any]) -> str:
+    """Mean relative RMS (and mean µs/sample) per predictor and requested horizon."""
+    horizons = sorted({r.requested_ms for r in results})
+    by: dict[tuple[str, float], list[float]] = defaultdict(list)
+    speed: dict[str, list[float]] = defaultdict(list)
+    for r in results:
+        by[(r.predictor, r.requested_ms)].append(r.relative_rms)
+        speed[r.predictor].append(r.us_per_sample)
+    names = list(dict.fromkeys(r.predictor for r in results))
+    head = " | ".join(f"{h:g} ms" for h in horizons)
+    lines = [
+        f"| predictor | {head} | µs/sample |",
+        "|---|" + "---:|" * (len(horizons) + 1),
+    ]
+    for name in names:
+        cells = " | ".join(f"{np.mean(by[(name, h)]):.3f}" for h in horizons)
+        lines.append(f"| {name} | {cells} | {np.mean(speed[name]):.1f} |")
+    n_traces = len({r.trace for r in results})
+    return f"mean relative RMS over {n_traces} trace(s) (lower is better; none = 1):\n\n" + (
+        "\n".join(lines) + "\n"
+    )
+
+
+def plot(results: list[Any], traces: list[Any], path: Path, warmup_s: float) -> None:
+    """Truth against predictions (first trace, first horizon) and the error per predictor."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from medrob_gym.predictors.protocol import uniform
+
+    first = uniform(traces[0])
+    h0 = results[0].requested_ms
+    runs = [r for r in results if r.trace == first.name and r.requested_ms == h0]
+    Y = np.asarray(first.position_mm)
+    axis = int(np.argmax(Y.var(axis=0)))
+    fs = first.sample_rate_hz
+    start = round(float(warmup_s) * float(fs))
+    stop = min(Y.shape[0], start + int(40 * fs))
+    t = np.asarray(first.t_s) - first.t_s[0]
+    names = list(dict.fromkeys(r.predictor for r in results))
+    color = {n: f"C{i % 10}" for i, n in enumerate(names)}  # one colour per predictor
+    fig, (ax0, ax1, ax2) = plt.subplots(3, 1, figsize=(10, 10))
+    ax0.plot(t[start:stop], Y[start:stop, axis], "k", lw=2, label="measured")
+    for r in runs:
+        if r.predictor == "none" or r.prediction is None:
+            continue
+        h = round(float(r.horizon_ms) * float(fs) / 1000.0)
+        # a prediction made at n is for n + h: draw it at its target time
+        ax0.plot(
+            t[start + h : stop],
+            r.prediction[start : stop - h, axis],
+            lw=1,
+            color=color[r.predictor],
+            label=r.predictor,
+        )
+    ax0.set(
+        xlabel="time (s)",
+        ylabel=f"axis {axis} (mm)",
+        title=f"{first.name}: predictions {runs[0].horizon_ms:g} ms ahead",
+    )
+    ax0.legend(fontsize=7, ncol=4)
+    for r in runs:
+        if r.prediction is None:
+            continue
+        h = round(float(r.horizon_ms) * float(fs) / 1000.0)
+        err = np.linalg.norm(r.prediction[start : stop - h] - Y[start + h : stop], axis=1)
+        ax1.plot(t[start + h : stop], err, lw=1, color=color[r.predictor], label=r.predictor)
+    ax1.set(xlabel="time (s)", ylabel="3-D error (mm)", title="prediction error")
+    ax1.legend(fontsize=7, ncol=4)
+    horizons = sorted({r.requested_ms for r in results})
+    width = 0.8 / len(horizons)
+    for j, hz in enumerate(horizons):
+        vals = [
+            np.mean([r.relative_rms for r in results if r.predictor == n and r.requested_ms == hz])
+            for n in names
+        ]
+        ax2.bar(np.arange(len(names)) + j * width, vals, width, label=f"{hz:g} ms")
+    ax2.axhline(1.0, color="k", lw=0.8)
+    ax2.set_xticks(np.arange(len(names)) + 0.4 - width / 2, names)
+    ax2.set(ylabel="mean relative RMS", title="error per predictor (none = 1)")
+    ax2.legend(fontsize=8)
+    fig.tight_layout()
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
+    plt.close(fig)
+
+
+def run(args: argparse.Namespace) -> int:
+    from medrob_gym.predictors import PREDICTORS
+    from medrob_gym.predictors.protocol import (
+        check_trace,
+        evaluate,
+        horizon_samples,
+        protocol_dict,
+        uniform,
+    )
+
+    unknown = [n for n in args.predictor if n not in PREDICTORS]
+    if unknown:
+        raise InvalidArgumentError(
+            f"--predictor: unknown predictor {unknown[0]!r}; available: {', '.join(PREDICTORS)}"
+        )
+    for h in args.horizon_ms:
+        check_positive(h, "--horizon-ms")
+    check_positive(args.warmup_s, "--warmup-s", allow_zero=True)
+    traces = _load(args.data)
+    for tr in traces:  # fail fast, before any long run
+        u = uniform(tr)
+        for hms in args.horizon_ms:
+            check_trace(u, args.warmup_s, horizon_samples(hms, u.sample_rate_hz))
+    protocol = protocol_dict(traces, args.horizon_ms, args.warmup_s, args.predictor)
+    for item in protocol["horizon_rounding"]:
+        print(
+            f"medrob predict: note: {item['trace']}: horizon {item['requested_ms']:g} ms rounded "
+            f"to {item['samples']} samples = {item['used_ms']:g} ms",
+            file=sys.stderr,
+        )
+    total = len(traces) * len(args.horizon_ms) * len(args.predictor)
+    with tqdm(total=total, desc="predict", unit="run", disable=args.no_progress) as bar:
+        results = evaluate(
+            traces,
+            args.predictor,
+            args.horizon_ms,
+            args.warmup_s,
+            keep_predictions=args.plot is not None,
+            progress=bar,
+        )
+    print(format_table(results))
+    print(format_summary(results))
+    if args.json is not None:
+        atomic_write_json(
+            args.json, {"protocol": protocol, "results": [r.as_dict() for r in results]}
+        )
+        print(f"wrote {args.json}")
+    if args.plot is not None:
+        plot(results, traces, args.plot, args.warmup_s)
+        print(f"wrote {args.plot}")
+    return 0

@@ -1,0 +1,208 @@
+"""The evaluation protocol of ``medrob predict`` (also usable from Python).
+
+- Each trace is put on a uniform grid at its own nominal rate (``Trace.sample_rate_hz``:
+  ~10 Hz for ExtMarker) by linear interpolation; a trace already uniform is used as is. The
+  predictors run at that native rate — no up-sampling that would invent samples.
+- A horizon in ms becomes ``h = round(horizon_ms · f_s / 1000)`` samples (half up, at least 1); when that
+  is not exact, the horizon actually used (``h / f_s``) is reported.
+- Every predictor runs causally over the whole trace with its *default* hyperparameters (fixed in
+  the code, tuned on synthetic breathing and warm-up data only). The first ``warmup_s`` seconds
+  are warm-up: predictors learn or tune there, and they are not scored. Every metric is over the
+  predictions made at samples ``n ≥ warmup_s · f_s`` whose target ``n + h`` exists.
+- ``relative_rms`` divides by the RMS error of ``none`` on exactly these samples.
+- ``us_per_sample`` is the wall time of the whole causal run (vectorised path
+  :meth:`~medrob_gym.predictors.base.Predictor.predict_trace`, one core) divided by the samples.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from medrob_gym._validation import check_positive
+from medrob_gym.errors import DataError, InvalidArgumentError
+from medrob_gym.predictors import PREDICTORS, make_predictor
+from medrob_gym.predictors.base import Array
+from medrob_gym.predictors.metrics import score_prediction
+from medrob_gym.signals import Trace, resample
+
+__all__ = [
+    "DEFAULT_HORIZONS_MS",
+    "DEFAULT_WARMUP_S",
+    "EvalResult",
+    "evaluate",
+    "horizon_samples",
+    "protocol_dict",
+    "uniform",
+]
+
+DEFAULT_HORIZONS_MS: tuple[float, ...] = (200.0, 400.0, 1000.0)
+DEFAULT_WARMUP_S = 20.0
+
+PROTOCOL_TEXT = (
+    "Each trace is resampled (linear) to a uniform grid at its native rate; horizons are rounded "
+    "to whole samples; predictors run causally over the whole trace with fixed default "
+    "hyperparameters; the first warmup_s seconds are warm-up (learning allowed, not scored); "
+    "metrics use the predictions made after the warm-up whose target exists; relative_rms = "
+    "RMS(error)/RMS(error of none) on the same samples; errors are 3-D Euclidean, mm."
+)
+
+
+def uniform(trace: Trace) -> Trace:
+    """``trace`` on a uniform grid at its nominal rate (unchanged if already uniform)."""
+    return trace if trace.is_uniform else resample(trace, trace.sample_rate_hz)
+
+
+def horizon_samples(horizon_ms: float, sample_rate_hz: float) -> int:
+    """The horizon in whole samples (rounded half up, at least 1)."""
+    check_positive(horizon_ms, "horizon_ms")
+    return max(1, int(np.floor(float(horizon_ms) * float(sample_rate_hz) / 1000.0 + 0.5 + 1e-9)))
+
+
+@dataclass
+class EvalResult:
+    """One (trace, predictor, horizon) run. ``as_dict`` is the JSON schema of ``medrob predict``."""
+
+    trace: str
+    predictor: str
+    horizon_ms: float
+    rmse_mm: float
+    relative_rms: float
+    max_error_mm: float
+    p95_error_mm: float
+    jitter_mm: float
+    us_per_sample: float
+    n_samples: int
+    params: dict[str, Any]
+    #: the horizon asked for (ms) and the predictions (not part of the JSON)
+    requested_ms: float = 0.0
+    prediction: Array | None = field(default=None, repr=False)
+
+    def as_dict(self) -> dict[str, Any]:
+        keys = (
+            "trace",
+            "predictor",
+            "horizon_ms",
+            "rmse_mm",
+            "relative_rms",
+            "max_error_mm",
+            "p95_error_mm",
+            "jitter_mm",
+            "us_per_sample",
+            "n_samples",
+            "params",
+        )
+        return {k: getattr(self, k) for k in keys}
+
+
+def _json_params(params: dict[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in params.items():
+        if isinstance(v, tuple | list):
+            out[k] = [x.item() if isinstance(x, np.generic) else x for x in v]
+        elif isinstance(v, np.generic):
+            out[k] = v.item()
+        else:
+            out[k] = v
+    return out
+
+
+def check_trace(trace: Trace, warmup_s: float, horizon: int) -> int:
+    """The first scored sample of ``trace``; :class:`DataError` if nothing is left to score."""
+    start = round(float(warmup_s) * float(trace.sample_rate_hz))
+    if start >= trace.n_samples - horizon - 1:
+        raise DataError(
+            f"{trace.source or trace.name}: trace is {trace.duration_s:.1f} s long, too short for "
+            f"a {warmup_s:g} s warm-up and a {horizon}-sample horizon; use a smaller --warmup-s"
+        )
+    return start
+
+
+def evaluate(
+    traces: Sequence[Trace],
+    predictors: Sequence[str] = tuple(PREDICTORS),
+    horizons_ms: Sequence[float] = DEFAULT_HORIZONS_MS,
+    warmup_s: float = DEFAULT_WARMUP_S,
+    *,
+    keep_predictions: bool = False,
+    progress: Iterable[Any] | None = None,
+) -> list[EvalResult]:
+    """Run the protocol (module docstring) on ``traces``; one :class:`EvalResult` per run.
+
+    ``progress``: an optional tqdm-like object with ``update(n)`` called after each run.
+    """
+    for name in predictors:
+        if name not in PREDICTORS:
+            raise InvalidArgumentError(
+                f"--predictor: unknown predictor {name!r}; available: {', '.join(PREDICTORS)}"
+            )
+    check_positive(warmup_s, "warmup_s", allow_zero=True)
+    results: list[EvalResult] = []
+    for raw in traces:
+        trace = uniform(raw)
+        fs = trace.sample_rate_hz
+        Y = np.asarray(trace.position_mm)
+        for hms in horizons_ms:
+            h = horizon_samples(hms, fs)
+            start = check_trace(trace, warmup_s, h)
+            for name in predictors:
+                predictor = make_predictor(name, h, fs)
+                t0 = time.perf_counter()
+                pred = predictor.predict_trace(Y)
+                elapsed = time.perf_counter() - t0
+                score = score_prediction(Y, pred, h, start)
+                results.append(
+                    EvalResult(
+                        trace=trace.name,
+                        predictor=name,
+                        horizon_ms=round(h * 1000.0 / fs, 6),
+                        us_per_sample=elapsed / Y.shape[0] * 1e6,
+                        params=_json_params(predictor.get_params()),
+                        requested_ms=float(hms),
+                        prediction=pred if keep_predictions else None,
+                        rmse_mm=score.rmse_mm,
+                        relative_rms=score.relative_rms,
+                        max_error_mm=score.max_error_mm,
+                        p95_error_mm=score.p95_error_mm,
+                        jitter_mm=score.jitter_mm,
+                        n_samples=score.n_samples,
+                    )
+                )
+                if progress is not None:
+                    progress.update(1)  # type: ignore[attr-defined]
+    return results
+
+
+def protocol_dict(
+    traces: Sequence[Trace],
+    horizons_ms: Sequence[float],
+    warmup_s: float,
+    predictors: Sequence[str],
+) -> dict[str, Any]:
+    """The ``"protocol"`` block of the JSON output."""
+    rounding = []
+    for tr in traces:
+        fs = uniform(tr).sample_rate_hz
+        for hms in horizons_ms:
+            h = horizon_samples(hms, fs)
+            used = round(h * 1000.0 / fs, 6)
+            if abs(used - float(hms)) > 1e-6:
+                rounding.append(
+                    {"trace": tr.name, "requested_ms": float(hms), "used_ms": used, "samples": h}
+                )
+    return {
+        "description": PROTOCOL_TEXT,
+        "warmup_s": float(warmup_s),
+        "horizons_ms": [float(h) for h in horizons_ms],
+        "predictors": list(predictors),
+        "resampling": "linear interpolation to a uniform grid at each trace's native rate",
+        "sample_rates_hz": {tr.name: uniform(tr).sample_rate_hz for tr in traces},
+        "horizon_rounding": rounding,
+        "error": "3-D Euclidean distance, mm",
+        "reference": "none (hold the newest sample)",
+        "hyperparameters": "defaults of medrob_gym.predictors, never tuned on the scored part",
+    }

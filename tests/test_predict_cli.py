@@ -1,0 +1,119 @@
+"""``medrob predict``: output schema, protocol, horizon rounding, bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from medrob_gym.cli import main
+from medrob_gym.signals import synthetic_trace
+
+KEYS = {
+    "trace",
+    "predictor",
+    "horizon_ms",
+    "rmse_mm",
+    "relative_rms",
+    "max_error_mm",
+    "p95_error_mm",
+    "jitter_mm",
+    "us_per_sample",
+    "n_samples",
+    "params",
+}
+
+
+def write_csv(path: Path, seconds: float = 40.0, rate: float = 10.0, seed: int = 0) -> Path:
+    tr = synthetic_trace(seconds, rate, axes=3, seed=seed, noise_mm=0.05)
+    rows = np.column_stack([tr.t_s, tr.position_mm])
+    path.write_text("time,x,y,z\n" + "\n".join(",".join(f"{v:.5f}" for v in r) for r in rows))
+    return path
+
+
+def test_json_schema_protocol_and_rounding(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    a = write_csv(tmp_path / "a.csv")
+    (tmp_path / "sub").mkdir()
+    write_csv(tmp_path / "sub" / "b.csv", seed=1)
+    out = tmp_path / "r.json"
+    png = tmp_path / "r.png"
+    rc = main(
+        [
+            "predict",
+            "--data",
+            str(a),
+            str(tmp_path / "sub"),
+            "--horizon-ms",
+            "250",
+            "400",
+            "--predictor",
+            "none",
+            "nlms",
+            "fast-lane",
+            "--warmup-s",
+            "10",
+            "--json",
+            str(out),
+            "--plot",
+            str(png),
+            "--no-progress",
+        ]
+    )
+    assert rc == 0
+    doc = json.loads(out.read_text())
+    assert set(doc) == {"protocol", "results"}
+    assert len(doc["results"]) == 2 * 2 * 3
+    for r in doc["results"]:
+        assert set(r) == KEYS
+        if r["predictor"] == "none":
+            assert r["relative_rms"] == 1.0
+        assert r["n_samples"] == 401 - 100 - round(
+            r["horizon_ms"] / 100
+        )  # 401 samples, 10 s warm-up
+    assert {r["horizon_ms"] for r in doc["results"]} == {300.0, 400.0}  # 250 ms -> 3 samples
+    proto = doc["protocol"]
+    assert proto["warmup_s"] == 10.0
+    assert {(x["requested_ms"], x["used_ms"]) for x in proto["horizon_rounding"]} == {
+        (250.0, 300.0)
+    }
+    captured = capsys.readouterr()
+    assert "rounded to 3 samples = 300 ms" in captured.err
+    assert "| fast-lane |" in captured.out
+    assert png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--data", "{missing}"], "no such file"),
+        (["--data", "{bad}"], "bad.csv"),
+        (["--data", "{short}"], "too short"),
+        (["--data", "{good}", "--predictor", "oracle"], "unknown predictor 'oracle'"),
+        (["--data", "{good}", "--horizon-ms", "-5"], "--horizon-ms"),
+        (["--data", "{good}", "--warmup-s", "-1"], "--warmup-s"),
+        (["--data", "{empty_dir}"], "no trace file"),
+    ],
+)
+def test_bad_input_is_one_line_without_traceback(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], args: list[str], needle: str
+) -> None:
+    bad = tmp_path / "bad.csv"
+    bad.write_text("time,x\n0,1\n0.1,abc\n0.2,3\n")
+    (tmp_path / "empty").mkdir()
+    paths = {
+        "missing": str(tmp_path / "nope.csv"),
+        "bad": str(bad),
+        "short": str(write_csv(tmp_path / "short.csv", seconds=15.0)),
+        "good": str(write_csv(tmp_path / "good.csv")),
+        "empty_dir": str(tmp_path / "empty"),
+    }
+    rc = main(["predict", *[a.format(**paths) for a in args], "--no-progress"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc != 0
+    assert len(err) == 1, err
+    assert needle in err[0]
+    assert "Traceback" not in err[0]
