@@ -28,7 +28,6 @@ from medrob_gym.envs._tracking_core import (
     observation,
     reward,
     transition,
-    windows,
 )
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.signals.breathing import BreathingModel
@@ -48,6 +47,12 @@ class TrackingVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDAr
 
     Autoreset follows gymnasium's ``NEXT_STEP`` mode: the step after an episode ended resets
     that sub-env (its action is ignored, its reward is 0).
+
+    The observation array is normally Fortran-ordered (a transposed view of one
+    sample-major block, like the arrays CartPole's vector env returns): same values and
+    shape; use ``np.ascontiguousarray`` if you need C order. Memory: about 56 kB per sub-env
+    at the defaults (each episode is stored env-major for resets, sample-major for steps and
+    as float32 for the observations).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}  # noqa: RUF012
@@ -88,14 +93,27 @@ class TrackingVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDAr
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         n_env, d = self.num_envs, p.axes
-        # per-env episode arrays, padded to a full episode, env-major (env, step, axis): a
-        # reset writes contiguous rows; a step reads one column (a strided slice while the
-        # envs are in step, which they are unless episodes have different lengths)
-        n_max = p.n_steps
-        self._target_mm = np.zeros((n_env, n_max + 1, d))  # +1: a finished env is read once more
-        self._newest_mm = np.zeros((n_env, n_max + 2, d))
-        self._measured_f32 = np.zeros((n_env, p.warmup + n_max + 2, d), dtype=np.float32)
-        self._windows = windows(self._measured_f32, p)  # (n_env, ., history + 1, d) view
+        # Storage is laid out for the step, the hot path (resets are ~1/1560 of the steps):
+        # sample-major, so that one decision of all envs is a contiguous block (a reset then
+        # costs one transposing copy; per step, strided reads across 1024 env rows would
+        # each miss the cache).
+        # * ``_tm`` (sample, 2, env, axes): ``[k, 0, e]`` is measurement ``k`` of env ``e``
+        #   (mm), ``[k, 1, e]`` the target ``latency_steps`` samples later, so decision ``i``
+        #   finds its newest measurement, its target and the next decision's newest
+        #   measurement in the rows ``history + i`` and ``+ 1``;
+        # * ``_m32`` (sample, axes, env): the measurements in action units as float32 (the
+        #   observation's precision, as in the single env): the windows of all envs are the
+        #   block ``_m32[i : i + history + 1]``. The observation handed out is a transposed
+        #   view of one subtraction on it (shape (num_envs, obs_dim), Fortran-ordered, as
+        #   CartPole's vector env returns);
+        # * ``_ep`` (env, sample, 2, axes): ``_tm`` env-major, where a reset writes each new
+        #   episode contiguously before the transposing copy into ``_tm``.
+        # Sub-env e uses ``warmup + n + 1`` samples (``make_episode``); one more row lets a
+        # finished env be read once more (that step is discarded by the autoreset).
+        t_max = p.warmup + p.n_steps + 2
+        self._ep = np.zeros((n_env, t_max, 2, d))
+        self._tm = np.zeros((t_max, 2, n_env, d))
+        self._m32 = np.zeros((t_max, d, n_env), dtype=np.float32)
         self._n = np.zeros(n_env, dtype=np.intp)
         self._i = np.zeros(n_env, dtype=np.intp)
         self._beam = np.zeros((n_env, d))
@@ -103,47 +121,67 @@ class TrackingVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDAr
         self._autoreset = np.zeros(n_env, dtype=bool)
         self._rows = np.arange(n_env)
         self._mask = np.ones(n_env, dtype=bool)
-        self._terminated = np.zeros(n_env, dtype=bool)
-        self._in_step = True  # all envs at the same step (see _at)
+        self._in_step = True  # all envs at the same step (see _decision_rows)
+        self._pair = np.arange(2)[:, None]  # a decision's rows (now, next), out of step
+        self._win = np.arange(p.history + 1)[:, None]  # window rows, out of step
         self._rngs = [seeding.np_random(None)[0] for _ in range(n_env)]
 
     def _reset_envs(self, envs: Sequence[int]) -> None:
         """Draw new episodes for ``envs``, each from its own rng, and store them.
 
-        Only the target, the newest measurements and the float32 measurements (for the
-        windows) are stored; a step derives the rest with the arithmetic of
+        Only the measurements and the targets are stored (per env); the sample-major
+        copies, the float32 observation copy and the start state are derived for all
+        ``envs`` at once, with the arithmetic of
         :func:`~medrob_gym.envs._tracking_core.prepare_episode` (so the numbers are the
         single env's, bit for bit).
         """
         p = self.params
-        w, h = p.warmup, p.history
+        lat, h, ep = p.latency_steps, p.history, self._ep
         for e in envs:
             target, measured, n = make_episode(p, self._traces, self._rngs[e], self.breathing)
-            self._target_mm[e, :n] = target[w : w + n]
-            self._newest_mm[e, : n + 1] = measured[h : h + n + 1]
-            self._measured_f32[e, : measured.shape[0]] = measured * p.inv_scale
+            t = measured.shape[0]
+            ep[e, :t, 0] = measured
+            ep[e, : t - lat, 1] = target[lat:]
             self._n[e] = n
-            self._i[e] = 0
-            self._beam[e] = measured[h] * p.inv_scale
-            self._gap[e] = 0.0
+        tm, inv = self._tm, p.inv_scale
+        if len(envs) == self.num_envs:  # all of them (the usual case): no index arrays
+            np.copyto(tm, ep.transpose(1, 2, 0, 3))
+            np.multiply(tm[:, 0].transpose(0, 2, 1), inv, out=self._m32)
+            self._i[:] = 0
+            np.multiply(tm[h, 0], inv, out=self._beam)
+            self._gap[:] = 0.0
+            return
+        idx = np.asarray(envs, dtype=np.intp)
+        tm[:, :, idx] = ep[idx].transpose(1, 2, 0, 3)
+        self._m32[:, :, idx] = (tm[:, 0, idx] * inv).transpose(0, 2, 1)
+        self._i[idx] = 0
+        self._beam[idx] = tm[h, 0, idx] * inv
+        self._gap[idx] = 0.0
 
-    def _at(self) -> Any:
-        """Index of the current decisions into the ``(env, step, ...)`` buffers: a basic
-        ``(slice, step)`` while all envs are at the same step (no gather), else the
-        ``(env, step)`` index arrays. Whether they are in step changes only on resets."""
+    def _decision_rows(self) -> NDArray[np.float64]:
+        """``(2, 2, num_envs, axes)``: the rows ``history + i`` and ``+ 1`` of ``_tm`` at every
+        env's decision ``i``: a view while all envs are at the same step, else a gather
+        (whether they are in step changes only on resets)."""
+        row = self.params.history + self._i
         if self._in_step:
-            return slice(None), int(self._i[0])
-        return self._rows, self._i
+            k = int(row[0])
+            return self._tm[k : k + 2]
+        return self._tm[row + self._pair, :, self._rows].transpose(0, 2, 1, 3)
 
-    def _check_in_step(self) -> None:
-        i = self._i
-        self._in_step = bool((i == i[0]).all())
+    def _observation(self) -> NDArray[np.float32]:
+        """The observations ``(num_envs, obs_dim)`` by :func:`observation` (the single env's).
 
-    def _observe(self) -> tuple[NDArray[np.float32], dict[str, Any]]:
-        at = self._at()
-        obs = observation(self._windows[at], self._gap, self.params)
-        newest = self._newest_mm[at].copy()  # a copy: the buffer is rewritten on resets
-        return obs, {"measurement_mm": newest, "_measurement_mm": self._mask}
+        It is handed the windows as an ``(env, history + 1, axes)`` *view* of the
+        sample-major block; NumPy lays its result out like its input (env fastest), so the
+        reshape to ``(num_envs, obs_dim)`` is free and the result Fortran-ordered.
+        """
+        p = self.params
+        if self._in_step:
+            k = int(self._i[0])
+            win = self._m32[k : k + p.history + 1].transpose(2, 0, 1)  # a contiguous block
+        else:  # gather (history + 1, env, axes)
+            win = self._m32[self._i + self._win, :, self._rows].transpose(1, 0, 2)
+        return observation(win, self._gap, p)
 
     def reset(
         self,
@@ -168,7 +206,10 @@ class TrackingVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDAr
         self._reset_envs(range(self.num_envs))
         self._in_step = True
         self._autoreset[:] = False
-        return self._observe()
+        return self._observation(), {
+            "measurement_mm": self._tm[self.params.history, 0].copy(),
+            "_measurement_mm": self._mask,
+        }
 
     def step(  # type: ignore[override]
         self, actions: ArrayLike
@@ -180,56 +221,62 @@ class TrackingVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDAr
         dict[str, Any],
     ]:
         p = self.params
-        i = self._i
-        at = self._at()
-        nxt = (at[0], at[1] + 1)
-        target_mm = self._target_mm[at].copy()
-        newest_mm = self._newest_mm[at]
-        # the same arithmetic as prepare_episode (bit-identical to the single env)
-        beam, gap, error = transition(
-            self._beam,
-            np.asarray(actions),
-            newest_mm * p.inv_scale,
-            target_mm * p.inv_scale,
-            self._newest_mm[nxt] * p.inv_scale,
-            p,
-        )
+        # [0]: this decision, [1]: the next one; [:, 0]: newest measurement, [:, 1]: target
+        mm = self._decision_rows()
+        u = mm * p.inv_scale  # the same in action units (as prepare_episode)
+        beam, gap, error = transition(self._beam, np.asarray(actions), u[0, 0], u[0, 1], u[1, 0], p)
         distance, rew = reward(error, p)
-        err = target_mm - newest_mm
-        nopred = np.sqrt(np.add.reduce(err * err, axis=-1))
+        err = mm[0, 1] - mm[0, 0]  # the error of holding the newest measurement
+        nopred = np.sqrt(np.add.reduce(np.multiply(err, err, out=err), axis=-1))
+        # copies: rows of _tm are rewritten by resets
+        target_mm = mm[0, 1].copy()
+        newest_mm = mm[1, 0].copy()  # the next decision's newest measurement
         self._beam = beam
         self._gap = gap
-        i += 1
+        self._i += 1
         reset_now = self._autoreset
         if reset_now.any():
-            self._reset_envs(np.flatnonzero(reset_now).tolist())
-            self._check_in_step()
+            envs = np.flatnonzero(reset_now)
+            self._reset_envs(envs.tolist())
+            self._in_step = bool((self._i == self._i[0]).all())
             rew[reset_now] = 0.0
             distance[reset_now] = 0.0
             nopred[reset_now] = 0.0
-        truncated = i >= self._n
+            newest_mm[envs] = self._tm[p.history, 0, envs]  # the new episodes' first
+        truncated = self._i >= self._n
         self._autoreset = truncated
-        obs, info = self._observe()
-        info["target_mm"] = target_mm
-        info["_target_mm"] = self._mask
-        info["abs_error_mm"] = distance
-        info["_abs_error_mm"] = self._mask
-        info["no_prediction_error_mm"] = nopred
-        info["_no_prediction_error_mm"] = self._mask
-        return obs, rew, self._terminated.copy(), truncated, info
+        info = {
+            "measurement_mm": newest_mm,
+            "_measurement_mm": self._mask,
+            "target_mm": target_mm,
+            "_target_mm": self._mask,
+            "abs_error_mm": distance,
+            "_abs_error_mm": self._mask,
+            "no_prediction_error_mm": nopred,
+            "_no_prediction_error_mm": self._mask,
+        }
+        terminated = np.zeros(self.num_envs, dtype=bool)
+        return self._observation(), rew, terminated, truncated, info
+
+    def __getstate__(self) -> dict[str, Any]:
+        # _ep is scratch space of _reset_envs (rewritten before it is read): not pickled
+        state = self.__dict__.copy()
+        state["_ep"] = None
+        return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        # pickling copies numpy views as separate arrays: rebuild the views into the tables
         self.__dict__.update(state)
-        self._windows = windows(self._measured_f32, self.params)
+        self._ep = np.zeros((self.num_envs, *self._tm.shape[:2], self.params.axes))
 
     def prediction_to_action(self, pred_mm: ArrayLike) -> NDArray[np.float32]:
         """Actions ``(num_envs, axes)`` that command the predictions ``pred_mm`` (mm)."""
-        newest = self._newest_mm[self._rows, self._i]
-        rel = (np.asarray(pred_mm, dtype=np.float64) - newest) / self.scale_mm
+        rel = (np.asarray(pred_mm, dtype=np.float64) - self._newest()) / self.scale_mm
         return np.clip(rel, -1.0, 1.0).astype(np.float32)
 
     def action_to_prediction(self, actions: ArrayLike) -> NDArray[np.float64]:
         """The commanded positions (mm) that ``actions`` stand for at the current decisions."""
-        newest = self._newest_mm[self._rows, self._i]
-        return newest + np.asarray(actions, dtype=np.float64) * self.scale_mm
+        return self._newest() + np.asarray(actions, dtype=np.float64) * self.scale_mm
+
+    def _newest(self) -> NDArray[np.float64]:
+        """The newest measurement (mm) of every env's current decision, ``(num_envs, axes)``."""
+        return self._tm[self.params.history + self._i, 0, self._rows]
