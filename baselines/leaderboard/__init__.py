@@ -1,0 +1,88 @@
+"""The leaderboard: every agent on every environment, scored the same way.
+
+``medrob leaderboard`` (and ``make leaderboard``) call :func:`run_leaderboard`::
+
+    from baselines.leaderboard import run_leaderboard
+    doc = run_leaderboard("quick", out="results/leaderboard", envs=["Tracking-v0"])
+    doc["rows"][0]   # {"env", "agent", "dataset", "seeds", "return_mean", ...}
+
+Modules: :mod:`~baselines.leaderboard.grid` (profiles and cells),
+:mod:`~baselines.leaderboard.runner` (one cell = one seeded episode),
+:mod:`~baselines.leaderboard.backends` (local processes or Ray),
+:mod:`~baselines.leaderboard.cache` (per-cell results, resume),
+:mod:`~baselines.leaderboard.report` (JSON, Markdown, plots, README block),
+:mod:`~baselines.leaderboard.gate` (the CI comparison with ``leaderboard/expected.json``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from baselines.leaderboard.backends import run_cells
+from baselines.leaderboard.cache import CellCache
+from baselines.leaderboard.grid import PROFILES, Cell, Profile, build_cells, import_plugins
+from baselines.leaderboard.report import aggregate_rows, versions, write_outputs
+from medrob_gym.errors import InvalidArgumentError
+
+__all__ = ["PROFILES", "LeaderboardRun", "run_leaderboard"]
+
+
+@dataclass
+class LeaderboardRun:
+    """The outcome of :func:`run_leaderboard`."""
+
+    #: the leaderboard.json document: {"profile", "versions", "rows"}
+    document: dict[str, Any]
+    cells: list[Cell]
+    results: dict[Cell, dict[str, Any]]
+    #: failed cells -> traceback text
+    errors: dict[Cell, str] = field(default_factory=dict)
+    #: written files ("json", "md")
+    files: dict[str, Path] = field(default_factory=dict)
+
+
+def run_leaderboard(
+    profile: str | Profile = "quick",
+    *,
+    out: str | Path | None = "results/leaderboard",
+    backend: str = "local",
+    address: str | None = None,
+    workers: int = 2,
+    envs: Sequence[str] | None = None,
+    agents: Sequence[str] | None = None,
+    data: Sequence[str | Path] | None = None,
+    imports: Sequence[str] = (),
+    cache: bool = True,
+    plots: bool = True,
+    progress: bool = True,
+    timeout_s: float = 1800.0,
+) -> LeaderboardRun:
+    """Run (or resume) a leaderboard and write its files into ``out`` (None: write nothing)."""
+    import_plugins(imports)  # first: a plugin may add a profile
+    if isinstance(profile, str):
+        if profile not in PROFILES:
+            raise InvalidArgumentError(
+                f"--profile: unknown profile {profile!r}; available: {', '.join(PROFILES)}"
+            )
+        profile = PROFILES[profile]
+    cells = build_cells(profile, envs=envs, agents=agents, data=data, imports=imports)
+    folder = Path(out) / "cache" if (cache and out is not None) else None
+    results, errors = run_cells(
+        cells,
+        backend=backend,
+        workers=workers,
+        address=address,
+        cache=CellCache(folder),
+        timeout_s=timeout_s,
+        progress=progress,
+    )
+    # rows only from complete groups: a row with a failed seed would be a different row
+    failed = {c.row_key for c in errors}
+    done = {c: r for c, r in results.items() if c.row_key not in failed}
+    rows = aggregate_rows(done, cells)
+    document = {"profile": profile.name, "versions": versions(), "rows": rows}
+    files = write_outputs(out, profile.name, rows, done, plots=plots) if out is not None else {}
+    return LeaderboardRun(document, cells, results, errors, files)

@@ -1,0 +1,253 @@
+"""What a leaderboard run computes: profiles and the grid of cells.
+
+A *cell* is one episode: (env id, agent, dataset, seed) plus the keyword arguments given to
+``gym.make``. A *row* of the leaderboard aggregates the cells that differ only in the seed.
+A *profile* fixes, per environment, the seeds, the env kwargs (episode length, ...) and the
+datasets, so that a profile's numbers mean the same on every machine:
+
+- ``quick``: few seeds and shorter episodes; ``make leaderboard`` and the CI gate run it.
+- ``full``: more seeds and the environments' default episode lengths.
+
+Datasets apply to the envs in ``DATASET_ENVS``: the synthetic generator,
+the bundled ``extmarker`` recordings, or the trace files in a user's ``--data`` folder (given
+to the env as ``dataset=<path>``; the row's ``dataset`` is the folder's name).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import json
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from medrob_gym.errors import InvalidArgumentError
+
+__all__ = [
+    "DATASET_ENVS",
+    "PROFILES",
+    "Cell",
+    "EnvPlan",
+    "Profile",
+    "build_cells",
+    "resolve_env_ids",
+]
+
+#: environments that take a ``dataset`` kwarg ("synthetic", "extmarker" or a path); the
+#: Correlation env needs internal/external pairs, which only its synthetic model provides
+DATASET_ENVS: tuple[str, ...] = ("MedRob/Tracking-v0",)
+
+
+@dataclass(frozen=True)
+class EnvPlan:
+    """How a profile runs one environment."""
+
+    env_id: str
+    seeds: tuple[int, ...]
+    #: keyword arguments for ``gym.make`` (besides ``dataset``)
+    env_kwargs: Mapping[str, Any] = field(default_factory=dict)
+    #: dataset labels; empty for an env without a ``dataset`` kwarg
+    datasets: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Profile:
+    """A named set of :class:`EnvPlan` (the order is the order of the tables)."""
+
+    name: str
+    envs: tuple[EnvPlan, ...]
+
+    def plan(self, env_id: str) -> EnvPlan:
+        for plan in self.envs:
+            if plan.env_id == env_id:
+                return plan
+        raise KeyError(env_id)
+
+
+_BUILTIN_DATASETS = ("synthetic", "extmarker")
+_PROFILE_ENVS = (
+    "MedRob/Tracking-v0",
+    "MedRob/Correlation-v0",
+    "MedRob/Teleop-v0",
+    "MedRob/PIDTuning-v0",
+)
+
+
+def _profile(name: str, seeds: tuple[int, ...], kwargs: Mapping[str, Mapping[str, Any]]) -> Profile:
+    return Profile(
+        name,
+        tuple(
+            EnvPlan(
+                env_id,
+                seeds,
+                dict(kwargs.get(env_id, {})),
+                _BUILTIN_DATASETS if env_id in DATASET_ENVS else (),
+            )
+            for env_id in _PROFILE_ENVS
+        ),
+    )
+
+
+#: the built-in profiles (plugins may add more); env kwargs: the envs' defaults
+PROFILES: dict[str, Profile] = {
+    "quick": _profile("quick", (0, 1, 2), {}),
+    "full": _profile("full", tuple(range(10)), {}),
+}
+
+
+def _canonical(obj: Any) -> str:
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One episode of the grid."""
+
+    env_id: str
+    agent: str
+    #: dataset label ("synthetic", "extmarker", a --data folder's name) or None
+    dataset: str | None
+    seed: int
+    #: canonical JSON of the ``gym.make`` kwargs (dataset path included)
+    env_kwargs_json: str = "{}"
+    #: modules imported before the env and agent are made (plugins registering agents)
+    imports: tuple[str, ...] = ()
+    #: hash of a --data folder's files ("" for built-in datasets)
+    data_hash: str = ""
+
+    @property
+    def env_kwargs(self) -> dict[str, Any]:
+        kwargs: dict[str, Any] = json.loads(self.env_kwargs_json)
+        return kwargs
+
+    @property
+    def row_key(self) -> tuple[str, str, str | None]:
+        return (self.env_id, self.agent, self.dataset)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "env": self.env_id,
+            "agent": self.agent,
+            "dataset": self.dataset,
+            "seed": self.seed,
+            "env_kwargs": self.env_kwargs,
+            "imports": list(self.imports),
+            "data_hash": self.data_hash,
+        }
+
+    def label(self) -> str:
+        ds = f" [{self.dataset}]" if self.dataset else ""
+        return f"{self.env_id} {self.agent}{ds} seed {self.seed}"
+
+
+def resolve_env_ids(profile: Profile, envs: Sequence[str] | None) -> list[str]:
+    """The profile's env ids selected by ``envs`` (``Tracking-v0`` or ``MedRob/Tracking-v0``)."""
+    known = [p.env_id for p in profile.envs]
+    if not envs:
+        return known
+    short = {k.split("/", 1)[-1]: k for k in known}
+    chosen: list[str] = []
+    for name in envs:
+        env_id = name if name in known else short.get(name)
+        if env_id is None:
+            raise InvalidArgumentError(
+                f"--envs: unknown environment {name!r}; available: {', '.join(known)}"
+            )
+        if env_id not in chosen:
+            chosen.append(env_id)
+    return [k for k in known if k in chosen]
+
+
+def _hash_folder(folder: Path) -> str:
+    h = hashlib.sha256()
+    for path in sorted(p for p in folder.rglob("*") if p.is_file()):
+        h.update(str(path.relative_to(folder)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def _user_datasets(data: Sequence[str | Path]) -> list[tuple[str, str, str]]:
+    """(label, path, hash) of each --data folder, checked."""
+    out: list[tuple[str, str, str]] = []
+    labels: set[str] = set()
+    for entry in data:
+        folder = Path(entry).expanduser().resolve()
+        if not folder.is_dir():
+            raise InvalidArgumentError(
+                f"--data: {entry} is not a folder; give a folder of trace files "
+                "(ExtMarker .csv or time,x[,y,z] .csv)"
+            )
+        if not any(p.is_file() for p in folder.rglob("*")):
+            raise InvalidArgumentError(f"--data: folder {entry} holds no files")
+        label = folder.name
+        if label in labels or label in _BUILTIN_DATASETS:
+            raise InvalidArgumentError(
+                f"--data: two datasets would be called {label!r}; rename one of the folders"
+            )
+        labels.add(label)
+        out.append((label, str(folder), _hash_folder(folder)))
+    return out
+
+
+def import_plugins(imports: Iterable[str]) -> None:
+    """Import plugin modules (they register agents); a missing one is a user error."""
+    for mod in imports:
+        try:
+            importlib.import_module(mod)
+        except ModuleNotFoundError as exc:
+            if exc.name != mod:
+                raise
+            raise InvalidArgumentError(
+                f"--import: no module {mod!r} on the Python path (PYTHONPATH)"
+            ) from exc
+
+
+def build_cells(
+    profile: Profile,
+    *,
+    envs: Sequence[str] | None = None,
+    agents: Sequence[str] | None = None,
+    data: Sequence[str | Path] | None = None,
+    imports: Sequence[str] = (),
+) -> list[Cell]:
+    """Every cell of ``profile`` restricted to ``envs`` and ``agents``, in a fixed order."""
+    from baselines.registry import agents_for
+
+    import_plugins(imports)
+    env_ids = resolve_env_ids(profile, envs)
+    available = {env_id: sorted(agents_for(env_id)) for env_id in env_ids}
+    if agents:
+        every = sorted({a for names in available.values() for a in names})
+        unknown = [a for a in agents if a not in every]
+        if unknown:
+            per_env = "; ".join(f"{e}: {', '.join(n)}" for e, n in available.items())
+            raise InvalidArgumentError(
+                f"--agents: unknown agent(s) {', '.join(map(repr, unknown))}; available: {per_env}"
+            )
+    user = _user_datasets(data) if data else None
+    cells: list[Cell] = []
+    for env_id in env_ids:
+        plan = profile.plan(env_id)
+        names = [a for a in available[env_id] if not agents or a in agents]
+        datasets: list[tuple[str | None, Any, str]]
+        if not plan.datasets:
+            datasets = [(None, None, "")]
+        elif user is not None:
+            datasets = list(user)
+        else:
+            datasets = [(d, d, "") for d in plan.datasets]
+        for label, value, data_hash in datasets:
+            kwargs = dict(plan.env_kwargs)
+            if label is not None:
+                kwargs["dataset"] = value
+            kwargs_json = _canonical(kwargs)
+            for name in names:
+                for seed in plan.seeds:
+                    cells.append(
+                        Cell(env_id, name, label, seed, kwargs_json, tuple(imports), data_hash)
+                    )
+    if not cells:
+        raise InvalidArgumentError("--agents: no selected agent is registered for the chosen envs")
+    return cells

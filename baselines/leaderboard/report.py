@@ -1,0 +1,368 @@
+"""From cell results to the leaderboard: rows, ``leaderboard.json``, ``leaderboard.md``, plots.
+
+A row aggregates the seeds of one (env, agent, dataset): the mean and the sample standard
+deviation (ddof=1) of the episodic return, the mean of each physical metric over the seeds,
+and the agent's µs per step (time inside ``agent.act`` / steps, over all seeds). Numbers are
+rounded to 6 significant digits, rows are ordered env (profile order), dataset, best return
+first, then agent name, so the same run gives byte-identical JSON. ``us_per_step`` is the only
+timing field; :func:`strip_timing` removes it for comparisons.
+"""
+
+from __future__ import annotations
+
+import platform
+import re
+from collections.abc import Iterable, Mapping, Sequence
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from baselines.leaderboard.grid import Cell
+from medrob_gym.io import atomic_path, atomic_write_json, atomic_write_text
+
+__all__ = [
+    "METRICS",
+    "aggregate_rows",
+    "check_readme",
+    "render_markdown",
+    "render_readme_table",
+    "strip_timing",
+    "update_readme",
+    "versions",
+    "write_outputs",
+]
+
+#: metric key -> (column title, True if higher is better); the order of the columns
+METRICS: dict[str, tuple[str, bool]] = {
+    "rmse_mm": ("RMSE (mm)", False),
+    "relative_rms": ("rel. RMS", False),
+    "tremor_reduction_pct": ("tremor red. (%)", True),
+    "itae": ("ITAE", False),
+    "overshoot_pct": ("overshoot (%)", False),
+    "unstable_fraction": ("unstable", False),
+}
+
+README_BEGIN = "<!-- leaderboard:begin -->"
+README_END = "<!-- leaderboard:end -->"
+
+_VERSION_OF = ("medrob_gym", "gymnasium", "numpy", "scipy", "mujoco", "stable_baselines3", "torch")
+
+
+def _sig(x: float | None, digits: int = 6) -> float | None:
+    if x is None:
+        return None
+    return float(f"{x:.{digits}g}")
+
+
+def versions() -> dict[str, str]:
+    """Python and the versions of the packages that produce the numbers."""
+    out = {"python": platform.python_version()}
+    for dist in _VERSION_OF:
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out[dist] = "not installed"
+    return out
+
+
+def aggregate_rows(
+    results: Mapping[Cell, Mapping[str, Any]], cells: Sequence[Cell]
+) -> list[dict[str, Any]]:
+    """One row per (env, agent, dataset), ordered as ``cells`` (env, dataset), best first."""
+    groups: dict[tuple[str, str, str | None], list[tuple[Cell, Mapping[str, Any]]]] = {}
+    for cell, res in results.items():
+        groups.setdefault(cell.row_key, []).append((cell, res))
+    rows: list[dict[str, Any]] = []
+    for (env, agent, dataset), members in groups.items():
+        members.sort(key=lambda m: m[0].seed)
+        returns = np.array([float(m[1]["return"]) for m in members])
+        keys = sorted({k for _, r in members for k in r["metrics"]})
+        metrics: dict[str, float | None] = {}
+        for k in keys:
+            vals = [r["metrics"].get(k) for _, r in members]
+            finite = [v for v in vals if v is not None]
+            metrics[k] = _sig(float(np.mean(finite))) if finite else None
+        steps = sum(int(r["steps"]) for _, r in members)
+        act_s = sum(float(r["act_s"]) for _, r in members)
+        rows.append(
+            {
+                "env": env,
+                "agent": agent,
+                "dataset": dataset,
+                "seeds": [m[0].seed for m in members],
+                "return_mean": _sig(float(returns.mean())),
+                "return_std": _sig(float(returns.std(ddof=1)) if len(returns) > 1 else 0.0),
+                "metrics": metrics,
+                "us_per_step": _sig(act_s / max(steps, 1) * 1e6, 3),
+            }
+        )
+    order = {e: i for i, e in enumerate(dict.fromkeys(c.env_id for c in cells))}
+    ds_order = {k: i for i, k in enumerate(dict.fromkeys((c.env_id, c.dataset) for c in cells))}
+    rows.sort(
+        key=lambda r: (
+            order[r["env"]],
+            ds_order[r["env"], r["dataset"]],
+            -r["return_mean"],
+            r["agent"],
+        )
+    )
+    return rows
+
+
+def strip_timing(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """The rows without their timing field (what must be identical between two runs)."""
+    return [{k: v for k, v in row.items() if k != "us_per_step"} for row in rows]
+
+
+def _fmt(x: float | None) -> str:
+    """Three significant digits (one decimal from 100 up), ``–`` for a missing value."""
+    if x is None:
+        return "–"
+    ax = abs(x)
+    if ax == 0:
+        return "0"
+    if ax >= 1e5 or ax < 1e-4:
+        return f"{x:.3g}"
+    if ax >= 100:
+        return f"{x:.1f}"
+    return f"{x:#.3g}"
+
+
+def _tables(rows: Sequence[Mapping[str, Any]], *, timing: bool, level: str) -> list[str]:
+    """Markdown: a heading per env, one table per dataset, best first."""
+    lines: list[str] = []
+    envs = list(dict.fromkeys(r["env"] for r in rows))
+    for env in envs:
+        env_rows = [r for r in rows if r["env"] == env]
+        lines += [f"{level} {env}", ""]
+        datasets = list(dict.fromkeys(r["dataset"] for r in env_rows))
+        # the contract metrics (all metrics stay in the JSON); an env with none: all of them
+        present = {k for r in env_rows for k in r["metrics"]}
+        keys = [k for k in METRICS if k in present] or sorted(present)
+        for ds in datasets:
+            sub = [r for r in env_rows if r["dataset"] == ds]
+            if ds is not None:
+                lines += [f"dataset `{ds}`, seeds {', '.join(map(str, sub[0]['seeds']))}", ""]
+            else:
+                lines += [f"seeds {', '.join(map(str, sub[0]['seeds']))}", ""]
+            head = ["#", "agent", "return (mean ± std)"]
+            for k in keys:
+                title, higher = METRICS.get(k, (k, False))
+                head.append(f"{title} {'↑' if higher else '↓'}" if k in METRICS else k)
+            if timing:
+                head.append("µs/step")
+            lines.append("| " + " | ".join(head) + " |")
+            lines.append(
+                "|" + "|".join(["---:", ":---", "---:"] + ["---:"] * (len(head) - 3)) + "|"
+            )
+            for i, r in enumerate(sub, 1):
+                cells = [
+                    str(i),
+                    f"`{r['agent']}`",
+                    f"{_fmt(r['return_mean'])} ± {_fmt(r['return_std'])}",
+                ]
+                cells += [_fmt(r["metrics"].get(k)) for k in keys]
+                if timing:
+                    cells.append(_fmt(r["us_per_step"]))
+                lines.append("| " + " | ".join(cells) + " |")
+            lines.append("")
+    return lines
+
+
+def render_markdown(
+    profile: str, rows: Sequence[Mapping[str, Any]], vers: Mapping[str, str], plots: Sequence[str]
+) -> str:
+    """The text of ``leaderboard.md``."""
+    lines = [
+        f"# medrob_gym leaderboard (profile `{profile}`)",
+        "",
+        "Each row: one agent on one env (and dataset), one seeded episode per seed. Return = "
+        "the episode's summed reward (higher is better; ± is the standard deviation over the "
+        "seeds); the physical metrics are means over the seeds (↓ lower is better, ↑ higher is "
+        "better); µs/step is the time inside `agent.act` only. Rows are ranked by return.",
+        "",
+        "Versions: " + ", ".join(f"{k} {v}" for k, v in vers.items()),
+        "",
+    ]
+    lines += _tables(rows, timing=True, level="##")
+    if plots:
+        lines += ["## Plots", ""] + [f"![{Path(p).stem}]({p})" for p in plots] + [""]
+    return "\n".join(lines)
+
+
+def render_readme_table(profile: str, rows: Sequence[Mapping[str, Any]]) -> str:
+    """The README's leaderboard block (without timings: they depend on the machine)."""
+    intro = (
+        f"Profile `{profile}` (`make leaderboard`); return = summed reward, higher is better, "
+        "± std over seeds. Full table with timings and plots: `results/leaderboard/leaderboard.md`."
+    )
+    return "\n".join([intro, "", *_tables(rows, timing=False, level="####")]).rstrip() + "\n"
+
+
+_README_BLOCK = re.compile(re.escape(README_BEGIN) + r".*?" + re.escape(README_END), re.S)
+
+
+def check_readme(readme: str | Path) -> str:
+    """The README's text, checked to hold the leaderboard markers (call it before a long run)."""
+    from medrob_gym.errors import InvalidArgumentError
+
+    path = Path(readme)
+    if not path.is_file():
+        raise InvalidArgumentError(f"--readme: no file {readme}")
+    text = path.read_text(encoding="utf-8")
+    if not _README_BLOCK.search(text):
+        raise InvalidArgumentError(
+            f"--readme: {readme} has no {README_BEGIN} ... {README_END} markers; add them where "
+            "the table should go"
+        )
+    return text
+
+
+def update_readme(readme: str | Path, profile: str, rows: Sequence[Mapping[str, Any]]) -> None:
+    """Replace the text between the README's leaderboard markers by the current table."""
+    text = check_readme(readme)
+    block = f"{README_BEGIN}\n{render_readme_table(profile, rows)}{README_END}"
+    atomic_write_text(readme, _README_BLOCK.sub(lambda _m: block, text, count=1))
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9]+", "-", text).strip("-").lower()
+
+
+#: bar colours by agent kind (baselines.registry.AgentSpec.kind)
+_KIND_COLOURS = {"classical": "tab:blue", "rl": "tab:orange", "reference": "tab:gray"}
+
+
+def _agent_kinds(env: str) -> dict[str, str]:
+    from baselines.registry import agents_for
+
+    try:
+        return {name: spec.kind for name, spec in agents_for(env).items()}
+    except Exception:  # an env unknown to the registry (a plugin's): default colours
+        return {}
+
+
+def _plot_bars(env: str, rows: Sequence[Mapping[str, Any]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    kinds = _agent_kinds(env)
+    datasets = list(dict.fromkeys(r["dataset"] for r in rows))
+    fig, axes = plt.subplots(
+        1, len(datasets), figsize=(5.5 * len(datasets), 0.45 * max(len(rows), 6) + 1.5)
+    )
+    axes = np.atleast_1d(axes)
+    for ax, ds in zip(axes, datasets, strict=True):
+        sub = [r for r in rows if r["dataset"] == ds][::-1]  # best at the top
+        y = np.arange(len(sub))
+        means = np.array([r["return_mean"] for r in sub])
+        nonzero = np.abs(means[means != 0])
+        wide = bool(nonzero.size) and nonzero.max() > 20 * nonzero.min()  # e.g. random far behind
+        as_cost = wide and bool(np.all(means < 0))  # all negative: bars of -return, log scale
+        ax.barh(
+            y,
+            -means if as_cost else means,
+            xerr=[r["return_std"] for r in sub],
+            color=[_KIND_COLOURS.get(kinds.get(r["agent"], ""), "tab:blue") for r in sub],
+            ecolor="black",
+            capsize=3,
+        )
+        ax.set_yticks(y, [r["agent"] for r in sub])
+        if as_cost:
+            ax.set_xscale("log")
+            ax.set_xlabel("−return (mean ± std over seeds; shorter is better, log scale)")
+        else:
+            if wide:
+                ax.set_xscale("symlog", linthresh=float(nonzero.min()))
+            scale = ", symlog scale" if wide else ""
+            ax.set_xlabel(f"episodic return (mean ± std over seeds{scale})")
+        ax.set_title(f"{env}" + (f" [{ds}]" if ds else ""))
+        ax.grid(axis="x", alpha=0.3)
+    from matplotlib.patches import Patch
+
+    shown = sorted({kinds.get(r["agent"], "") for r in rows} & set(_KIND_COLOURS))
+    if len(shown) > 1:
+        handles = [Patch(color=_KIND_COLOURS[k], label=k) for k in shown]
+        axes[-1].legend(handles=handles, loc="lower right", fontsize=8)
+    fig.tight_layout()
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=90)
+    plt.close(fig)
+
+
+def _plot_episode(
+    env: str,
+    rows: Sequence[Mapping[str, Any]],
+    results: Mapping[Cell, Mapping[str, Any]],
+    path: Path,
+    top: int = 3,
+) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ds = rows[0]["dataset"]
+    best = [r for r in rows if r["dataset"] == ds][:top]
+    fig, ax = plt.subplots(figsize=(9, 3.5))
+    for r in best:
+        seed = r["seeds"][0]
+        res = next(
+            v
+            for c, v in results.items()
+            if c.row_key == (env, r["agent"], r["dataset"]) and c.seed == seed
+        )
+        rewards = np.asarray(res["rewards"], dtype=float)
+        window = max(1, len(rewards) // 100)  # a moving mean: the noise would hide the curves
+        smooth = np.convolve(rewards, np.ones(window) / window, mode="valid")
+        ax.plot(
+            np.arange(smooth.size) + (window - 1),
+            smooth,
+            lw=1.1,
+            label=f"{r['agent']} (return {_fmt(r['return_mean'])})",
+        )
+    ax.set_xlabel("step")
+    ax.set_ylabel("reward per step" + (f" (moving mean, {window} steps)" if window > 1 else ""))
+    ax.set_title(
+        f"{env}" + (f" [{ds}]" if ds else "") + f": one episode (seed {best[0]['seeds'][0]})"
+    )
+    ax.legend(loc="lower right", fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=90)
+    plt.close(fig)
+
+
+def write_outputs(
+    out: str | Path,
+    profile: str,
+    rows: Sequence[Mapping[str, Any]],
+    results: Mapping[Cell, Mapping[str, Any]],
+    *,
+    plots: bool = True,
+) -> dict[str, Path]:
+    """Write leaderboard.json, leaderboard.md and the plots into ``out``; return their paths."""
+    out = Path(out)
+    vers = versions()
+    written: dict[str, Path] = {}
+    atomic_write_json(
+        out / "leaderboard.json", {"profile": profile, "versions": vers, "rows": list(rows)}
+    )
+    written["json"] = out / "leaderboard.json"
+    plot_paths: list[str] = []
+    if plots:
+        for env in dict.fromkeys(r["env"] for r in rows):
+            env_rows = [r for r in rows if r["env"] == env]
+            bars = Path("plots") / f"{_slug(env)}-returns.png"
+            episode = Path("plots") / f"{_slug(env)}-episode.png"
+            _plot_bars(env, env_rows, out / bars)
+            _plot_episode(env, env_rows, results, out / episode)
+            plot_paths += [bars.as_posix(), episode.as_posix()]
+    atomic_write_text(out / "leaderboard.md", render_markdown(profile, rows, vers, plot_paths))
+    written["md"] = out / "leaderboard.md"
+    return written

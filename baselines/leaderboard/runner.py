@@ -1,0 +1,97 @@
+"""Run one cell: one seeded episode of one agent on one environment.
+
+The loop is the one documented in :mod:`baselines.agent`. Only the time spent inside
+``agent.act`` is counted as the agent's time per step. The function runs in a worker process
+(local backend) or a Ray task; it returns plain JSON-able data and never raises: a failing
+cell comes back as ``{"error": <traceback>}`` (``{"error": <message>, "user_error": True}``
+for a :class:`~medrob_gym.errors.MedRobError`, e.g. a broken ``--data`` file) so that one broken agent does not stop the run.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+import traceback
+from typing import Any
+
+from baselines.leaderboard.grid import Cell, import_plugins
+from medrob_gym.errors import MedRobError
+
+__all__ = ["init_worker", "run_cell", "run_cell_safe"]
+
+#: an episode longer than this without termination/truncation is an env bug (no TimeLimit)
+MAX_STEPS = 2_000_000
+
+
+def init_worker() -> None:
+    """Pin math libraries to one thread per worker (no oversubscription, same numbers)."""
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+
+
+def _finite_or_none(x: Any) -> float | None:
+    v = float(x)
+    return v if math.isfinite(v) else None
+
+
+def run_cell(cell: Cell) -> dict[str, Any]:
+    """Play the cell's episode; return its return, metrics, steps and agent time."""
+    import gymnasium as gym
+
+    import medrob_gym  # noqa: F401  (registers the envs)
+    from baselines.leaderboard.cache import code_fingerprint
+    from baselines.registry import make_agent
+
+    init_worker()
+    import_plugins(cell.imports)
+    if "torch" in sys.modules:  # same numbers in every worker: one intra-op thread
+        sys.modules["torch"].set_num_threads(1)
+    start = time.perf_counter()
+    env = gym.make(cell.env_id, **cell.env_kwargs)
+    try:
+        agent = make_agent(cell.env_id, cell.agent)
+        if "torch" in sys.modules:
+            sys.modules["torch"].set_num_threads(1)
+        obs, info = env.reset(seed=cell.seed)
+        agent.reset(env, seed=cell.seed)
+        total = 0.0
+        rewards: list[float] = []
+        act_ns = 0
+        while True:
+            t0 = time.perf_counter_ns()
+            action = agent.act(obs, info)
+            act_ns += time.perf_counter_ns() - t0
+            obs, reward, terminated, truncated, info = env.step(action)
+            r = float(reward)
+            total += r
+            rewards.append(r)
+            if terminated or truncated:
+                break
+            if len(rewards) >= MAX_STEPS:
+                raise RuntimeError(f"{cell.env_id}: no episode end after {MAX_STEPS} steps")
+        metrics = env.unwrapped.episode_metrics()  # type: ignore[attr-defined]
+    finally:
+        env.close()
+    return {
+        "cell": cell.as_dict(),
+        "return": total,
+        "steps": len(rewards),
+        "metrics": {str(k): _finite_or_none(v) for k, v in sorted(metrics.items())},
+        "act_s": act_ns * 1e-9,
+        "wall_s": time.perf_counter() - start,
+        # the per-step rewards, for the example-episode plot (4 significant digits)
+        "rewards": [float(f"{r:.4g}") for r in rewards],
+        "code": code_fingerprint(),
+    }
+
+
+def run_cell_safe(cell: Cell) -> dict[str, Any]:
+    """:func:`run_cell`, with an exception returned as ``{"cell", "error"}``."""
+    try:
+        return run_cell(cell)
+    except MedRobError as exc:  # a user's mistake (e.g. an unreadable --data file): one line
+        return {"cell": cell.as_dict(), "error": str(exc), "user_error": True}
+    except Exception:
+        return {"cell": cell.as_dict(), "error": traceback.format_exc(limit=8)}

@@ -1,0 +1,187 @@
+"""``medrob leaderboard``: every agent on every environment, one table, guarded by CI."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from medrob_gym.errors import ConfigError, InvalidArgumentError
+
+HELP = "run the leaderboard (env x agent x dataset x seed), write tables, JSON and plots"
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--profile",
+        default="quick",
+        metavar="quick|full",
+        help="quick: few seeds, short episodes (make leaderboard, CI); full: more seeds, "
+        "default episode lengths (default: quick)",
+    )
+    parser.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="local: worker processes on this machine; ray: Ray tasks (default: local)",
+    )
+    parser.add_argument(
+        "--address",
+        metavar="RAY_ADDRESS",
+        help="Ray cluster to run on (e.g. ray://head:10001 or auto); default: a local Ray",
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        default=Path("results/leaderboard"),
+        help="folder for leaderboard.md/.json, plots/ and cache/ (default: results/leaderboard)",
+    )
+    parser.add_argument(
+        "--data",
+        nargs="+",
+        type=Path,
+        metavar="DIR",
+        help="folders of your own trace files: the tracking envs run on these instead of the "
+        "built-in datasets (one dataset per folder, named after it)",
+    )
+    parser.add_argument("--envs", nargs="+", metavar="ID", help="only these env ids")
+    parser.add_argument("--agents", nargs="+", metavar="NAME", help="only these agents")
+    parser.add_argument(
+        "--import",
+        dest="imports",
+        nargs="+",
+        default=[],
+        metavar="MODULE",
+        help="import these modules first (your own agents, registered with "
+        "baselines.registry.register_agent)",
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=2,
+        metavar="N",
+        help="parallel cells (local: at most 2; default 2)",
+    )
+    parser.add_argument(
+        "--no-cache", action="store_true", help="recompute every cell (the cache is not read)"
+    )
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument(
+        "--check",
+        type=Path,
+        metavar="FILE",
+        help="compare with this expected.json (the CI gate); exit 1 with a diff on a regression",
+    )
+    parser.add_argument(
+        "--update-expected",
+        action="store_true",
+        help="write this run's rows into the --check FILE (for an intended change)",
+    )
+    parser.add_argument(
+        "--readme",
+        type=Path,
+        metavar="FILE",
+        help="also render the table between <!-- leaderboard:begin/end --> in FILE",
+    )
+    parser.add_argument(
+        "--cell-timeout",
+        type=float,
+        default=1800.0,
+        metavar="S",
+        help="fail if no cell finishes for S seconds (default 1800)",
+    )
+
+
+def _load_json(path: Path) -> dict:  # type: ignore[type-arg]
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise InvalidArgumentError(f"--check: cannot read {path}: {exc.strerror}") from exc
+    except ValueError as exc:
+        raise ConfigError(f"{path}: not valid JSON ({exc})") from exc
+    if not isinstance(doc, dict):
+        raise ConfigError(f"{path}: expected a JSON object")
+    return doc
+
+
+def run(args: argparse.Namespace) -> int:
+    from baselines.leaderboard import run_leaderboard
+    from baselines.leaderboard.gate import check, dumps_expected, make_expected, sanity_failures
+    from baselines.leaderboard.grid import resolve_env_ids
+    from baselines.leaderboard.report import check_readme, update_readme
+    from medrob_gym.io import atomic_write_text
+
+    if args.update_expected and args.check is None:
+        raise InvalidArgumentError("--update-expected: give the file with --check FILE")
+    if args.readme is not None:
+        check_readme(args.readme)  # before the run, not after it
+    lb = run_leaderboard(
+        args.profile,
+        out=args.out,
+        backend=args.backend,
+        address=args.address,
+        workers=args.workers,
+        envs=args.envs,
+        agents=args.agents,
+        data=args.data,
+        imports=args.imports,
+        cache=not args.no_cache,
+        plots=not args.no_plots,
+        timeout_s=args.cell_timeout,
+    )
+    doc = lb.document
+    status = 0
+    for cell, tb in lb.errors.items():
+        print(f"medrob leaderboard: cell failed: {cell.label()}\n{tb}", file=sys.stderr)
+        status = 1
+    if lb.errors:
+        print(
+            f"medrob leaderboard: {len(lb.errors)} of {len(lb.cells)} cells failed; "
+            "their rows are missing",
+            file=sys.stderr,
+        )
+    if args.readme is not None:
+        update_readme(args.readme, doc["profile"], doc["rows"])
+        print(f"updated the leaderboard table in {args.readme}")
+    print(f"leaderboard table: {lb.files['md']}  (data: {lb.files['json']})")
+
+    if args.check is not None:
+        from baselines.leaderboard import PROFILES
+
+        envs = set(resolve_env_ids(PROFILES[args.profile], args.envs))
+        wanted = set(args.agents or [])
+
+        def scope(env: str, agent: str) -> bool:
+            return env in envs and (not wanted or agent in wanted)
+
+        if args.update_expected:
+            broken = sanity_failures(doc["rows"], _sanity_of(args.check), scope)
+            if broken or lb.errors:
+                for line in broken:
+                    print(f"  FAIL  {line}", file=sys.stderr)
+                print(
+                    f"medrob leaderboard: not updating {args.check} (failed cells or broken "
+                    "sanity orders; fix them, or edit the 'sanity' list in the file)",
+                    file=sys.stderr,
+                )
+                return 1
+            previous = _load_json(args.check) if args.check.is_file() else None
+            atomic_write_text(args.check, dumps_expected(make_expected(doc, previous, scope)))
+            print(f"wrote {args.check} ({len(doc['rows'])} rows from this run)")
+            return status
+        result = check(doc, _load_json(args.check), scope)
+        print(result.report())
+        if not result.ok:
+            status = 1
+    return status
+
+
+def _sanity_of(path: Path) -> list[dict[str, str]]:
+    from baselines.leaderboard.gate import DEFAULT_SANITY
+
+    if path.is_file():
+        sanity: list[dict[str, str]] = _load_json(path).get("sanity", DEFAULT_SANITY)
+        return sanity
+    return DEFAULT_SANITY

@@ -1,0 +1,594 @@
+"""The leaderboard machinery: grid, runner, cache/resume, report, gate, CLI.
+
+The tests run on a tiny environment defined here (a 1-D random walk seen one step late, the
+action a prediction of the next position), so they do not depend on the real environments.
+This module doubles as a leaderboard *plugin*: ``--import test_leaderboard`` registers the
+env, its agents and the test profiles (worker processes and the CLI subprocess import it).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from baselines import registry
+from baselines.agent import Agent, RandomAgent
+from baselines.leaderboard import PROFILES, run_leaderboard
+from baselines.leaderboard.cache import CellCache, cell_key, code_fingerprint
+from baselines.leaderboard.gate import check, make_expected
+from baselines.leaderboard.grid import Cell, EnvPlan, Profile, build_cells
+from baselines.leaderboard.report import (
+    README_BEGIN,
+    README_END,
+    aggregate_rows,
+    strip_timing,
+    update_readme,
+)
+from baselines.leaderboard.runner import run_cell, run_cell_safe
+from medrob_gym import cli
+from medrob_gym.errors import DataError, InvalidArgumentError
+
+TESTS = Path(__file__).resolve().parent
+WALK = "LBTest/Walk-v0"
+PLAIN = "LBTest/Plain-v0"
+DRIFT_MM = 0.3
+
+
+class WalkEnv(gym.Env[np.ndarray, np.ndarray]):
+    """Target x[n+1] = x[n] + drift + N(0, 0.5²) mm; obs = x[n]; action = prediction of x[n+1]."""
+
+    def __init__(self, steps: int = 40, dataset: str = "synthetic", slow_ms: float = 0.0) -> None:
+        self.steps = steps
+        # a dataset changes the start position (a --data folder: by its number of files)
+        path = Path(dataset)
+        if (path / "broken.csv").exists():
+            raise DataError(f"{path / 'broken.csv'}: line 2: not a number")
+        self.start_mm = float(len(list(path.iterdir()))) if path.is_dir() else float(len(dataset))
+        self.slow_ms = slow_ms
+        self.observation_space = gym.spaces.Box(-1e6, 1e6, (1,), np.float64)
+        self.action_space = gym.spaces.Box(-1e6, 1e6, (1,), np.float64)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):  # type: ignore[no-untyped-def]
+        super().reset(seed=seed)
+        self._x = self.start_mm
+        self._err: list[float] = []
+        self._hold: list[float] = []
+        return np.array([self._x]), {}
+
+    def step(self, action: np.ndarray):  # type: ignore[no-untyped-def]
+        nxt = self._x + DRIFT_MM + float(self.np_random.normal(0.0, 0.5))
+        err = abs(float(np.asarray(action).ravel()[0]) - nxt)
+        self._err.append(err)
+        self._hold.append(abs(self._x - nxt))
+        self._x = nxt
+        return np.array([nxt]), -err, False, len(self._err) >= self.steps, {}
+
+    def episode_metrics(self) -> dict[str, float]:
+        rmse = float(np.sqrt(np.mean(np.square(self._err))))
+        return {
+            "rmse_mm": rmse,
+            "relative_rms": rmse / float(np.sqrt(np.mean(np.square(self._hold)))),
+        }
+
+
+class HoldAgent(Agent):
+    def act(self, observation: Any, info: dict[str, Any]) -> np.ndarray:
+        return np.asarray(observation, dtype=np.float64)
+
+
+class DriftAgent(Agent):
+    def act(self, observation: Any, info: dict[str, Any]) -> np.ndarray:
+        return np.asarray(observation, dtype=np.float64) + DRIFT_MM
+
+
+class CrashAgent(Agent):
+    def act(self, observation: Any, info: dict[str, Any]) -> np.ndarray:
+        raise RuntimeError("crash agent: deliberate failure")
+
+
+class SlowAgent(HoldAgent):
+    def reset(self, env: gym.Env[Any, Any], *, seed: int | None = None) -> None:
+        self._sleep_s = env.unwrapped.slow_ms * 1e-3  # type: ignore[attr-defined]
+
+    def act(self, observation: Any, info: dict[str, Any]) -> np.ndarray:
+        time.sleep(self._sleep_s)
+        return super().act(observation, info)
+
+
+def register() -> None:
+    """Register the test envs, agents and profiles (idempotent)."""
+    for env_id in (WALK, PLAIN):
+        if env_id not in gym.registry:
+            gym.register(env_id, entry_point="test_leaderboard:WalkEnv")
+        registry._REGISTRY.setdefault(env_id, {})
+        registry.register_agent(env_id, "random", RandomAgent, "random", kind="reference")
+        registry.register_agent(env_id, "hold", HoldAgent, "hold the newest sample")
+        registry.register_agent(env_id, "drift", DriftAgent, "hold + known drift")
+    registry.register_agent(PLAIN, "crash", CrashAgent, "raises")
+    registry.register_agent(PLAIN, "slow", SlowAgent, "sleeps in act")
+    PROFILES["lbtest"] = Profile(
+        "lbtest",
+        (
+            EnvPlan(WALK, (0, 1), {"steps": 30}, ("synthetic", "extmarker")),
+            EnvPlan(PLAIN, (0, 1, 2), {"steps": 20}),
+        ),
+    )
+    PROFILES["lbtest-slow"] = Profile(
+        "lbtest-slow", (EnvPlan(PLAIN, tuple(range(12)), {"steps": 40, "slow_ms": 10.0}),)
+    )
+
+
+register()
+
+KILL_AGENTS = ["slow"]
+SANITY = [{"env": WALK, "dataset": "*", "better": "drift", "worse": "hold"}]
+
+
+def _run(tmp_path: Path, **kw: Any) -> Any:
+    kw.setdefault("agents", ["random", "hold", "drift"])
+    kw.setdefault("workers", 1)
+    kw.setdefault("progress", False)
+    kw.setdefault("imports", ["test_leaderboard"])
+    kw.setdefault("plots", False)
+    return run_leaderboard("lbtest", out=tmp_path, **kw)
+
+
+def _cli(*argv: str) -> int:
+    return cli.main(["leaderboard", "--profile", "lbtest", "--import", "test_leaderboard", *argv])
+
+
+# -- grid -----------------------------------------------------------------------------------
+
+
+def test_grid_is_env_x_dataset_x_agent_x_seed_in_a_fixed_order() -> None:
+    cells = build_cells(PROFILES["lbtest"], agents=["hold", "drift"])
+    assert len(cells) == 2 * 2 * 2 + 2 * 3  # walk: datasets x agents x seeds; plain: agents x seeds
+    assert cells == build_cells(PROFILES["lbtest"], agents=["drift", "hold"])
+    walk = [c for c in cells if c.env_id == WALK]
+    assert {c.dataset for c in walk} == {"synthetic", "extmarker"}
+    assert all(c.env_kwargs == {"steps": 30, "dataset": c.dataset} for c in walk)
+    assert all(c.dataset is None and c.env_kwargs == {"steps": 20} for c in cells if c not in walk)
+
+
+def test_grid_filters_envs_by_short_or_full_id() -> None:
+    a = build_cells(PROFILES["lbtest"], envs=["Walk-v0"], agents=["hold"])
+    b = build_cells(PROFILES["lbtest"], envs=[WALK], agents=["hold"])
+    assert a == b and {c.env_id for c in a} == {WALK}
+    with pytest.raises(InvalidArgumentError, match=r"--envs: unknown environment 'Nope-v0'.*Walk"):
+        build_cells(PROFILES["lbtest"], envs=["Nope-v0"])
+
+
+def test_unknown_agent_lists_the_available_ones() -> None:
+    with pytest.raises(InvalidArgumentError, match=r"'nlms-typo'.*available: .*drift, hold"):
+        build_cells(PROFILES["lbtest"], agents=["hold", "nlms-typo"])
+
+
+def test_every_registered_agent_is_on_the_grid_by_default() -> None:
+    cells = build_cells(PROFILES["lbtest"], envs=[PLAIN])
+    assert sorted({c.agent for c in cells}) == sorted(registry.agents_for(PLAIN))
+
+
+def test_data_folder_replaces_builtin_datasets(tmp_path: Path) -> None:
+    folder = tmp_path / "my_traces"
+    folder.mkdir()
+    (folder / "a.csv").write_text("time,x\n0,1\n")
+    cells = build_cells(PROFILES["lbtest"], envs=[WALK], agents=["hold"], data=[folder])
+    assert {c.dataset for c in cells} == {"my_traces"}
+    assert all(c.env_kwargs["dataset"] == str(folder.resolve()) and c.data_hash for c in cells)
+    (folder / "b.csv").write_text("time,x\n0,2\n")  # new data -> new cells (new cache keys)
+    again = build_cells(PROFILES["lbtest"], envs=[WALK], agents=["hold"], data=[folder])
+    assert {cell_key(c) for c in again}.isdisjoint(cell_key(c) for c in cells)
+    with pytest.raises(InvalidArgumentError, match=r"--data: .* is not a folder"):
+        build_cells(PROFILES["lbtest"], data=[tmp_path / "missing"])
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(InvalidArgumentError, match="holds no files"):
+        build_cells(PROFILES["lbtest"], data=[tmp_path / "empty"])
+
+
+def test_builtin_profiles_cover_every_env_with_fixed_seeds() -> None:
+    import medrob_gym
+
+    for name in ("quick", "full"):
+        prof = PROFILES[name]
+        assert [p.env_id for p in prof.envs] == list(medrob_gym.ENV_IDS)
+        assert all(len(p.seeds) >= 3 and len(set(p.seeds)) == len(p.seeds) for p in prof.envs)
+        assert prof.plan("MedRob/Tracking-v0").datasets == ("synthetic", "extmarker")
+    assert len(PROFILES["full"].envs[0].seeds) > len(PROFILES["quick"].envs[0].seeds)
+
+
+def test_committed_expected_json_matches_the_registry() -> None:
+    path = TESTS.parent / "leaderboard" / "expected.json"
+    exp = json.loads(path.read_text())
+    assert exp["profile"] == "quick"
+    quick = PROFILES["quick"]
+    for row in exp["rows"]:  # a renamed or removed agent must update expected.json
+        assert row["agent"] in registry.agents_for(row["env"]), row
+        assert row["seeds"] == list(quick.plan(row["env"]).seeds), row
+    assert {r["env"] for r in exp["rows"]} == {p.env_id for p in quick.envs}
+    for rule in exp["sanity"]:
+        assert {rule["better"], rule["worse"]} <= set(registry.agents_for(rule["env"])), rule
+
+
+# -- runner ---------------------------------------------------------------------------------
+
+
+def test_run_cell_is_deterministic_and_complete() -> None:
+    cell = build_cells(PROFILES["lbtest"], envs=[WALK], agents=["drift"])[0]
+    a, b = run_cell(cell), run_cell(cell)
+    assert a["return"] == b["return"] and a["metrics"] == b["metrics"]
+    assert a["steps"] == 30 and len(a["rewards"]) == 30
+    assert a["return"] == pytest.approx(sum(a["rewards"]), rel=1e-3)
+    assert set(a["metrics"]) == {"rmse_mm", "relative_rms"}
+    assert a["act_s"] > 0
+    other_seed = build_cells(PROFILES["lbtest"], envs=[WALK], agents=["drift"])[1]
+    assert other_seed.seed != cell.seed and run_cell(other_seed)["return"] != a["return"]
+
+
+def test_a_failing_agent_comes_back_as_an_error() -> None:
+    cell = next(c for c in build_cells(PROFILES["lbtest"], agents=["crash"]))
+    out = run_cell_safe(cell)
+    assert "deliberate failure" in out["error"] and out["cell"] == cell.as_dict()
+
+
+# -- the whole run: JSON, determinism, cache ------------------------------------------------
+
+
+def test_json_has_the_documented_shape_and_order(tmp_path: Path) -> None:
+    lb = _run(tmp_path)
+    doc = json.loads((tmp_path / "leaderboard.json").read_text())
+    assert doc == lb.document
+    assert set(doc) == {"profile", "versions", "rows"} and doc["profile"] == "lbtest"
+    keys = {
+        "env",
+        "agent",
+        "dataset",
+        "seeds",
+        "return_mean",
+        "return_std",
+        "metrics",
+        "us_per_step",
+    }
+    assert all(set(r) == keys for r in doc["rows"])
+    assert len(doc["rows"]) == 3 * 2 + 3
+    walk_syn = [r for r in doc["rows"] if r["env"] == WALK and r["dataset"] == "synthetic"]
+    assert [r["agent"] for r in walk_syn] == ["drift", "hold", "random"]  # best first
+    returns = [r["return_mean"] for r in walk_syn]
+    assert returns == sorted(returns, reverse=True)
+    # dataset groups are contiguous, envs in profile order
+    assert [r["env"] for r in doc["rows"]] == [WALK] * 6 + [PLAIN] * 3
+    drift = walk_syn[0]
+    per_seed = [
+        run_cell(c)["return"] for c in lb.cells if c.row_key == (WALK, "drift", "synthetic")
+    ]
+    assert drift["seeds"] == [0, 1]
+    assert drift["return_mean"] == pytest.approx(np.mean(per_seed), rel=1e-5)
+    assert drift["return_std"] == pytest.approx(np.std(per_seed, ddof=1), rel=1e-5)
+    assert drift["metrics"]["relative_rms"] < 1.0  # knowing the drift beats holding
+
+
+def test_same_command_twice_gives_the_same_json(tmp_path: Path) -> None:
+    first = _run(tmp_path / "a", cache=False).document
+    second = _run(tmp_path / "b", cache=False).document
+    assert strip_timing(first["rows"]) == strip_timing(second["rows"])
+    assert first["versions"] == second["versions"]
+    # a rerun on the cache: byte-identical, timings included
+    _run(tmp_path / "c")
+    before = (tmp_path / "c" / "leaderboard.json").read_bytes()
+    _run(tmp_path / "c")
+    assert (tmp_path / "c" / "leaderboard.json").read_bytes() == before
+
+
+def test_local_processes_match_in_process(tmp_path: Path) -> None:
+    inline = _run(tmp_path / "inline", workers=1, cache=False).document
+    procs = _run(tmp_path / "procs", workers=2, cache=False).document
+    assert strip_timing(procs["rows"]) == strip_timing(inline["rows"])
+
+
+def test_cache_resumes_and_ignores_broken_or_foreign_files(tmp_path: Path) -> None:
+    part = _run(tmp_path, agents=["hold"])
+    cache_dir = tmp_path / "cache"
+    assert len(list(cache_dir.glob("*.json"))) == len(part.cells)
+    calls: list[Cell] = []
+    import baselines.leaderboard.backends as backends
+
+    real = backends.run_cell_safe
+
+    def counting(cell: Cell) -> dict[str, Any]:
+        calls.append(cell)
+        return real(cell)
+
+    cache = CellCache(cache_dir)
+    victim = part.cells[0]
+    path = cache.path(victim)
+    assert path is not None
+    path.write_text('{"truncated": ')  # a broken file is recomputed, not trusted
+    (cache_dir / "0123stale.json").write_text('{"code": "older code"}')  # pruned after the run
+    backends.run_cell_safe = counting  # type: ignore[assignment]
+    try:
+        full = _run(tmp_path, agents=["hold", "drift"])
+    finally:
+        backends.run_cell_safe = real  # type: ignore[assignment]
+    assert victim in calls
+    assert not (cache_dir / "0123stale.json").exists()
+    assert not any(c.agent == "hold" and c != victim for c in calls)
+    assert sum(c.agent == "drift" for c in calls) == 2 * 2 + 3
+    fresh = _run(tmp_path / "fresh", agents=["hold", "drift"], cache=False)
+    assert strip_timing(full.document["rows"]) == strip_timing(fresh.document["rows"])
+    assert cache.get(victim) is not None
+    other = Cell(victim.env_id, victim.agent, victim.dataset, victim.seed + 100, "{}")
+    assert cache.get(other) is None and cell_key(other) != cell_key(victim)
+
+
+def test_failed_cells_leave_their_row_out_and_fail_the_cli(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    status = _cli(
+        "--envs",
+        PLAIN,
+        "--agents",
+        "hold",
+        "crash",
+        "--workers",
+        "1",
+        "--out",
+        str(tmp_path),
+        "--no-plots",
+    )
+    assert status == 1
+    err = capsys.readouterr().err
+    assert "cell failed: LBTest/Plain-v0 crash seed 0" in err and "deliberate failure" in err
+    rows = json.loads((tmp_path / "leaderboard.json").read_text())["rows"]
+    assert [r["agent"] for r in rows] == ["hold"]
+    assert not any("crash" in p.read_text() for p in (tmp_path / "cache").glob("*.json"))
+
+
+# -- report ---------------------------------------------------------------------------------
+
+
+def test_markdown_plots_and_readme_block(tmp_path: Path) -> None:
+    lb = _run(tmp_path, plots=True)
+    md = (tmp_path / "leaderboard.md").read_text()
+    assert f"## {WALK}" in md and f"## {PLAIN}" in md
+    assert "dataset `synthetic`" in md and "dataset `extmarker`" in md
+    assert "RMSE (mm) ↓" in md and "µs/step" in md and " ± " in md
+    first = md.split("dataset `synthetic`")[1].split("\n| 1 | ")[1]
+    assert first.startswith("`drift`")
+    for png in ("plots/lbtest-walk-v0-returns.png", "plots/lbtest-walk-v0-episode.png"):
+        data = (tmp_path / png).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and f"]({png})" in md
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# title\n\n{README_BEGIN}\nSTALE-TABLE\n{README_END}\n\nafter\n")
+    update_readme(readme, "lbtest", lb.document["rows"])
+    text = readme.read_text()
+    assert "STALE-TABLE" not in text and text.startswith("# title\n") and text.endswith("\nafter\n")
+    block = text.split(README_BEGIN)[1].split(README_END)[0]
+    assert "`drift`" in block and "µs/step" not in block  # timings stay out of the README
+    update_readme(readme, "lbtest", lb.document["rows"])
+    assert readme.read_text() == text
+    (tmp_path / "bare.md").write_text("# no markers\n")
+    with pytest.raises(InvalidArgumentError, match="markers"):
+        update_readme(tmp_path / "bare.md", "lbtest", lb.document["rows"])
+
+
+def test_rows_skip_non_finite_metrics() -> None:
+    cell = Cell(WALK, "hold", None, 0)
+    res = {"return": -1.0, "steps": 2, "act_s": 1e-6, "metrics": {"rmse_mm": None, "x": 2.0}}
+    (row,) = aggregate_rows({cell: res}, [cell])
+    assert row["metrics"] == {"rmse_mm": None, "x": 2.0} and row["return_std"] == 0.0
+
+
+# -- gate -----------------------------------------------------------------------------------
+
+
+def _doc(tmp_path: Path) -> dict[str, Any]:
+    doc: dict[str, Any] = _run(tmp_path).document
+    return doc
+
+
+def _expected(doc: dict[str, Any]) -> dict[str, Any]:
+    exp = make_expected(doc)
+    exp["sanity"] = SANITY
+    return exp
+
+
+def test_gate_passes_on_the_same_run_and_ignores_timing(tmp_path: Path) -> None:
+    doc = _doc(tmp_path)
+    exp = _expected(doc)
+    assert all("us_per_step" not in r for r in exp["rows"])
+    for row in doc["rows"]:
+        row["us_per_step"] *= 50
+    res = check(doc, exp)
+    assert res.ok, res.report()
+    assert res.checked == len(doc["rows"]) and "PASSED" in res.report()
+
+
+def test_gate_fails_on_a_drop_past_tolerance_but_not_within(tmp_path: Path) -> None:
+    doc = _doc(tmp_path)
+    exp = _expected(doc)
+    row = next(r for r in doc["rows"] if r["agent"] == "hold" and r["env"] == PLAIN)
+    tol = max(0.5, 0.05 * abs(row["return_mean"]))
+    row["return_mean"] -= 0.5 * tol
+    assert check(doc, exp).ok
+    row["return_mean"] -= tol
+    row["metrics"]["rmse_mm"] *= 1.5
+    res = check(doc, exp)
+    assert not res.ok
+    text = res.report()
+    assert f"{PLAIN} hold: return_mean got worse" in text
+    assert f"{PLAIN} hold: rmse_mm got worse" in text and "FAILED" in text
+    assert "--update-expected" in text
+
+
+def test_gate_notes_improvements_and_new_rows(tmp_path: Path) -> None:
+    doc = _doc(tmp_path)
+    exp = _expected(doc)
+    exp["rows"] = [r for r in exp["rows"] if r["agent"] != "random"]
+    next(r for r in doc["rows"] if r["agent"] == "drift")["return_mean"] += 100.0
+    res = check(doc, exp)
+    assert res.ok
+    assert any("improved" in n for n in res.notes) and any("new row" in n for n in res.notes)
+
+
+def test_gate_fails_on_missing_row_sanity_and_profile(tmp_path: Path) -> None:
+    doc = _doc(tmp_path)
+    exp = _expected(doc)
+    doc["rows"] = [r for r in doc["rows"] if not (r["agent"] == "random" and r["env"] == PLAIN)]
+    res = check(doc, exp)
+    assert not res.ok and f"{PLAIN} random: missing row" in res.report()
+    # sanity: swap drift and hold's returns on one dataset
+    doc = _doc(tmp_path)
+    rows = {(r["agent"], r["dataset"]): r for r in doc["rows"] if r["env"] == WALK}
+    d, h = rows["drift", "extmarker"], rows["hold", "extmarker"]
+    exp2 = _expected(doc)
+    exp2["tolerances"] = {"default": {"rel": 10.0, "abs": 1e9}, "return_mean": {"abs": 1e9}}
+    d["return_mean"], h["return_mean"] = h["return_mean"], d["return_mean"]
+    res = check(doc, exp2)
+    assert not res.ok
+    assert "[extmarker]: sanity order broken: 'drift' must beat 'hold'" in res.report()
+    doc["profile"] = "other"
+    assert "profile" in check(doc, exp2).report()
+
+
+def test_cli_check_and_update_expected(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out, expected = tmp_path / "out", tmp_path / "expected.json"
+    base = ("--agents", "hold", "drift", "--workers", "1", "--out", str(out), "--no-plots")
+    assert _cli(*base, "--check", str(expected), "--update-expected") == 0
+    exp = json.loads(expected.read_text())
+    assert exp["profile"] == "lbtest" and len(exp["rows"]) == 2 * 2 + 2
+    row_lines = [ln for ln in expected.read_text().splitlines() if '"seeds"' in ln]
+    assert len(row_lines) == len(exp["rows"])  # one row per line: readable diffs
+    assert _cli(*base, "--check", str(expected)) == 0
+    assert "leaderboard gate: PASSED" in capsys.readouterr().out
+    exp["rows"][0]["return_mean"] += 1000.0
+    expected.write_text(json.dumps(exp))
+    assert _cli(*base, "--check", str(expected)) == 1
+    captured = capsys.readouterr().out
+    assert "got worse" in captured and "leaderboard gate: FAILED" in captured
+    # a filtered update keeps the rows outside the filter
+    assert _cli(*base[:1], "hold", *base[3:], "--check", str(expected), "--update-expected") == 0
+    again = json.loads(expected.read_text())
+    assert len(again["rows"]) == len(exp["rows"])
+    assert again["rows"] != exp["rows"]  # the hold rows were rewritten
+
+
+def test_cli_checks_the_readme_markers_before_running(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    (tmp_path / "README.md").write_text("# no markers\n")
+    argv = (
+        "--agents",
+        "hold",
+        "--out",
+        str(tmp_path / "out"),
+        "--readme",
+        str(tmp_path / "README.md"),
+    )
+    assert _cli(*argv) == 2
+    assert "markers" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()  # failed before running anything
+
+
+def test_cli_user_errors_exit_2_with_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert _cli("--agents", "nope", "--out", str(tmp_path)) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("medrob leaderboard: error: --agents: unknown agent(s) 'nope'")
+    assert "\n" not in err
+    assert cli.main(["leaderboard", "--profile", "nope", "--out", str(tmp_path)]) == 2
+    assert "available: quick, full" in capsys.readouterr().err
+    assert _cli("--update-expected", "--out", str(tmp_path)) == 2
+
+
+def test_a_broken_data_file_is_one_line_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    (tmp_path / "traces").mkdir()
+    (tmp_path / "traces" / "broken.csv").write_text("time,x\n0,abc\n")
+    argv = ("--envs", WALK, "--agents", "hold", "--data", str(tmp_path / "traces"))
+    assert _cli(*argv, "--workers", "1", "--out", str(tmp_path / "out")) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (
+        f"medrob leaderboard: error: {WALK} hold [traces] seed 0: "
+        f"{tmp_path / 'traces' / 'broken.csv'}: line 2: not a number"
+    )
+
+
+# -- kill -9 and resume ---------------------------------------------------------------------
+
+
+def _cli_proc(out: Path, workers: int = 2) -> subprocess.Popen[bytes]:
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")]),
+    }
+    argv = [sys.executable, "-m", "medrob_gym", "leaderboard", "--profile", "lbtest-slow"]
+    argv += ["--import", "test_leaderboard", "--agents", *KILL_AGENTS, "--out", str(out)]
+    argv += ["--no-plots", "--workers", str(workers)]
+    return subprocess.Popen(
+        argv,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+        # a shell may start us with SIGINT ignored; the CLI must see Ctrl-C
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+
+
+def _interrupt(proc: subprocess.Popen[bytes], cache: Path, n: int, sig: int) -> bytes:
+    """Send ``sig`` to the CLI and its workers once ``n`` cells are cached; return stderr."""
+    deadline = time.monotonic() + 60
+    try:
+        while len(list(cache.glob("*.json"))) < n:
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, f"fewer than {n} cells cached within 60 s"
+            time.sleep(0.02)
+        os.killpg(proc.pid, sig)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    return err
+
+
+def test_ctrl_c_and_kill_9_then_rerun_give_the_rows_of_an_uninterrupted_run(
+    tmp_path: Path,
+) -> None:
+    total = len(build_cells(PROFILES["lbtest-slow"], agents=KILL_AGENTS))
+    cache = tmp_path / "cache"
+    code_before = code_fingerprint.__wrapped__()
+    # Ctrl-C: the CLI stops at once (exit 130, one line), finished cells stay cached
+    err = _interrupt(_cli_proc(tmp_path), cache, 2, signal.SIGINT)
+    assert err.decode().strip() == "medrob leaderboard: interrupted"
+    after_ctrl_c = len(list(cache.glob("*.json")))
+    assert 2 <= after_ctrl_c < total
+    # kill -9 (the CLI and its worker processes) after at least one more cell
+    proc = _cli_proc(tmp_path)
+    _interrupt(proc, cache, after_ctrl_c + 1, signal.SIGKILL)
+    assert proc.returncode == -signal.SIGKILL
+    cached = sorted(cache.glob("*.json"))
+    assert after_ctrl_c < len(cached) < total, "the kill came too late to test resuming"
+    assert not (tmp_path / "leaderboard.json").exists()
+    stamps = {p: p.stat().st_mtime_ns for p in cached}
+    proc = _cli_proc(tmp_path, workers=1)
+    assert proc.wait(timeout=120) == 0, proc.communicate()
+    if code_fingerprint.__wrapped__() == code_before:  # (else the tree was edited meanwhile)
+        assert all(p.stat().st_mtime_ns == t for p, t in stamps.items())  # not recomputed
+        assert len(list(cache.glob("*.json"))) == total
+    resumed = json.loads((tmp_path / "leaderboard.json").read_text())
+    straight = run_leaderboard(
+        "lbtest-slow", out=None, agents=KILL_AGENTS, workers=1, progress=False
+    ).document
+    assert strip_timing(resumed["rows"]) == strip_timing(straight["rows"])
+    assert [r["agent"] for r in resumed["rows"]] == KILL_AGENTS
