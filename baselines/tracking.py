@@ -92,6 +92,7 @@ _DESCRIPTIONS = {
     "lms": "the lecture notes' scalar-weight LMS",
     "nlms": "normalised LMS on the increments (8 taps)",
     "rls": "recursive least squares on the increments",
+    "ridge": "online ridge regression on lagged increments, lag window and α chosen online",
     "kalman": "Kalman predictor (filterpy; constant velocity model)",
     "svr": "SVRpred: sklearn SVR on lagged increments, retrained online",
     "fast-lane": "fast lane over nLMS and MULIN lanes (Ernst et al. 2008)",

@@ -117,3 +117,20 @@ def test_bad_input_is_one_line_without_traceback(
     assert len(err) == 1, err
     assert needle in err[0]
     assert "Traceback" not in err[0]
+
+
+def test_uniform_grid_keeps_the_recorded_samples_of_the_majority_phase() -> None:
+    from medrob_gym.predictors.protocol import grid_phase_s, uniform
+    from medrob_gym.signals import Trace
+
+    # 10 Hz; one 117 ms step after sample 5 offsets every later timestamp by 17 ms
+    t = np.concatenate([np.arange(6) * 0.1, 0.517 + np.arange(60) * 0.1])
+    pos = np.random.default_rng(0).standard_normal((t.size, 3))
+    tr = Trace(name="x", t_s=t, position_mm=pos, sample_rate_hz=10.0)
+    assert grid_phase_s(tr) == pytest.approx(0.017)
+    u = uniform(tr)
+    assert u.is_uniform and u.sample_rate_hz == 10.0
+    np.testing.assert_allclose(u.t_s[5:], t[6:], atol=1e-9)
+    np.testing.assert_allclose(u.position_mm[5:], pos[6:], atol=1e-9)  # not blended
+    # the first stretch (minority phase) is interpolated linearly between its neighbours
+    np.testing.assert_allclose(u.position_mm[0], pos[0] + 0.17 * (pos[1] - pos[0]), atol=1e-9)

@@ -22,6 +22,7 @@ from medrob_gym.predictors.base import Predictor
 from medrob_gym.predictors.fast_lane import FastLanePredictor
 from medrob_gym.predictors.kalman import KalmanPredictor
 from medrob_gym.predictors.lms import LMSPredictor, NLMSPredictor, RLSPredictor
+from medrob_gym.predictors.ridge import RidgePredictor
 from medrob_gym.predictors.simple import MulinPredictor, NonePredictor
 from medrob_gym.predictors.svr import SVRPredictor
 
@@ -35,6 +36,7 @@ __all__ = [
     "NonePredictor",
     "Predictor",
     "RLSPredictor",
+    "RidgePredictor",
     "SVRPredictor",
     "make_predictor",
 ]
@@ -46,6 +48,7 @@ PREDICTORS: dict[str, type[Predictor]] = {
     "lms": LMSPredictor,
     "nlms": NLMSPredictor,
     "rls": RLSPredictor,
+    "ridge": RidgePredictor,
     "kalman": KalmanPredictor,
     "svr": SVRPredictor,
     "fast-lane": FastLanePredictor,

@@ -1,7 +1,8 @@
 """The evaluation protocol of ``medrob predict`` (also usable from Python).
 
 - Each trace is put on a uniform grid at its own nominal rate (``Trace.sample_rate_hz``:
-  ~10 Hz for ExtMarker) by linear interpolation; a trace already uniform is used as is. The
+  ~10 Hz for ExtMarker) by linear interpolation, the grid's phase chosen to hit the most
+  recorded samples (:func:`uniform`); a trace already uniform is used as is. The
   predictors run at that native rate — no up-sampling that would invent samples.
 - A horizon in ms becomes ``h = round(horizon_ms · f_s / 1000)`` samples (half up, at least 1); when that
   is not exact, the horizon actually used (``h / f_s``) is reported.
@@ -16,12 +17,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy.interpolate import interp1d
 
 from medrob_gym._validation import check_positive
 from medrob_gym.errors import DataError, InvalidArgumentError
@@ -35,6 +38,7 @@ __all__ = [
     "DEFAULT_WARMUP_S",
     "EvalResult",
     "evaluate",
+    "grid_phase_s",
     "horizon_samples",
     "protocol_dict",
     "uniform",
@@ -52,9 +56,41 @@ PROTOCOL_TEXT = (
 )
 
 
+def grid_phase_s(trace: Trace) -> float:
+    """The offset in s (in ``[0, 1/f_s)``) of the uniform grid that hits the most recorded samples.
+
+    Real recordings are uniform in stretches whose phase jumps when the camera drops a frame
+    (ExtMarker: a 117 ms step in 100 ms ones shifts every later timestamp by 17 ms). The grid
+    phase minimises the summed circular distance of the timestamps' phases to it, so the
+    majority stretch keeps its recorded samples unchanged instead of being blended.
+    """
+    dt = 1.0 / float(trace.sample_rate_hz)
+    phase = np.mod(trace.t_s - trace.t_s[0], dt)
+    candidates = np.unique(np.round(phase, 6))
+    dist = np.abs(phase[None, :] - candidates[:, None])
+    cost = np.minimum(dist, dt - dist).sum(axis=1)
+    best = float(candidates[int(np.argmin(cost))])
+    return 0.0 if best > dt - 1e-9 else best
+
+
 def uniform(trace: Trace) -> Trace:
-    """``trace`` on a uniform grid at its nominal rate (unchanged if already uniform)."""
-    return trace if trace.is_uniform else resample(trace, trace.sample_rate_hz)
+    """``trace`` on a uniform grid at its nominal rate (unchanged if already uniform).
+
+    The grid is ``t_s[0] + phase + k / f_s`` with the phase of :func:`grid_phase_s`, and the
+    positions are linearly interpolated on it (``medrob_gym.signals.resample`` anchors its grid
+    at ``t_s[0]``, which would blend two neighbouring samples into every grid point of a
+    stretch whose timestamps are offset from it: a hidden low-pass filter on the scored data).
+    """
+    if trace.is_uniform:
+        return trace
+    phase = grid_phase_s(trace)
+    if phase == 0.0:
+        return resample(trace, trace.sample_rate_hz)
+    fs = float(trace.sample_rate_hz)
+    n = int(np.floor((trace.duration_s - phase) * fs + 1e-9)) + 1
+    t_new = trace.t_s[0] + phase + np.arange(n) / fs
+    pos = interp1d(trace.t_s, trace.position_mm, axis=0, assume_sorted=True)(t_new)
+    return dataclasses.replace(trace, t_s=t_new, position_mm=pos, sample_rate_hz=fs)
 
 
 def horizon_samples(horizon_ms: float, sample_rate_hz: float) -> int:
@@ -199,7 +235,10 @@ def protocol_dict(
         "warmup_s": float(warmup_s),
         "horizons_ms": [float(h) for h in horizons_ms],
         "predictors": list(predictors),
-        "resampling": "linear interpolation to a uniform grid at each trace's native rate",
+        "resampling": (
+            "linear interpolation to a uniform grid at each trace's native rate, its phase "
+            "chosen to hit the most recorded samples"
+        ),
         "sample_rates_hz": {tr.name: uniform(tr).sample_rate_hz for tr in traces},
         "horizon_rounding": rounding,
         "error": "3-D Euclidean distance, mm",
