@@ -120,8 +120,8 @@ def test_bad_input_is_one_line_without_traceback(
 
 
 def test_uniform_grid_keeps_the_recorded_samples_of_the_majority_phase() -> None:
-    from medrob_gym.predictors.protocol import grid_phase_s, uniform
-    from medrob_gym.signals import Trace
+    from medrob_gym.predictors.protocol import uniform
+    from medrob_gym.signals import Trace, grid_phase_s
 
     # 10 Hz; one 117 ms step after sample 5 offsets every later timestamp by 17 ms
     t = np.concatenate([np.arange(6) * 0.1, 0.517 + np.arange(60) * 0.1])

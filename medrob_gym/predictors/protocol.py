@@ -17,28 +17,25 @@
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.interpolate import interp1d
 
 from medrob_gym._validation import check_positive
 from medrob_gym.errors import DataError, InvalidArgumentError
 from medrob_gym.predictors import PREDICTORS, make_predictor
 from medrob_gym.predictors.base import Array
 from medrob_gym.predictors.metrics import score_prediction
-from medrob_gym.signals import Trace, resample
+from medrob_gym.signals import Trace, grid_phase_s, resample
 
 __all__ = [
     "DEFAULT_HORIZONS_MS",
     "DEFAULT_WARMUP_S",
     "EvalResult",
     "evaluate",
-    "grid_phase_s",
     "horizon_samples",
     "protocol_dict",
     "uniform",
@@ -56,41 +53,17 @@ PROTOCOL_TEXT = (
 )
 
 
-def grid_phase_s(trace: Trace) -> float:
-    """The offset in s (in ``[0, 1/f_s)``) of the uniform grid that hits the most recorded samples.
-
-    Real recordings are uniform in stretches whose phase jumps when the camera drops a frame
-    (ExtMarker: a 117 ms step in 100 ms ones shifts every later timestamp by 17 ms). The grid
-    phase minimises the summed circular distance of the timestamps' phases to it, so the
-    majority stretch keeps its recorded samples unchanged instead of being blended.
-    """
-    dt = 1.0 / float(trace.sample_rate_hz)
-    phase = np.mod(trace.t_s - trace.t_s[0], dt)
-    candidates = np.unique(np.round(phase, 6))
-    dist = np.abs(phase[None, :] - candidates[:, None])
-    cost = np.minimum(dist, dt - dist).sum(axis=1)
-    best = float(candidates[int(np.argmin(cost))])
-    return 0.0 if best > dt - 1e-9 else best
-
-
 def uniform(trace: Trace) -> Trace:
     """``trace`` on a uniform grid at its nominal rate (unchanged if already uniform).
 
-    The grid is ``t_s[0] + phase + k / f_s`` with the phase of :func:`grid_phase_s`, and the
-    positions are linearly interpolated on it (``medrob_gym.signals.resample`` anchors its grid
-    at ``t_s[0]``, which would blend two neighbouring samples into every grid point of a
-    stretch whose timestamps are offset from it: a hidden low-pass filter on the scored data).
+    The grid's phase is :func:`medrob_gym.signals.grid_phase_s`: the one that keeps the most
+    recorded samples as they are (a grid anchored at ``t_s[0]`` would blend two neighbouring
+    samples into every grid point of a stretch offset from it: a hidden low-pass filter on the
+    scored data). Positions are linearly interpolated.
     """
     if trace.is_uniform:
         return trace
-    phase = grid_phase_s(trace)
-    if phase == 0.0:
-        return resample(trace, trace.sample_rate_hz)
-    fs = float(trace.sample_rate_hz)
-    n = int(np.floor((trace.duration_s - phase) * fs + 1e-9)) + 1
-    t_new = trace.t_s[0] + phase + np.arange(n) / fs
-    pos = interp1d(trace.t_s, trace.position_mm, axis=0, assume_sorted=True)(t_new)
-    return dataclasses.replace(trace, t_s=t_new, position_mm=pos, sample_rate_hz=fs)
+    return resample(trace, trace.sample_rate_hz, phase_s=grid_phase_s(trace))
 
 
 def horizon_samples(horizon_ms: float, sample_rate_hz: float) -> int:

@@ -15,7 +15,7 @@ from medrob_gym.signals.breathing import BreathingModel, BreathingPattern, synth
 from medrob_gym.signals.datasets import DATASETS, dataset_path, load_dataset, recording_of
 from medrob_gym.signals.loaders import load_trace, load_traces
 from medrob_gym.signals.pairs import CorrelationModel, internal_external_pair
-from medrob_gym.signals.trace import Trace, principal_axis, project_1d, resample
+from medrob_gym.signals.trace import Trace, grid_phase_s, principal_axis, project_1d, resample
 
 __all__ = [
     "DATASETS",
@@ -24,6 +24,7 @@ __all__ = [
     "CorrelationModel",
     "Trace",
     "dataset_path",
+    "grid_phase_s",
     "internal_external_pair",
     "load_dataset",
     "load_trace",

@@ -101,8 +101,33 @@ class Trace:
         )
 
 
-def resample(trace: Trace, rate_hz: float, *, method: str = "linear") -> Trace:
-    """Resample ``trace`` onto the uniform grid ``t_s[0] + k / rate_hz`` within its time span.
+def grid_phase_s(trace: Trace, rate_hz: float | None = None) -> float:
+    """The offset in s (in ``[0, 1/rate_hz)``) of the uniform grid that hits the most recorded samples.
+
+    Real recordings are uniform in stretches whose phase jumps when the camera drops a frame
+    (ExtMarker: a 117 ms step among 100 ms ones shifts every later timestamp by 17 ms). The
+    phase minimises the summed circular distance of the timestamps' phases to it, so the
+    majority stretch keeps its recorded samples unchanged instead of having two neighbours
+    blended into every grid point (a hidden low-pass filter). ``rate_hz`` defaults to the
+    trace's nominal rate.
+    """
+    rate = float(trace.sample_rate_hz) if rate_hz is None else check_positive(rate_hz, "rate_hz")
+    dt = 1.0 / rate
+    phase = np.mod(trace.t_s - trace.t_s[0], dt)
+    candidates = np.unique(np.round(phase, 6))
+    dist = np.abs(phase[None, :] - candidates[:, None])
+    cost = np.minimum(dist, dt - dist).sum(axis=1)
+    best = float(candidates[int(np.argmin(cost))])
+    return 0.0 if best > dt - 1e-9 else best
+
+
+def resample(
+    trace: Trace, rate_hz: float, *, method: str = "linear", phase_s: float = 0.0
+) -> Trace:
+    """Resample ``trace`` onto the uniform grid ``t_s[0] + phase_s + k / rate_hz`` within its span.
+
+    ``phase_s`` (s, ``>= 0``) shifts the grid; :func:`grid_phase_s` gives the phase that keeps
+    the most recorded samples as they are (use it when evaluating on real recordings).
 
     ``method="linear"`` interpolates linearly between neighbouring samples (never overshoots);
     ``"cubic"`` uses a cubic spline (:class:`scipy.interpolate.CubicSpline`, smoother
@@ -112,12 +137,13 @@ def resample(trace: Trace, rate_hz: float, *, method: str = "linear") -> Trace:
     """
     rate = check_positive(rate_hz, "rate_hz")
     check_choice(method, "method", ("linear", "cubic"))
-    n = int(np.floor(trace.duration_s * rate + 1e-9)) + 1
+    phase = check_positive(phase_s, "phase_s", allow_zero=True)
+    n = int(np.floor((trace.duration_s - phase) * rate + 1e-9)) + 1
     if n < 2:
         raise InvalidArgumentError(
             f"rate_hz: {rate} Hz gives fewer than 2 samples over {trace.duration_s:.3g} s"
         )
-    t_new = trace.t_s[0] + np.arange(n) / rate
+    t_new = trace.t_s[0] + phase + np.arange(n) / rate
     if method == "linear":
         # np.interp is 1-D only; the axes (at most 3) are stacked in one comprehension.
         p_new = np.stack(
