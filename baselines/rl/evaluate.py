@@ -1,0 +1,337 @@
+"""Load a trained agent file and evaluate it: the score stored in the file must reproduce.
+
+An agent file is a stable-baselines3 ``.zip`` written by :mod:`baselines.rl.train`. Besides the
+policy it carries, in the model's ``medrob_metadata`` attribute (saved inside the zip's ``data``
+and copied to a ``.json`` sidecar beside it), the config it was trained with, the seed, the
+library versions, the observation-normalisation statistics (if the config used
+``normalize``) and its evaluation score.
+
+.. warning::
+
+   Loading a ``.zip`` unpickles Python objects: it can run arbitrary code. Load agent files only
+   from this repository or from a path you trust. The sidecar ``.json`` is plain data and safe to
+   read; :func:`read_metadata` reads it without unpickling anything.
+
+Evaluation is deterministic: episode ``i`` is run on ``gym.make(env_id)`` reset with seed
+``seed + i``, with the deterministic policy; the score is the mean episode return and the mean of
+each ``env.unwrapped.episode_metrics()`` key (``rmse_mm``, ``itae``, ...).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import medrob_gym  # noqa: F401  (registers the MedRob/* ids)
+from baselines.rl.config import import_wrappers
+from medrob_gym.errors import ConfigError, InvalidArgumentError
+
+__all__ = [
+    "EVAL_SEED",
+    "EvalResult",
+    "ObsNormalizer",
+    "evaluate_policy_fn",
+    "load_agent",
+    "metadata_path",
+    "read_metadata",
+]
+
+#: the first seed of the final evaluation (episodes use EVAL_SEED, EVAL_SEED + 1, ...);
+#: far from the training seeds (0, 1, ... for the n_envs training envs)
+EVAL_SEED = 1_000_000
+
+
+@dataclass(frozen=True)
+class ObsNormalizer:
+    """VecNormalize's observation transform, frozen: ``clip((obs - mean) / sqrt(var + eps))``."""
+
+    mean: np.ndarray
+    var: np.ndarray
+    clip_obs: float
+    epsilon: float
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        out = (np.asarray(obs, dtype=np.float64) - self.mean) / np.sqrt(self.var + self.epsilon)
+        return np.clip(out, -self.clip_obs, self.clip_obs).astype(np.float32)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "mean": self.mean.tolist(),
+            "var": self.var.tolist(),
+            "clip_obs": self.clip_obs,
+            "epsilon": self.epsilon,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> ObsNormalizer:
+        return cls(
+            np.asarray(d["mean"], dtype=np.float64),
+            np.asarray(d["var"], dtype=np.float64),
+            float(d["clip_obs"]),
+            float(d["epsilon"]),
+        )
+
+
+@dataclass
+class EvalResult:
+    """The score of a policy over ``episodes`` seeded episodes."""
+
+    env_id: str
+    episodes: int
+    seed: int
+    mean_return: float
+    std_return: float
+    returns: list[float]
+    lengths: list[int]
+    #: mean over episodes of each ``episode_metrics()`` key (empty if the env has none)
+    metrics: dict[str, float] = field(default_factory=dict)
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def summary(self) -> str:
+        parts = [f"return {self.mean_return:.4f} ± {self.std_return:.4f} over {self.episodes} ep."]
+        parts += [f"{k} {v:.4g}" for k, v in sorted(self.metrics.items())]
+        return ", ".join(parts)
+
+
+def make_eval_env(
+    env_id: str,
+    env_kwargs: dict[str, Any] | None = None,
+    env_wrapper: list[Any] | None = None,
+    render_mode: str | None = None,
+) -> gym.Env[Any, Any]:
+    """``gym.make(env_id)`` with the config's ``env_kwargs`` and ``env_wrapper``."""
+    kwargs = dict(env_kwargs or {})
+    if render_mode is not None:
+        kwargs["render_mode"] = render_mode
+    env = gym.make(env_id, **kwargs)
+    wrap = import_wrappers(env_wrapper)
+    return wrap(env) if wrap is not None else env
+
+
+def evaluate_policy_fn(
+    policy: Callable[[np.ndarray], np.ndarray],
+    env_id: str,
+    *,
+    episodes: int = 5,
+    seed: int = EVAL_SEED,
+    env_kwargs: dict[str, Any] | None = None,
+    env_wrapper: list[Any] | None = None,
+    frames: list[np.ndarray] | None = None,
+) -> EvalResult:
+    """Run ``policy(obs) -> action`` for ``episodes`` episodes seeded ``seed, seed + 1, ...``.
+
+    If ``frames`` is a list, the first episode is rendered (``render_mode="rgb_array"``) into it.
+    """
+    returns: list[float] = []
+    lengths: list[int] = []
+    metrics: dict[str, list[float]] = {}
+    for i in range(episodes):
+        record = frames is not None and i == 0
+        env = make_eval_env(env_id, env_kwargs, env_wrapper, "rgb_array" if record else None)
+        try:
+            obs, _ = env.reset(seed=seed + i)
+            total, n = 0.0, 0
+            while True:
+                if record:
+                    frames.append(np.asarray(env.render()))  # type: ignore[union-attr]
+                obs, reward, terminated, truncated, _ = env.step(policy(obs))
+                total += float(reward)
+                n += 1
+                if terminated or truncated:
+                    break
+            returns.append(total)
+            lengths.append(n)
+            episode_metrics = getattr(env.unwrapped, "episode_metrics", None)
+            if callable(episode_metrics):
+                for key, value in episode_metrics().items():
+                    metrics.setdefault(key, []).append(float(value))
+        finally:
+            env.close()
+    return EvalResult(
+        env_id=env_id,
+        episodes=episodes,
+        seed=seed,
+        mean_return=float(np.mean(returns)),
+        std_return=float(np.std(returns)),
+        returns=returns,
+        lengths=lengths,
+        metrics={k: float(np.mean(v)) for k, v in metrics.items()},
+    )
+
+
+def sb3_policy(model: Any, normalizer: ObsNormalizer | None) -> Callable[[np.ndarray], np.ndarray]:
+    """The deterministic policy of an SB3 model as ``obs -> action``."""
+
+    def policy(obs: np.ndarray) -> np.ndarray:
+        if normalizer is not None:
+            obs = normalizer(obs)
+        action, _ = model.predict(obs, deterministic=True)
+        return np.asarray(action)
+
+    return policy
+
+
+# --------------------------------------------------------------------------------------------
+# agent files
+# --------------------------------------------------------------------------------------------
+
+
+def metadata_path(agent_path: str | Path) -> Path:
+    """The JSON sidecar of an agent file: ``ppo-Tracking-v0.zip`` -> ``ppo-Tracking-v0.json``."""
+    return Path(agent_path).with_suffix(".json")
+
+
+def read_metadata(agent_path: str | Path) -> dict[str, Any]:
+    """The metadata of an agent file, from its JSON sidecar (nothing is unpickled)."""
+    path = metadata_path(agent_path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise InvalidArgumentError(
+            f"agent: no metadata file {path} beside the agent (written by `medrob train`)"
+        ) from exc
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"{path}: not valid JSON ({exc})") from exc
+    if not isinstance(data, dict) or "algo" not in data or "env_id" not in data:
+        raise ConfigError(f"{path}: not a medrob agent metadata file (needs 'algo' and 'env_id')")
+    return data
+
+
+def load_agent(path: str | Path, *, device: str = "cpu") -> tuple[Any, dict[str, Any]]:
+    """Load an agent file (UNPICKLES: trusted paths only); return ``(model, metadata)``.
+
+    The metadata is the one stored inside the zip (the sidecar is only a readable copy).
+    """
+    from baselines.rl.train import ALGO_CLASSES
+
+    file = Path(path)
+    if file.suffix != ".zip" or not file.is_file():
+        raise InvalidArgumentError(f"agent: {file} is not an agent .zip file")
+    sidecar = read_metadata(file) if metadata_path(file).is_file() else None
+    algo = sidecar["algo"] if sidecar else _algo_from_zip(file)
+    if algo not in ALGO_CLASSES:
+        raise ConfigError(f"{file}: unknown algorithm {algo!r} in its metadata")
+    model = ALGO_CLASSES[algo].load(file, device=device)
+    metadata = getattr(model, "medrob_metadata", None) or sidecar
+    if not metadata:
+        raise ConfigError(f"{file}: carries no medrob metadata (was it saved by `medrob train`?)")
+    return model, metadata
+
+
+def _algo_from_zip(file: Path) -> str:
+    """The algorithm name stored (as JSON) in the zip's ``data`` (no unpickling)."""
+    import zipfile
+
+    with zipfile.ZipFile(file) as zf:
+        data = json.loads(zf.read("data"))
+    meta = data.get("medrob_metadata")
+    if not isinstance(meta, dict) or "algo" not in meta:
+        raise ConfigError(f"{file}: carries no medrob metadata (was it saved by `medrob train`?)")
+    return str(meta["algo"])
+
+
+def evaluate_agent(
+    path: str | Path,
+    *,
+    env_id: str | None = None,
+    episodes: int | None = None,
+    seed: int | None = None,
+    frames: list[np.ndarray] | None = None,
+) -> tuple[EvalResult, dict[str, Any]]:
+    """Re-evaluate an agent file; defaults (env, episodes, seed) are those stored in it."""
+    model, meta = load_agent(path)
+    stored = meta["evaluation"]
+    env_id = env_id or meta["env_id"]
+    normalizer = meta.get("obs_normalization")
+    result = evaluate_policy_fn(
+        sb3_policy(model, ObsNormalizer.from_dict(normalizer) if normalizer else None),
+        env_id,
+        episodes=stored["episodes"] if episodes is None else episodes,
+        seed=stored["seed"] if seed is None else seed,
+        env_kwargs=meta.get("env_kwargs"),
+        env_wrapper=meta.get("env_wrapper"),
+        frames=frames,
+    )
+    return result, meta
+
+
+def same_score(a: float, b: float) -> bool:
+    """Scores agree to float32 round-off (the policy runs in float32)."""
+    return math.isclose(a, b, rel_tol=1e-6, abs_tol=1e-9)
+
+
+def write_video(path: str | Path, frames: list[np.ndarray], env_id: str) -> int:
+    """Write rendered ``frames`` to ``path`` (.gif with Pillow, .mp4 with imageio-ffmpeg).
+
+    Returns the frame rate used (the env's ``metadata["render_fps"]``, default 30).
+    """
+    from medrob_gym.io import atomic_path
+
+    if not frames:
+        raise InvalidArgumentError(f"video: {env_id} rendered no frames")
+    fps = _render_fps(env_id)
+    target = Path(path)
+    suffix = target.suffix.lower()
+    with atomic_path(target, suffix=suffix) as tmp:
+        if suffix == ".gif":
+            from PIL import Image
+
+            images = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames]
+            images[0].save(
+                tmp, save_all=True, append_images=images[1:], duration=1000 / fps, loop=0
+            )
+        elif suffix == ".mp4":
+            try:
+                import imageio.v2 as imageio
+            except ImportError as exc:
+                raise InvalidArgumentError(
+                    "video: .mp4 needs `pip install imageio[ffmpeg]`; or use a .gif file name"
+                ) from exc
+            imageio.mimwrite(tmp, [np.asarray(f, dtype=np.uint8) for f in frames], fps=fps)
+        else:
+            raise InvalidArgumentError(f"video: use a .gif or .mp4 file name, got {target}")
+    return fps
+
+
+def _render_fps(env_id: str) -> int:
+    env = gym.make(env_id)
+    try:
+        return int(env.metadata.get("render_fps") or 30)
+    finally:
+        env.close()
+
+
+def rescore_agent(path: str | Path) -> tuple[EvalResult, dict[str, Any]]:
+    """Re-evaluate an agent on the current env code and store the new score in it.
+
+    For when an environment changed after the agent was trained: the previous score moves to
+    ``metadata["evaluation_history"]``; the zip and its sidecar are rewritten atomically.
+    """
+    import datetime as dt
+
+    from medrob_gym.io import atomic_path, atomic_write_json
+
+    file = Path(path)
+    model, meta = load_agent(file)
+    result, _ = evaluate_agent(file)
+    old = dict(meta["evaluation"])
+    meta = {
+        **meta,
+        "evaluation": result.as_dict(),
+        "evaluation_history": [*meta.get("evaluation_history", []), old],
+        "rescored_utc": dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+    }
+    model.medrob_metadata = meta
+    with atomic_path(file, suffix=".zip") as tmp:
+        model.save(tmp)
+    atomic_write_json(metadata_path(file), meta)
+    return result, meta

@@ -1,0 +1,511 @@
+"""Train a stable-baselines3 agent on a medrob_gym (or any gymnasium) environment.
+
+Read it top to bottom, like a CleanRL script: the :class:`Args`, the hyperparameters from
+``configs/<algo>.yml``, the environments, the model, the callbacks (progress bar, TensorBoard,
+periodic evaluation, checkpoints), ``learn``, the final evaluation and the saved agent.
+
+The command line is ``medrob train`` (:mod:`medrob_gym.commands.train`); from Python::
+
+    from baselines.rl.train import Args, train
+    result = train(Args(algo="ppo", env_id="MedRob/Tracking-v0", timesteps=50_000))
+    print(result.agent_path, result.evaluation.summary())
+
+A run writes into ``<out>/<algo>-<env>-s<seed>/``::
+
+    agent.zip, agent.json     the final agent and its metadata (config, seed, versions, score)
+    best.zip                  the policy with the best periodic evaluation (atomic writes)
+    eval/evaluations.npz      the periodic evaluations (the learning curve), eval/curve.png
+    checkpoints/latest.json   the newest complete checkpoint (written last, atomically), and
+    checkpoints/step_<n>.zip  its model (+ replay buffer for SAC/TD3, + VecNormalize stats)
+    tb/                       TensorBoard logs (``tensorboard --logdir <run>/tb``)
+
+``--resume`` continues from ``checkpoints/latest.json``: the model, the replay buffer, the
+normalisation statistics and the learning curve so far. (It continues the run; it does not
+reproduce bit-for-bit what an uninterrupted run would have done, since the environments'
+random streams restart.)
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import platform
+import shlex
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+from stable_baselines3 import A2C, PPO, SAC, TD3
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+from stable_baselines3.common.utils import LinearSchedule
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+
+import medrob_gym
+from baselines.rl.config import (
+    ALGOS,
+    CONFIG_DIR,
+    AlgoConfig,
+    import_wrappers,
+    load_config,
+    parse_override,
+)
+from baselines.rl.evaluate import (
+    EVAL_SEED,
+    EvalResult,
+    ObsNormalizer,
+    evaluate_policy_fn,
+    metadata_path,
+    sb3_policy,
+)
+from medrob_gym._validation import check_choice, check_int
+from medrob_gym.errors import InvalidArgumentError
+from medrob_gym.io import atomic_path, atomic_write_bytes, atomic_write_json
+
+__all__ = ["ALGO_CLASSES", "Args", "TrainResult", "run_dir", "train"]
+
+ALGO_CLASSES: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC, "td3": TD3, "a2c": A2C}
+
+#: the version of the metadata layout stored in agent files
+METADATA_FORMAT = 1
+
+
+@dataclass
+class Args:
+    """Everything ``medrob train`` can be told (one field per command-line option)."""
+
+    algo: str = "ppo"
+    """the algorithm: ppo, sac, td3 or a2c (stable-baselines3)"""
+    env_id: str = "MedRob/Tracking-v0"
+    """the environment id (any registered gymnasium id; ``medrob_gym`` is imported)"""
+    timesteps: int | None = None
+    """total environment steps; None: the config's ``n_timesteps``"""
+    seed: int = 0
+    """seeds the model and the training envs (env i gets seed + i)"""
+    n_envs: int | None = None
+    """parallel training envs (DummyVecEnv); None: the config's ``n_envs``"""
+    config: Path | None = None
+    """the hyperparameter file; None: ``configs/<algo>.yml`` shipped with medrob_gym"""
+    hyperparams: dict[str, Any] = field(default_factory=dict)
+    """overrides of single hyperparameters, checked like the file (``--hyperparams k=v``)"""
+    out: Path = Path("runs")
+    """the parent folder of the run folder ``<algo>-<env>-s<seed>``"""
+    export: Path | None = None
+    """also copy the agent, its metadata and learning curve to ``<export>/<algo>-<env>.*``"""
+    resume: bool = False
+    """continue from the run folder's last checkpoint instead of starting afresh"""
+    eval_freq: int = 10_000
+    """periodic evaluation every this many env steps (summed over the n_envs envs)"""
+    eval_episodes: int = 5
+    """episodes per periodic evaluation and for the final score"""
+    checkpoint_freq: int = 25_000
+    """a checkpoint every this many env steps (and always one at the end)"""
+    progress_bar: bool = True
+    """show a tqdm/rich progress bar"""
+    torch_threads: int = 1
+    """torch CPU threads (1 is fastest for these small MLPs on a shared machine)"""
+    device: str = "cpu"
+    """torch device; the small MLPs here train faster on the CPU than on a GPU"""
+    verbose: int = 0
+    """stable-baselines3 verbosity (0: only the progress bar, 1: training tables)"""
+
+
+@dataclass
+class TrainResult:
+    """What a training run produced."""
+
+    run_dir: Path
+    agent_path: Path
+    timesteps: int
+    evaluation: EvalResult
+    metadata: dict[str, Any]
+    #: the trained model (still attached to its training envs, which are closed)
+    model: BaseAlgorithm
+
+
+def env_slug(env_id: str) -> str:
+    """``MedRob/Tracking-v0`` -> ``Tracking-v0`` (file-name friendly)."""
+    return env_id.rsplit("/", 1)[-1]
+
+
+def run_dir(args: Args) -> Path:
+    """The folder of the run ``args`` describes."""
+    return Path(args.out) / f"{args.algo}-{env_slug(args.env_id)}-s{args.seed}"
+
+
+# --------------------------------------------------------------------------------------------
+# 1. hyperparameters -> stable-baselines3 constructor arguments
+# --------------------------------------------------------------------------------------------
+
+
+def resolve_config(args: Args) -> AlgoConfig:
+    """The config block for (algo, env id), with ``args.hyperparams`` applied and checked."""
+    check_choice(args.algo, "algo", ALGOS)
+    if args.env_id not in gym.registry:
+        medrob = ", ".join(medrob_gym.ENV_IDS)
+        raise InvalidArgumentError(f"env: unknown environment id {args.env_id!r} (ours: {medrob})")
+    cfg = load_config(args.algo, args.env_id, args.config)
+    if args.hyperparams:
+        cfg = parse_override(cfg, args.hyperparams)
+    return cfg
+
+
+def _schedule(value: Any) -> Any:
+    """zoo's ``lin_<x>``: linear from x (start) to 0 (end of training)."""
+    if isinstance(value, str) and value.startswith("lin_"):
+        return LinearSchedule(start=float(value[4:]), end=0.0, end_fraction=1.0)
+    return value
+
+
+def model_kwargs(cfg: AlgoConfig, venv: VecEnv) -> dict[str, Any]:
+    """``cfg.algo_kwargs`` as stable-baselines3 wants them (schedules, tuples, noise)."""
+    kwargs = dict(cfg.algo_kwargs)
+    for key in ("learning_rate", "clip_range", "clip_range_vf"):
+        if key in kwargs:
+            kwargs[key] = _schedule(kwargs[key])
+    if isinstance(kwargs.get("train_freq"), list):
+        kwargs["train_freq"] = tuple(kwargs["train_freq"])
+    if cfg.noise_type is not None and cfg.noise_std is not None:
+        n = int(np.prod(venv.action_space.shape or (1,)))
+        noise_cls = (
+            NormalActionNoise if cfg.noise_type == "normal" else OrnsteinUhlenbeckActionNoise
+        )
+        kwargs["action_noise"] = noise_cls(mean=np.zeros(n), sigma=cfg.noise_std * np.ones(n))
+    return kwargs
+
+
+# --------------------------------------------------------------------------------------------
+# 2. environments
+# --------------------------------------------------------------------------------------------
+
+
+def make_envs(cfg: AlgoConfig, n_envs: int, seed: int, monitor_dir: Path | None) -> VecEnv:
+    """``n_envs`` Monitor-wrapped copies of the env in a DummyVecEnv, seeded seed, seed+1, ..."""
+    return make_vec_env(
+        cfg.env_id,
+        n_envs=n_envs,
+        seed=seed,
+        env_kwargs=cfg.env_kwargs,
+        monitor_dir=None if monitor_dir is None else str(monitor_dir),
+        wrapper_class=import_wrappers(cfg.env_wrapper),
+    )
+
+
+def normalize_kwargs(cfg: AlgoConfig) -> dict[str, Any]:
+    """VecNormalize arguments; like rl_zoo3, the discount is the algorithm's ``gamma``."""
+    assert cfg.normalize is not None
+    kwargs = dict(cfg.normalize)
+    if "gamma" in cfg.algo_kwargs:
+        kwargs["gamma"] = cfg.algo_kwargs["gamma"]
+    return kwargs
+
+
+# --------------------------------------------------------------------------------------------
+# 3. callbacks: checkpoints that are never half-written, best model, learning curve
+# --------------------------------------------------------------------------------------------
+
+
+class AtomicCheckpoint(BaseCallback):
+    """Save model (+ replay buffer, + VecNormalize stats) every ``save_freq`` calls.
+
+    Each file is written to a temporary name and renamed; ``latest.json``, which names the
+    files of the newest checkpoint, is written last. A run killed mid-save therefore leaves the
+    previous checkpoint as "latest", never a corrupt one. Only the newest ``keep`` are kept.
+    """
+
+    def __init__(self, save_freq: int, folder: Path, *, keep: int = 2) -> None:
+        super().__init__()
+        self.save_freq = max(int(save_freq), 1)
+        self.folder = Path(folder)
+        self.keep = keep
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.save_freq == 0:
+            self.save()
+        return True
+
+    def save(self) -> Path:
+        assert self.model is not None
+        steps = self.model.num_timesteps
+        entry: dict[str, Any] = {"timesteps": steps, "model": f"step_{steps}.zip"}
+        with atomic_path(self.folder / entry["model"], suffix=".zip") as tmp:
+            self.model.save(tmp)
+        if hasattr(self.model, "replay_buffer") and self.model.replay_buffer is not None:
+            entry["replay_buffer"] = f"step_{steps}_replay_buffer.pkl"
+            with atomic_path(self.folder / entry["replay_buffer"], suffix=".pkl") as tmp:
+                self.model.save_replay_buffer(tmp)  # type: ignore[attr-defined]
+        vecnorm = self.model.get_vec_normalize_env()
+        if vecnorm is not None:
+            entry["vecnormalize"] = f"step_{steps}_vecnormalize.pkl"
+            with atomic_path(self.folder / entry["vecnormalize"]) as tmp:
+                vecnorm.save(str(tmp))
+        history = read_checkpoints(self.folder)
+        history = [h for h in history if h["timesteps"] != steps] + [entry]
+        for old in history[: -self.keep]:
+            for key in ("model", "replay_buffer", "vecnormalize"):
+                if key in old:
+                    (self.folder / old[key]).unlink(missing_ok=True)
+        atomic_write_json(self.folder / "latest.json", {"checkpoints": history[-self.keep :]})
+        return self.folder / entry["model"]
+
+
+def read_checkpoints(folder: Path) -> list[dict[str, Any]]:
+    """The checkpoints listed in ``folder/latest.json``, oldest first ([] if none)."""
+    path = Path(folder) / "latest.json"
+    if not path.is_file():
+        return []
+    return list(json.loads(path.read_text(encoding="utf-8"))["checkpoints"])
+
+
+class SeededEval(EvalCallback):
+    """EvalCallback that runs the *same* episodes at every evaluation.
+
+    The eval env is reseeded before each evaluation, so the learning curve compares the policy
+    on identical episodes (breathing patterns, plants) instead of on new random ones each time.
+    """
+
+    def __init__(self, eval_env: VecEnv, *, eval_seed: int, **kwargs: Any) -> None:
+        super().__init__(eval_env, **kwargs)
+        self.eval_seed = eval_seed
+
+    def _on_step(self) -> bool:
+        if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
+            self.eval_env.seed(self.eval_seed)
+        return super()._on_step()
+
+
+class SaveBest(BaseCallback):
+    """Called by EvalCallback on a new best mean return: save the policy atomically."""
+
+    def __init__(self, path: Path) -> None:
+        super().__init__()
+        self.path = Path(path)
+
+    def _on_step(self) -> bool:
+        assert self.model is not None
+        with atomic_path(self.path, suffix=".zip") as tmp:
+            self.model.save(tmp)
+        return True
+
+
+def restore_curve(callback: EvalCallback, npz: Path) -> None:
+    """On resume: continue the learning curve (and the best score) of the earlier run."""
+    if not npz.is_file():
+        return
+    with np.load(npz) as data:
+        callback.evaluations_timesteps = [int(t) for t in data["timesteps"]]
+        callback.evaluations_results = [list(map(float, r)) for r in data["results"]]
+        callback.evaluations_length = [list(map(int, n)) for n in data["ep_lengths"]]
+    if callback.evaluations_results:
+        callback.best_mean_reward = max(float(np.mean(r)) for r in callback.evaluations_results)
+
+
+def plot_curve(npz: Path, png: Path, title: str) -> None:
+    """The learning curve: mean ± std periodic evaluation return against env steps."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    with np.load(npz) as data:
+        t, results = data["timesteps"], data["results"]
+    mean, std = results.mean(axis=1), results.std(axis=1)
+    fig, ax = plt.subplots(figsize=(6, 3.5), dpi=100)
+    ax.plot(t, mean, marker="o", ms=3)
+    ax.fill_between(t, mean - std, mean + std, alpha=0.25)
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel(f"evaluation return (mean ± std, {results.shape[1]} ep.)")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    with atomic_path(png, suffix=".png") as tmp:
+        fig.savefig(tmp)
+    plt.close(fig)
+
+
+# --------------------------------------------------------------------------------------------
+# 4. the run
+# --------------------------------------------------------------------------------------------
+
+
+def library_versions() -> dict[str, str]:
+    """The versions that matter to reproduce an agent."""
+    import importlib.metadata as md
+
+    versions = {"python": platform.python_version(), "medrob_gym": medrob_gym.__version__}
+    for dist in ("stable_baselines3", "torch", "gymnasium", "numpy", "mujoco"):
+        try:
+            versions[dist] = md.version(dist)
+        except md.PackageNotFoundError:
+            continue
+    return versions
+
+
+def _build_or_resume(
+    args: Args, cfg: AlgoConfig, venv: VecEnv, folder: Path
+) -> tuple[BaseAlgorithm, VecEnv]:
+    ckpt_dir = folder / "checkpoints"
+    algo_cls = ALGO_CLASSES[args.algo]
+    if args.resume:
+        history = read_checkpoints(ckpt_dir)
+        if not history:
+            raise InvalidArgumentError(
+                f"resume: no checkpoint in {ckpt_dir} (start without --resume first)"
+            )
+        last = history[-1]
+        if "vecnormalize" in last:
+            venv = VecNormalize.load(str(ckpt_dir / last["vecnormalize"]), venv)
+        model = algo_cls.load(ckpt_dir / last["model"], env=venv, device=args.device)
+        if "replay_buffer" in last:
+            model.load_replay_buffer(ckpt_dir / last["replay_buffer"])  # type: ignore[attr-defined]
+        print(f"resuming from {ckpt_dir / last['model']} at {model.num_timesteps} steps")
+        return model, venv
+    if cfg.normalize is not None:
+        venv = VecNormalize(venv, **normalize_kwargs(cfg))
+    model = algo_cls(
+        cfg.policy,
+        venv,
+        seed=args.seed,
+        device=args.device,
+        verbose=args.verbose,
+        tensorboard_log=str(folder / "tb"),
+        **model_kwargs(cfg, venv),
+    )
+    return model, venv
+
+
+def build_model(args: Args) -> BaseAlgorithm:
+    """The untrained model ``train(args)`` starts from (for tests and notebooks)."""
+    cfg = resolve_config(args)
+    n_envs = args.n_envs or cfg.n_envs
+    torch.set_num_threads(args.torch_threads)
+    venv = make_envs(cfg, n_envs, args.seed, None)
+    if cfg.normalize is not None:
+        venv = VecNormalize(venv, **normalize_kwargs(cfg))
+    return ALGO_CLASSES[args.algo](
+        cfg.policy, venv, seed=args.seed, device=args.device, **model_kwargs(cfg, venv)
+    )
+
+
+def train(args: Args) -> TrainResult:
+    """Train, evaluate and save one agent as ``args`` says; return where it went."""
+    # -- config and run folder
+    cfg = resolve_config(args)
+    timesteps = check_int(args.timesteps or cfg.n_timesteps, "timesteps", minimum=1)
+    n_envs = check_int(args.n_envs or cfg.n_envs, "n_envs", minimum=1)
+    folder = run_dir(args)
+    if (folder / "agent.zip").exists() and not args.resume:
+        raise InvalidArgumentError(
+            f"out: {folder} already holds a finished run; pass --resume to continue it, or "
+            "another --out / --seed"
+        )
+    folder.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(args.torch_threads)
+
+    # -- environments (training, and a separate one for the periodic evaluation)
+    venv = make_envs(cfg, n_envs, args.seed, folder / "monitor")
+    eval_seed = args.seed + EVAL_SEED // 2  # periodic evaluations: other seeds than the final
+    eval_venv: VecEnv = make_envs(cfg, 1, eval_seed, None)
+    model, venv = _build_or_resume(args, cfg, venv, folder)
+    if isinstance(venv, VecNormalize):
+        eval_venv = VecNormalize(eval_venv, training=False, norm_reward=False)
+
+    # -- callbacks: periodic evaluation (+ best model), checkpoints
+    eval_cb = SeededEval(
+        eval_venv,
+        eval_seed=eval_seed,
+        n_eval_episodes=args.eval_episodes,
+        eval_freq=max(args.eval_freq // n_envs, 1),
+        log_path=str(folder / "eval"),
+        deterministic=True,
+        callback_on_new_best=SaveBest(folder / "best.zip"),
+        verbose=0,
+    )
+    if args.resume:
+        restore_curve(eval_cb, folder / "eval" / "evaluations.npz")
+    checkpoint = AtomicCheckpoint(max(args.checkpoint_freq // n_envs, 1), folder / "checkpoints")
+
+    # -- learn
+    remaining = timesteps - model.num_timesteps
+    if remaining > 0:
+        model.learn(
+            remaining,
+            callback=CallbackList([eval_cb, checkpoint]),
+            tb_log_name=args.algo,
+            reset_num_timesteps=not args.resume,
+            progress_bar=args.progress_bar,
+        )
+    checkpoint.init_callback(model)
+    checkpoint.save()
+
+    # -- final evaluation on fixed seeds, then the agent file with its metadata
+    normalizer = None
+    if isinstance(venv, VecNormalize):
+        rms: Any = venv.obs_rms  # a RunningMeanStd (a dict only for Dict observation spaces)
+        normalizer = ObsNormalizer(
+            np.asarray(rms.mean, dtype=np.float64),
+            np.asarray(rms.var, dtype=np.float64),
+            float(venv.clip_obs),
+            float(venv.epsilon),
+        )
+    evaluation = evaluate_policy_fn(
+        sb3_policy(model, normalizer),
+        args.env_id,
+        episodes=args.eval_episodes,
+        seed=EVAL_SEED,
+        env_kwargs=cfg.env_kwargs,
+        env_wrapper=cfg.env_wrapper,
+    )
+    metadata = {
+        "format": METADATA_FORMAT,
+        "algo": args.algo,
+        "env_id": args.env_id,
+        "seed": args.seed,
+        "timesteps": int(model.num_timesteps),
+        "n_envs": n_envs,
+        "config_file": _shown_path(cfg.path),
+        "config_section": cfg.section,
+        "config": cfg.raw,
+        "hyperparams_overrides": dict(args.hyperparams),
+        "env_kwargs": cfg.env_kwargs,
+        "env_wrapper": cfg.env_wrapper,
+        "obs_normalization": None if normalizer is None else normalizer.as_dict(),
+        "evaluation": evaluation.as_dict(),
+        "library_versions": library_versions(),
+        "command": shlex.join(sys.argv),
+        "created_utc": dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+    }
+    model.medrob_metadata = metadata  # type: ignore[attr-defined]  # saved in the zip's data
+    agent_path = folder / "agent.zip"
+    with atomic_path(agent_path, suffix=".zip") as tmp:
+        model.save(tmp)
+    atomic_write_json(metadata_path(agent_path), metadata)
+    npz = folder / "eval" / "evaluations.npz"
+    if npz.is_file():
+        plot_curve(npz, folder / "eval" / "curve.png", f"{args.algo.upper()} on {args.env_id}")
+    if args.export is not None:
+        export_agent(folder, Path(args.export) / f"{args.algo}-{env_slug(args.env_id)}")
+    venv.close()
+    eval_venv.close()
+    return TrainResult(folder, agent_path, int(model.num_timesteps), evaluation, metadata, model)
+
+
+def _shown_path(path: str) -> str:
+    """``configs/ppo.yml`` for a shipped config (not this machine's absolute path)."""
+    file = Path(path).resolve()
+    if file.parent == CONFIG_DIR.resolve():
+        return f"configs/{file.name}"
+    return str(path)
+
+
+def export_agent(folder: Path, stem: Path) -> None:
+    """Copy ``agent.zip``, ``agent.json`` and ``eval/curve.png`` of a run to ``stem.*``."""
+    for src, suffix in (("agent.zip", ".zip"), ("agent.json", ".json"), ("eval/curve.png", ".png")):
+        if (folder / src).is_file():
+            atomic_write_bytes(stem.with_suffix(suffix), (folder / src).read_bytes())

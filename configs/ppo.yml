@@ -1,0 +1,122 @@
+# PPO hyperparameters in rl-baselines3-zoo format (one block per env id, `default` otherwise).
+# Used by `medrob train --algo ppo` and, unchanged, by
+#   python -m rl_zoo3.train --algo ppo --env MedRob/Tracking-v0 --gym-packages medrob_gym \
+#       --conf-file configs/ppo.yml
+# Floats are written with a dot (1.0e-4): YAML reads 1e-4 as a string.
+# policy_kwargs: a YAML mapping, or a zoo-style "dict(...)" string (parsed without eval; see
+# docs/rl.md).
+
+CartPole-v1:
+  n_envs: 8
+  n_timesteps: 100000
+  policy: MlpPolicy
+  n_steps: 32
+  batch_size: 256
+  gae_lambda: 0.8
+  gamma: 0.98
+  n_epochs: 20
+  ent_coef: 0.0
+  learning_rate: lin_1.0e-3
+  clip_range: lin_0.2
+
+Pendulum-v1:
+  n_envs: 4
+  n_timesteps: 100000
+  policy: MlpPolicy
+  n_steps: 1024
+  gae_lambda: 0.95
+  gamma: 0.9
+  n_epochs: 10
+  ent_coef: 0.0
+  learning_rate: 1.0e-3
+  clip_range: 0.2
+  use_sde: true
+  sde_sample_freq: 4
+
+# Tracking: the action barely moves future observations (only the beam term), so a short
+# horizon (gamma 0.9) makes it close to a contextual bandit; observations are already in
+# scale_mm units, so no VecNormalize; a small initial action std (log_std_init -1.5) since
+# the needed precision is ~0.01 action units (0.1 mm).
+MedRob/Tracking-v0:
+  n_envs: 4
+  n_timesteps: 300000
+  policy: MlpPolicy
+  n_steps: 256
+  batch_size: 256
+  n_epochs: 10
+  gamma: 0.9
+  gae_lambda: 0.9
+  learning_rate: lin_5.0e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs:
+    net_arch: [64, 64]
+    log_std_init: -1.5
+
+# Correlation: as Tracking (the observation is O(1) by construction).
+MedRob/Correlation-v0:
+  n_envs: 4
+  n_timesteps: 200000
+  policy: MlpPolicy
+  n_steps: 256
+  batch_size: 256
+  n_epochs: 10
+  gamma: 0.9
+  gae_lambda: 0.9
+  learning_rate: lin_5.0e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs:
+    net_arch: [64, 64]
+    log_std_init: -1.5
+
+# Teleop: setpoint actions relative to the newest master sample (units of action_scale_mm);
+# observations are O(1) by construction, so no VecNormalize.
+MedRob/Teleop-v0:
+  n_envs: 4
+  n_timesteps: 150000
+  policy: MlpPolicy
+  n_steps: 512
+  batch_size: 256
+  n_epochs: 10
+  gamma: 0.95
+  gae_lambda: 0.9
+  learning_rate: lin_3.0e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs:
+    net_arch: [64, 64]
+    log_std_init: -1.5
+
+# PIDTuning: one step = one closed-loop trial (10 per episode); the identification features
+# span decades, so observations are normalised (VecNormalize, as rl_zoo3 does it).
+MedRob/PIDTuning-v0:
+  n_envs: 4
+  n_timesteps: 90000
+  policy: MlpPolicy
+  normalize: true
+  n_steps: 64
+  batch_size: 64
+  n_epochs: 10
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: 3.0e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs:
+    net_arch: [64, 64]
+
+default:
+  n_envs: 4
+  n_timesteps: 200000
+  policy: MlpPolicy
+  normalize: true
+  n_steps: 512
+  batch_size: 64
+  gae_lambda: 0.95
+  gamma: 0.99
+  n_epochs: 10
+  learning_rate: 3.0e-4
+  clip_range: 0.2
+  policy_kwargs:
+    net_arch: [64, 64]

@@ -1,0 +1,77 @@
+"""``medrob evaluate``: re-evaluate a trained agent file (and check its stored score)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from medrob_gym.errors import InvalidArgumentError
+
+HELP = "evaluate a trained agent file (.zip from `medrob train`; loading it unpickles: trusted files only)"
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--agent",
+        required=True,
+        type=Path,
+        metavar="FILE",
+        help="agent .zip (from this repository or a path you trust)",
+    )
+    parser.add_argument(
+        "--env", metavar="ID", help="environment id (default: the one it was trained on)"
+    )
+    parser.add_argument(
+        "--episodes",
+        type=int,
+        metavar="N",
+        help="episodes (default: as many as its stored score used)",
+    )
+    parser.add_argument(
+        "--seed", type=int, metavar="S", help="first episode seed (default: the stored one)"
+    )
+    parser.add_argument(
+        "--rescore",
+        action="store_true",
+        help="store the new score in the agent file (after an env changed; keeps the old one)",
+    )
+    parser.add_argument(
+        "--video", type=Path, metavar="FILE", help="record the first episode (.gif or .mp4)"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from baselines.rl.evaluate import evaluate_agent, rescore_agent, same_score, write_video
+
+    if args.rescore:
+        result, meta = rescore_agent(args.agent)
+        old = meta["evaluation_history"][-1]["mean_return"]
+        print(f"{meta['algo']} on {result.env_id}: {result.summary()}")
+        print(f"stored the new score in {args.agent} (was {old:.4f})")
+        return 0
+
+    if args.episodes is not None and args.episodes < 1:
+        raise InvalidArgumentError(f"--episodes: must be >= 1, got {args.episodes}")
+    if args.video is not None and args.video.suffix.lower() not in (".gif", ".mp4"):
+        raise InvalidArgumentError(f"--video: use a .gif or .mp4 file name, got {args.video}")
+    frames: list | None = [] if args.video is not None else None
+    result, meta = evaluate_agent(
+        args.agent, env_id=args.env, episodes=args.episodes, seed=args.seed, frames=frames
+    )
+    print(f"{meta['algo']} on {result.env_id}: {result.summary()}")
+    stored = meta["evaluation"]
+    same_setup = (result.env_id, result.episodes, result.seed) == (
+        stored["env_id"],
+        stored["episodes"],
+        stored["seed"],
+    )
+    if args.video is not None and frames is not None:
+        fps = write_video(args.video, frames, result.env_id)
+        print(f"video: {args.video} ({len(frames)} frames at {fps} fps)")
+    if not same_setup:
+        return 0
+    ok = same_score(result.mean_return, stored["mean_return"])
+    print(
+        f"stored score {stored['mean_return']:.4f}: {'reproduces' if ok else 'DOES NOT reproduce'}"
+    )
+    return 0 if ok else 1

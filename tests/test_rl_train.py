@@ -1,0 +1,261 @@
+"""Training, saving, resuming and re-evaluating RL agents (baselines.rl.train / evaluate)."""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+from baselines.registry import agents_for, make_agent
+from baselines.rl.agents import shipped_agents
+from baselines.rl.config import ALGOS, OFF_POLICY, read_config_file
+from baselines.rl.evaluate import evaluate_agent, read_metadata, same_score
+from baselines.rl.train import Args, AtomicCheckpoint, build_model, read_checkpoints, train
+from medrob_gym.cli import main
+from medrob_gym.envs import ENV_IDS
+from medrob_gym.errors import InvalidArgumentError
+
+#: episodes are cut to this many steps in the smoke runs (gym.make's max_episode_steps)
+SHORT = {"env_kwargs": {"max_episode_steps": 48}}
+
+
+def tiny(algo: str) -> dict[str, Any]:
+    """Hyperparameters that make one update cheap (a smoke run of a few hundred steps)."""
+    if algo in OFF_POLICY:
+        return {"learning_starts": 64, "buffer_size": 2000, "batch_size": 32, **SHORT}
+    small = {"n_steps": 32, "n_envs": 2, **SHORT}
+    return {**small, "batch_size": 32, "n_epochs": 2} if algo == "ppo" else small
+
+
+def env_ready(env_id: str) -> bool:
+    """Whether the env can be made (the MedRob envs are written in parallel)."""
+    try:
+        gym.make(env_id).close()
+    except ModuleNotFoundError:
+        return False
+    return True
+
+
+def config_pairs() -> list[tuple[str, str]]:
+    """Every (algo, env id) with a block in configs/, plus `default` on MedRob ids without one."""
+    pairs = []
+    for algo in ALGOS:
+        sections = read_config_file(algo)
+        pairs += [(algo, s) for s in sections if s != "default"]
+        pairs += [(algo, e) for e in ENV_IDS if e not in sections]
+    return pairs
+
+
+def quick_args(tmp_path: Path, algo: str, env_id: str, **kw: Any) -> Args:
+    defaults: dict[str, Any] = {
+        "algo": algo,
+        "env_id": env_id,
+        "timesteps": 192,
+        "out": tmp_path,
+        "eval_freq": 96,
+        "eval_episodes": 2,
+        "checkpoint_freq": 96,
+        "progress_bar": False,
+        "hyperparams": tiny(algo),
+    }
+    return Args(**{**defaults, **kw})
+
+
+@pytest.mark.parametrize(("algo", "env_id"), config_pairs())
+def test_smoke_training_of_every_configured_pair(tmp_path: Path, algo: str, env_id: str) -> None:
+    if not env_ready(env_id):
+        pytest.skip(f"{env_id} is not implemented yet")
+    result = train(quick_args(tmp_path, algo, env_id))
+    assert result.timesteps >= 192
+    meta = read_metadata(result.agent_path)
+    assert meta["algo"] == algo and meta["env_id"] == env_id and meta["seed"] == 0
+    assert {"stable_baselines3", "torch", "gymnasium", "numpy"} <= set(meta["library_versions"])
+    assert meta["config"]["n_timesteps"] > 0  # the block as written in the file
+    assert np.isfinite(meta["evaluation"]["mean_return"])
+    if env_id.startswith("MedRob/"):
+        assert meta["evaluation"]["metrics"], "MedRob envs report episode_metrics()"
+    # periodic evaluations, TensorBoard events, the learning curve
+    with np.load(result.run_dir / "eval" / "evaluations.npz") as data:
+        assert list(data["timesteps"])[:2] == [96, 192] or len(data["timesteps"]) >= 2
+    assert any((result.run_dir / "tb").rglob("events.out.tfevents.*"))
+    assert (result.run_dir / "eval" / "curve.png").stat().st_size > 0
+
+
+def test_saved_agent_reloads_and_reproduces_its_stored_score(tmp_path: Path) -> None:
+    env_id = "MedRob/Tracking-v0" if env_ready("MedRob/Tracking-v0") else "Pendulum-v1"
+    result = train(quick_args(tmp_path, "ppo", env_id, eval_episodes=3))
+    # the metadata inside the zip (json in its `data` entry) is the sidecar's
+    with zipfile.ZipFile(result.agent_path) as zf:
+        inside = json.loads(zf.read("data"))["medrob_metadata"]
+    assert inside == read_metadata(result.agent_path) == result.metadata
+    again, meta = evaluate_agent(result.agent_path)
+    stored = meta["evaluation"]
+    assert again.returns == pytest.approx(stored["returns"], rel=1e-6)
+    assert same_score(again.mean_return, stored["mean_return"])
+    for key, value in stored["metrics"].items():
+        assert again.metrics[key] == pytest.approx(value, rel=1e-6)
+    # other seeds give another score (the check above can fail)
+    other, _ = evaluate_agent(result.agent_path, seed=stored["seed"] + 100)
+    assert other.returns != pytest.approx(stored["returns"], rel=1e-6)
+
+
+def test_saved_agent_with_obs_normalization_reproduces(tmp_path: Path) -> None:
+    result = train(quick_args(tmp_path, "a2c", "Pendulum-v1"))  # the Pendulum a2c block normalizes
+    meta = result.metadata
+    assert meta["obs_normalization"] is not None and len(meta["obs_normalization"]["mean"]) == 3
+    again, _ = evaluate_agent(result.agent_path)
+    assert same_score(again.mean_return, meta["evaluation"]["mean_return"])
+
+
+def _first_update_weights(algo: str, env_id: str, seed: int) -> dict[str, torch.Tensor]:
+    args = Args(algo=algo, env_id=env_id, seed=seed, hyperparams=tiny(algo))
+    model = build_model(args)
+    steps = 64 + 1 if algo in OFF_POLICY else 32 * 2  # one rollout / one gradient step
+    model.learn(steps)
+    return {k: v.clone() for k, v in model.policy.state_dict().items()}
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_same_seed_same_weights_after_first_update(algo: str) -> None:
+    env_id = "MedRob/Tracking-v0" if env_ready("MedRob/Tracking-v0") else "Pendulum-v1"
+    a = _first_update_weights(algo, env_id, seed=3)
+    b = _first_update_weights(algo, env_id, seed=3)
+    c = _first_update_weights(algo, env_id, seed=4)
+    assert a.keys() == b.keys()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    assert not all(torch.equal(a[k], c[k]) for k in a)
+
+
+def test_resume_continues_model_replay_buffer_and_curve(tmp_path: Path) -> None:
+    hp = {**tiny("sac"), "policy_kwargs": {"net_arch": [32, 32]}}
+    first = train(quick_args(tmp_path, "sac", "Pendulum-v1", timesteps=192, hyperparams=hp))
+    assert first.model.replay_buffer.size() == 192  # type: ignore[attr-defined]
+    history = read_checkpoints(first.run_dir / "checkpoints")
+    assert history[-1]["timesteps"] == 192 and "replay_buffer" in history[-1]
+    with pytest.raises(InvalidArgumentError, match="already holds a finished run"):
+        train(quick_args(tmp_path, "sac", "Pendulum-v1", timesteps=384, hyperparams=hp))
+    second = train(
+        quick_args(tmp_path, "sac", "Pendulum-v1", timesteps=384, resume=True, hyperparams=hp)
+    )
+    assert second.timesteps == 384
+    assert second.model.replay_buffer.size() == 384  # type: ignore[attr-defined]
+    with np.load(second.run_dir / "eval" / "evaluations.npz") as data:
+        assert list(data["timesteps"]) == [96, 192, 288, 384]
+
+
+def test_resume_restores_vecnormalize_statistics(tmp_path: Path) -> None:
+    first = train(quick_args(tmp_path, "a2c", "Pendulum-v1", timesteps=128))
+    count_1 = first.model.get_vec_normalize_env().obs_rms.count  # type: ignore[union-attr]
+    second = train(quick_args(tmp_path, "a2c", "Pendulum-v1", timesteps=256, resume=True))
+    count_2 = second.model.get_vec_normalize_env().obs_rms.count  # type: ignore[union-attr]
+    assert count_2 == pytest.approx(count_1 + 128, abs=8)  # continued, not restarted
+
+
+def test_resume_without_checkpoint_is_an_error(tmp_path: Path) -> None:
+    with pytest.raises(InvalidArgumentError, match="no checkpoint"):
+        train(quick_args(tmp_path, "ppo", "Pendulum-v1", resume=True))
+
+
+def test_checkpoint_killed_mid_save_keeps_the_previous_latest(tmp_path: Path) -> None:
+    model = build_model(Args(algo="ppo", env_id="Pendulum-v1", hyperparams=tiny("ppo")))
+    ckpt = AtomicCheckpoint(1, tmp_path)
+    ckpt.init_callback(model)
+    ckpt.save()
+    before = (tmp_path / "latest.json").read_text()
+    model.num_timesteps = 999
+
+    def crash(path: Any, *args: Any, **kwargs: Any) -> None:
+        Path(path).write_bytes(b"half a zip")
+        raise KeyboardInterrupt
+
+    model.save = crash  # type: ignore[method-assign]
+    with pytest.raises(KeyboardInterrupt):
+        ckpt.save()
+    assert (tmp_path / "latest.json").read_text() == before
+    assert not (tmp_path / "step_999.zip").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["latest.json", "step_0.zip"]
+
+
+def test_command_line_train_and_evaluate(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    hp = ["n_steps=32", "batch_size=32", "n_epochs=1", "env_kwargs={max_episode_steps: 48}"]
+    argv = ["train", "--algo", "ppo", "--env", "Pendulum-v1", "--timesteps", "64", "--n-envs", "1"]
+    argv += [
+        "--out",
+        str(tmp_path),
+        "--eval-episodes",
+        "2",
+        "--eval-freq",
+        "32",
+        "--no-progress",
+        "--hyperparams",
+        *hp,
+    ]
+    argv += ["--export", str(tmp_path / "exported")]
+    assert main(argv) == 0
+    agent = tmp_path / "ppo-Pendulum-v1-s0" / "agent.zip"
+    assert agent.is_file()
+    assert sorted(p.suffix for p in (tmp_path / "exported").iterdir()) == [".json", ".png", ".zip"]
+    assert main(["evaluate", "--agent", str(agent), "--video", str(tmp_path / "ep.gif")]) == 0
+    out = capsys.readouterr().out
+    assert "reproduces" in out and (tmp_path / "ep.gif").stat().st_size > 0
+    assert main(["evaluate", "--agent", str(agent), "--episodes", "1"]) == 0
+    # --rescore stores the (here: unchanged) score again and keeps the old one
+    stored = read_metadata(agent)["evaluation"]
+    assert main(["evaluate", "--agent", str(agent), "--rescore"]) == 0
+    meta = read_metadata(agent)
+    assert meta["evaluation_history"] == [stored]
+    assert same_score(meta["evaluation"]["mean_return"], stored["mean_return"])
+    assert main(["evaluate", "--agent", str(agent)]) == 0
+
+
+def test_command_line_errors_are_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["train", "--algo", "ppo", "--env", "NoSuch-v0", "--out", str(tmp_path)]) == 2
+    assert "unknown environment id 'NoSuch-v0'" in capsys.readouterr().err
+    argv = ["train", "--algo", "ppo", "--env", "Pendulum-v1", "--hyperparams", "n_steps=lots"]
+    assert main([*argv, "--out", str(tmp_path)]) == 2
+    assert "'n_steps' must be int" in capsys.readouterr().err
+    assert main(["evaluate", "--agent", str(tmp_path / "none.zip")]) == 2
+    assert "not an agent .zip" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("zip_path", [p for p, _ in shipped_agents()], ids=lambda p: p.stem)
+def test_committed_agents_are_leaderboard_agents_reproducing_their_score(zip_path: Path) -> None:
+    meta = read_metadata(zip_path)
+    spec = agents_for(meta["env_id"])[meta["algo"]]
+    assert spec.kind == "rl" and zip_path.name in spec.description
+    agent = make_agent(meta["env_id"], meta["algo"])
+    env = gym.make(meta["env_id"], **meta["env_kwargs"])
+    seed = meta["evaluation"]["seed"]  # the first episode of the stored evaluation
+    obs, info = env.reset(seed=seed)
+    agent.reset(env, seed=seed)
+    total, done = 0.0, False
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(agent.act(obs, info))
+        total += float(reward)
+        done = terminated or truncated
+    assert same_score(total, meta["evaluation"]["returns"][0])
+    # the file is small enough to commit
+    assert zip_path.stat().st_size < 5_000_000
+    assert zip_path.with_suffix(".png").is_file()
+
+
+def test_periodic_evaluations_run_the_same_episodes(tmp_path: Path) -> None:
+    """With a frozen policy (learning rate 0) every point of the learning curve is the same."""
+    frozen = {**tiny("ppo"), "learning_rate": 0.0}
+    result = train(
+        quick_args(tmp_path, "ppo", "Pendulum-v1", timesteps=256, eval_freq=64, hyperparams=frozen)
+    )
+    with np.load(result.run_dir / "eval" / "evaluations.npz") as data:
+        results = data["results"]
+    assert len(results) == 4 and len({tuple(r) for r in results}) == 1
+    assert results[0][0] != results[0][1]  # two different episodes per evaluation
