@@ -33,15 +33,6 @@ def tiny(algo: str) -> dict[str, Any]:
     return {**small, "batch_size": 32, "n_epochs": 2} if algo == "ppo" else small
 
 
-def env_ready(env_id: str) -> bool:
-    """Whether the env can be made (the MedRob envs are written in parallel)."""
-    try:
-        gym.make(env_id).close()
-    except ModuleNotFoundError:
-        return False
-    return True
-
-
 def config_pairs() -> list[tuple[str, str]]:
     """Every (algo, env id) with a block in configs/, plus `default` on MedRob ids without one."""
     pairs = []
@@ -69,8 +60,6 @@ def quick_args(tmp_path: Path, algo: str, env_id: str, **kw: Any) -> Args:
 
 @pytest.mark.parametrize(("algo", "env_id"), config_pairs())
 def test_smoke_training_of_every_configured_pair(tmp_path: Path, algo: str, env_id: str) -> None:
-    if not env_ready(env_id):
-        pytest.skip(f"{env_id} is not implemented yet")
     result = train(quick_args(tmp_path, algo, env_id))
     assert result.timesteps >= 192
     meta = read_metadata(result.agent_path)
@@ -88,7 +77,7 @@ def test_smoke_training_of_every_configured_pair(tmp_path: Path, algo: str, env_
 
 
 def test_saved_agent_reloads_and_reproduces_its_stored_score(tmp_path: Path) -> None:
-    env_id = "MedRob/Tracking-v0" if env_ready("MedRob/Tracking-v0") else "Pendulum-v1"
+    env_id = "MedRob/Tracking-v0"
     result = train(quick_args(tmp_path, "ppo", env_id, eval_episodes=3))
     # the metadata inside the zip (json in its `data` entry) is the sidecar's
     with zipfile.ZipFile(result.agent_path) as zf:
@@ -123,7 +112,7 @@ def _first_update_weights(algo: str, env_id: str, seed: int) -> dict[str, torch.
 
 @pytest.mark.parametrize("algo", ["ppo", "sac"])
 def test_same_seed_same_weights_after_first_update(algo: str) -> None:
-    env_id = "MedRob/Tracking-v0" if env_ready("MedRob/Tracking-v0") else "Pendulum-v1"
+    env_id = "MedRob/Tracking-v0"
     a = _first_update_weights(algo, env_id, seed=3)
     b = _first_update_weights(algo, env_id, seed=3)
     c = _first_update_weights(algo, env_id, seed=4)

@@ -53,10 +53,6 @@ _ZooLoader.add_multi_constructor(
     ],
 )
 def test_rl_zoo3_trains_our_id_from_our_config(tmp_path: Path, algo: str) -> None:
-    try:
-        gym.make(ENV_ID).close()
-    except ModuleNotFoundError:
-        pytest.skip(f"{ENV_ID} is not implemented yet")
     cmd = [
         sys.executable, "-m", "rl_zoo3.train",
         "--algo", algo,

@@ -227,10 +227,7 @@ def test_render_rgb_array() -> None:
     env = gym.make(ENV_ID, render_mode="rgb_array", width=160, height=120)
     env.reset(seed=0)
     env.step(np.zeros(2, np.float32))
-    try:
-        frame = env.render()
-    except Exception as exc:  # pragma: no cover - no headless GL on this machine
-        pytest.skip(f"headless rendering unavailable: {exc}")
+    frame = env.render()  # headless: MUJOCO_GL=egl (tests/conftest.py)
     assert isinstance(frame, np.ndarray)
     assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8
     assert frame.std() > 0  # not a blank image

@@ -142,7 +142,7 @@ def evaluate_policy_fn(
             total, n = 0.0, 0
             while True:
                 if record:
-                    frames.append(np.asarray(env.render()))  # type: ignore[union-attr]
+                    frames.append(_render(env, env_id))
                 obs, reward, terminated, truncated, _ = env.step(policy(obs))
                 total += float(reward)
                 n += 1
@@ -262,6 +262,16 @@ def evaluate_agent(
         frames=frames,
     )
     return result, meta
+
+
+def _render(env: gym.Env[Any, Any], env_id: str) -> np.ndarray:
+    """One rgb_array frame; a renderer that needs a missing package is a one-line user error."""
+    try:
+        return np.asarray(env.render())
+    except gym.error.DependencyNotInstalled as exc:
+        raise InvalidArgumentError(
+            f"video: rendering {env_id} needs a missing package: {exc}"
+        ) from exc
 
 
 def same_score(a: float, b: float) -> bool:
