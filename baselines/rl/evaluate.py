@@ -142,7 +142,7 @@ def evaluate_policy_fn(
             total, n = 0.0, 0
             while True:
                 if record:
-                    frames.append(_render(env, env_id))
+                    frames.append(_render(env, env_id))  # type: ignore[union-attr]
                 obs, reward, terminated, truncated, _ = env.step(policy(obs))
                 total += float(reward)
                 n += 1
