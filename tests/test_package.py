@@ -55,3 +55,13 @@ def test_atomic_write_keeps_old_file_on_failure(tmp_path) -> None:  # type: igno
         atomic_write_json(target, {"bad": float("nan")})
     assert json.loads(target.read_text()) == {"ok": True}
     assert [p.name for p in tmp_path.iterdir()] == ["x.json"]
+
+
+def test_atomic_write_gives_ordinary_permissions(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import os
+
+    target = tmp_path / "x.txt"
+    atomic_write_json(target, {})
+    umask = os.umask(0)
+    os.umask(umask)
+    assert target.stat().st_mode & 0o777 == 0o666 & ~umask
