@@ -114,6 +114,12 @@ class CorrelationAgent(Agent):
         axis = np.linalg.svd(s - s.mean(axis=0), full_matrices=False)[2][0]
         return np.asarray(axis if axis[np.argmax(np.abs(axis))] > 0 else -axis)
 
+    def _stream_axis(self) -> np.ndarray:
+        """:meth:`_main_axis` of the stream as it is this step (computed once, when needed)."""
+        if self._axis is None:
+            self._axis = self._main_axis()
+        return self._axis
+
     def _velocity_at(self, surrogate: np.ndarray) -> float:
         """Velocity (mm/s along the main axis) of the stream at the X-ray's acquisition: its
         known position in the stream (``xray_delay_steps - latency_steps`` samples back), else
@@ -126,8 +132,7 @@ class CorrelationAgent(Agent):
             i = self._lag + int(np.argmin(np.linalg.norm(s[self._lag :] - surrogate, axis=1)))
         else:
             return float("nan")
-        assert self._axis is not None
-        return float((s[i] - s[i - self._lag]) @ self._axis * self._fs / self._lag)
+        return float((s[i] - s[i - self._lag]) @ self._stream_axis() * self._fs / self._lag)
 
     def _refit(self) -> None:
         pairs = list(self._pairs)
@@ -152,7 +157,7 @@ class CorrelationAgent(Agent):
             raise RuntimeError("CorrelationAgent.act called before reset(env)")
         s = np.asarray(info["surrogate_mm"], dtype=np.float64).ravel()
         self._stream.append(s)
-        self._axis = self._main_axis()
+        self._axis = None  # the stream changed: its main axis is recomputed on first use
         refit = False
         if not self._started:  # the X-rays taken before the episode (reset info)
             self._started = True
@@ -179,7 +184,8 @@ class CorrelationAgent(Agent):
             if self._uses_v:
                 old = self._preds[0]
                 lag = len(self._preds) - 1
-                v = [0.0 if lag == 0 else float((s_pred - old) @ self._axis) * self._fs / lag]
+                axis = self._stream_axis()
+                v = [0.0 if lag == 0 else float((s_pred - old) @ axis) * self._fs / lag]
             target = self._corr.predict(s_pred[None], surrogate_velocity=v)[0]
         elif self._last_xray is not None:
             target = self._last_xray

@@ -36,6 +36,7 @@ from scipy.optimize import least_squares, minimize
 
 from baselines.agent import Agent
 from baselines.registry import register_agent
+from medrob_gym._validation import check_choice
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.pid.experiments import analyse_relay
 from medrob_gym.pid.metrics import response_cost, response_metrics
@@ -59,6 +60,8 @@ FloatArray = NDArray[np.float64]
 
 #: the smallest dead time handed to the FOPDT rules (one controller sample would be 1 ms)
 _MIN_DEAD_TIME_S = 1e-3
+#: the rules :func:`rule_gains` knows
+_RULES = ("ziegler-nichols", "zn-step", "cohen-coon", "simc")
 
 
 def _pid_env(env: gym.Env[Any, Any]) -> Any:
@@ -97,7 +100,7 @@ class FeatureRuleTuner(Agent):
     """
 
     def __init__(self, rule: str = "ziegler-nichols", feedforward: bool = False) -> None:
-        self.rule = rule
+        self.rule = check_choice(rule, "rule", _RULES)
         self.feedforward = feedforward
         self._env: Any = None
         self._action: NDArray[np.float32] | None = None

@@ -58,11 +58,15 @@ def register_agent(
     **kwargs: Any,
 ) -> None:
     """Register ``factory(**kwargs)`` as agent ``name`` on ``env_id``."""
+    _check_env(env_id, "env_id")
+    _REGISTRY[env_id][name] = AgentSpec(env_id, name, factory, description, dict(kwargs), kind)
+
+
+def _check_env(env_id: str, name: str) -> None:
     if env_id not in _REGISTRY:
         raise InvalidArgumentError(
-            f"env_id: unknown environment {env_id!r}; known: {', '.join(ENV_IDS)}"
+            f"{name}: unknown environment {env_id!r}; known: {', '.join(ENV_IDS)}"
         )
-    _REGISTRY[env_id][name] = AgentSpec(env_id, name, factory, description, dict(kwargs), kind)
 
 
 def _load_all() -> None:
@@ -77,10 +81,7 @@ def _load_all() -> None:
 def agents_for(env_id: str) -> dict[str, AgentSpec]:
     """Every agent registered for ``env_id``, by name (``random`` always among them)."""
     _load_all()
-    if env_id not in _REGISTRY:
-        raise InvalidArgumentError(
-            f"env: unknown environment {env_id!r}; known: {', '.join(ENV_IDS)}"
-        )
+    _check_env(env_id, "env")
     return dict(_REGISTRY[env_id])
 
 

@@ -37,6 +37,7 @@ from baselines.registry import register_agent
 from baselines.tremor import BMFLC, WFLC, ButterworthLowpass, TremorEstimator, _sosfilt_sample
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.predictors import PREDICTORS, Predictor, make_predictor
+from medrob_gym.teleop.master import minimum_jerk
 
 __all__ = ["CANCELLERS", "COMPENSATORS", "JitterBuffer", "SmithCompensator", "TeleopAgent"]
 
@@ -245,18 +246,14 @@ class MinJerkCompensator:
         cand_t0 = np.repeat(t0s, self._durations.size)
         cand_T = np.tile(self._durations, t0s.size)
         u = np.clip((t[None, :] - cand_t0[:, None]) / cand_T[:, None], 0.0, 1.0)
-        sv = u * u * u * (10.0 + u * (-15.0 + 6.0 * u))  # (C, n) minimum-jerk profiles
+        sv = minimum_jerk(u)  # (C, n) minimum-jerk profiles
         ss = np.sum(sv * sv, axis=1)
         b = sv @ x  # (C, d)
         if not self.unseen_:
             # x - x0 = D s: D = b / ss; residual = sum |x - x0|^2 - |b|^2 / ss
-            gain = np.sum(b * b, axis=1) / np.maximum(ss, 1e-12)
-            best = int(np.argmax(gain))
-            d = b[best] / max(ss[best], 1e-12)
-            prior = int(
-                np.flatnonzero(cand_T == self._prior_T)[np.argmax(gain[cand_T == self._prior_T])]
-            )
-            d_prior = b[prior] / max(ss[prior], 1e-12)
+            ss = np.maximum(ss, 1e-12)
+            gain = np.sum(b * b, axis=1) / ss
+            coef = b / ss[:, None]  # D of each candidate
         else:
             # x - x0_guess = c + D s, (c, D) by least squares for each candidate:
             # [n S1; S1 S2] [c; D] = [Sx; Ssx], residual reduction = c Sx + D Ssx
@@ -267,14 +264,12 @@ class MinJerkCompensator:
             c = (ss[:, None] * sx[None, :] - s1[:, None] * b) / det[:, None]
             dd = (n * b - s1[:, None] * sx[None, :]) / det[:, None]
             gain = np.sum(c * sx[None, :] + dd * b, axis=1)
-            best = int(np.argmax(gain))
-            d = dd[best]
-            prior = int(
-                np.flatnonzero(cand_T == self._prior_T)[np.argmax(gain[cand_T == self._prior_T])]
-            )
-            d_prior = dd[prior]
-        self.fit_ = (float(cand_t0[best]), float(cand_T[best]), d)
-        self.fit_prior_ = (float(cand_t0[prior]), float(cand_T[prior]), d_prior)
+            coef = dd
+        best = int(np.argmax(gain))
+        is_prior = cand_T == self._prior_T
+        prior = int(np.flatnonzero(is_prior)[np.argmax(gain[is_prior])])
+        self.fit_ = (float(cand_t0[best]), float(cand_T[best]), coef[best])
+        self.fit_prior_ = (float(cand_t0[prior]), float(cand_T[prior]), coef[prior])
 
     def update(self, y: np.ndarray, lead: float) -> np.ndarray:
         """Newest sample ``y`` (d,) (mm); returns the prediction ``lead`` samples ahead."""
@@ -325,6 +320,7 @@ class MinJerkCompensator:
     def _reach_motion(fit: tuple[float, float, np.ndarray], k_now: int, lead: float) -> np.ndarray:
         """Motion of the fitted reach from now to ``lead`` samples ahead (mm)."""
         t0, dur, d = fit
+        # minimum_jerk() on plain floats: the NumPy call costs ~10x more per sample
         u = min(1.0, max(0.0, (k_now + lead - t0) / dur))
         u_now = min(1.0, max(0.0, (k_now - t0) / dur))
         s_ahead = u * u * u * (10.0 + u * (-15.0 + 6.0 * u))

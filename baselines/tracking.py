@@ -66,9 +66,7 @@ class PredictorAgent(Agent):
         n_hist = int(getattr(getattr(u, "params", None), "history", 0) or 0)
         if n_hist <= 0 or obs.size < (n_hist + 1) * d:
             return np.zeros((0, d))
-        rel = obs[: n_hist * d].reshape(n_hist, d)
-        if np.any(np.abs(rel) >= 10.0):  # clipped observation: not a faithful measurement
-            return np.zeros((0, d))
+        rel = obs[: n_hist * d].reshape(n_hist, d)  # relative to newest, scale_mm units
         return np.asarray(newest + rel * float(u.scale_mm))
 
     def act(self, observation: Any, info: dict[str, Any]) -> np.ndarray:
@@ -90,7 +88,7 @@ _DESCRIPTIONS = {
     "none": "no prediction: hold the newest measurement (the reference)",
     "mulin": "MULIN (order 1, exponential smoothing), Ernst & Schweikard 2008",
     "lms": "the lecture notes' scalar-weight LMS",
-    "nlms": "normalised LMS on the increments (8 taps)",
+    "nlms": "normalised LMS on the increments (15 taps)",
     "rls": "recursive least squares on the increments",
     "ridge": "online ridge regression on lagged increments, lag window and α chosen online",
     "kalman": "Kalman predictor (filterpy; constant velocity model)",

@@ -45,15 +45,20 @@ __all__ = ["BMFLC", "WFLC", "ButterworthLowpass", "TremorEstimator"]
 FloatArray = NDArray[np.float64]
 
 
-def _bandpass(
-    band_hz: tuple[float, float], order: int, sample_rate_hz: float
-) -> NDArray[np.float64]:
+def _check_band(band_hz: tuple[float, float], name: str, sample_rate_hz: float) -> None:
     lo, hi = band_hz
     nyq = sample_rate_hz / 2.0
     if not (0 < lo < hi < nyq):
         raise InvalidArgumentError(
-            f"prefilter_hz: need 0 < low < high < Nyquist ({nyq:g} Hz), got {band_hz!r}"
+            f"{name}: need 0 < low < high < Nyquist ({nyq:g} Hz), got {band_hz!r}"
         )
+
+
+def _bandpass(
+    band_hz: tuple[float, float], order: int, sample_rate_hz: float
+) -> NDArray[np.float64]:
+    _check_band(band_hz, "prefilter_hz", sample_rate_hz)
+    lo, hi = band_hz
     return np.asarray(
         signal.butter(order, [lo, hi], btype="bandpass", fs=sample_rate_hz, output="sos")
     )
@@ -86,6 +91,12 @@ def _sosfilt_sample(sos: FloatArray, zi: FloatArray, x: FloatArray) -> FloatArra
         z[1] = b2 * x - a2 * y
         x = y
     return x
+
+
+def _steady_state(sos: FloatArray, y0: FloatArray) -> FloatArray:
+    """``sos`` state (n_sections, 2, d) of steady state for the constant input ``y0`` (d,):
+    starting there gives no start-up transient."""
+    return np.asarray(signal.sosfilt_zi(sos)[:, :, None] * y0[None, None, :])
 
 
 class TremorEstimator:
@@ -131,8 +142,7 @@ class _Prefiltered(TremorEstimator):
 
     def _prefilter(self, y: FloatArray) -> FloatArray:
         if self.zi_ is None:
-            # start in steady state for a constant input = the first sample (no start-up transient)
-            self.zi_ = signal.sosfilt_zi(self._sos)[:, :, None] * y[None, None, :]
+            self.zi_ = _steady_state(self._sos, y)
         return _sosfilt_sample(self._sos, self.zi_, y)
 
 
@@ -168,11 +178,8 @@ class WFLC(_Prefiltered):
         self.n_harmonics = check_int(n_harmonics, "n_harmonics", minimum=1)
         self.mu = check_in_range(mu, "mu", 0.0, 1.0, inclusive=False)
         self.mu0 = check_positive(mu0, "mu0", allow_zero=True)
+        _check_band(f_range_hz, "f_range_hz", self.sample_rate_hz)
         lo, hi = f_range_hz
-        if not (0 < lo < hi < self.sample_rate_hz / 2):
-            raise InvalidArgumentError(
-                f"f_range_hz: need 0 < low < high < Nyquist, got {f_range_hz!r}"
-            )
         self.f_range_hz = f_range_hz
         self.f0_hz = check_in_range(f0_hz, "f0_hz", lo, hi)
         self.shared_frequency = bool(shared_frequency)
@@ -257,9 +264,8 @@ class BMFLC(_Prefiltered):
         prefilter_order: int = 3,
     ) -> None:
         super().__init__(sample_rate_hz, prefilter_hz, prefilter_order)
+        _check_band(band_hz, "band_hz", self.sample_rate_hz)
         lo, hi = band_hz
-        if not (0 < lo < hi < self.sample_rate_hz / 2):
-            raise InvalidArgumentError(f"band_hz: need 0 < low < high < Nyquist, got {band_hz!r}")
         self.band_hz = band_hz
         self.df_hz = check_positive(df_hz, "df_hz")
         self.mu = check_in_range(mu, "mu", 0.0, 1.0, inclusive=False)
@@ -342,13 +348,13 @@ class ButterworthLowpass(TremorEstimator):
     def update(self, y: FloatArray) -> FloatArray:
         y = np.asarray(y, dtype=np.float64)
         if self.zi_ is None:
-            self.zi_ = signal.sosfilt_zi(self._sos)[:, :, None] * y[None, None, :]
-        low, self.zi_ = signal.sosfilt(self._sos, y[None, :], axis=0, zi=self.zi_)
-        return np.asarray(y - low[0])
+            self.zi_ = _steady_state(self._sos, y)
+        # per sample: the hand-written step (sosfilt costs ~30 µs a call), same numbers
+        return np.asarray(y - _sosfilt_sample(self._sos, self.zi_, y))
 
     def estimate_trace(self, Y: FloatArray) -> FloatArray:
         Y = as_finite_array(Y, "Y", ndim=2)
         self.reset()
-        zi = signal.sosfilt_zi(self._sos)[:, :, None] * Y[:1][None, :, :]
+        zi = _steady_state(self._sos, Y[0])
         low, self.zi_ = signal.sosfilt(self._sos, Y, axis=0, zi=zi)
         return np.asarray(Y - low)

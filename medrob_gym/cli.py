@@ -8,7 +8,8 @@ Each subcommand lives in its own module ``medrob_gym.commands.<name>`` with
 
 Modules are imported lazily, so ``medrob --help`` stays fast and one broken optional dependency
 does not take every subcommand down. A :class:`~medrob_gym.errors.MedRobError` (a user's
-mistake) is printed as one line ``medrob <command>: error: ...`` with exit status 2.
+mistake) and a usage mistake caught by argparse are printed as one line
+``medrob <command>: error: ...`` with exit status 2.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 from medrob_gym.errors import MedRobError
 
@@ -34,9 +36,16 @@ def _load(name: str):  # type: ignore[no-untyped-def]
     return importlib.import_module(f"medrob_gym.commands.{COMMANDS[name]}")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage mistake is one line (and a pointer to --help), like a MedRobError."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see `{self.prog} --help`)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the full parser (imports every subcommand module)."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="medrob",
         description="medrob_gym: medical-robotics Gymnasium environments, baselines, leaderboard.",
     )

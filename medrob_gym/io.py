@@ -14,6 +14,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+from medrob_gym.errors import InvalidArgumentError
+
 __all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_json", "atomic_write_text"]
 
 
@@ -35,12 +37,20 @@ def atomic_path(path: str | os.PathLike[str], suffix: str = "") -> Iterator[Path
 
         with atomic_path("plot.png", suffix=".png") as tmp:
             fig.savefig(tmp)
+
+    A target that cannot be written (a file where its folder should be, no permission) raises
+    :class:`~medrob_gym.errors.InvalidArgumentError` naming it.
     """
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(
-        prefix=f".{target.name}.", suffix=suffix or ".tmp", dir=target.parent
-    )
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp_name = tempfile.mkstemp(
+            prefix=f".{target.name}.", suffix=suffix or ".tmp", dir=target.parent
+        )
+    except OSError as exc:  # a file where a folder should be, no permission, ...
+        raise InvalidArgumentError(
+            f"{target}: cannot write here ({exc.strerror}: {exc.filename}); choose another path"
+        ) from exc
     os.close(fd)
     tmp = Path(tmp_name)
     # mkstemp creates the file 0600; give the result the permissions open() would

@@ -21,6 +21,7 @@ from tqdm.auto import tqdm
 from baselines.leaderboard.cache import CellCache, cell_key, code_fingerprint
 from baselines.leaderboard.grid import Cell
 from baselines.leaderboard.runner import init_worker, run_cell_safe
+from medrob_gym._validation import check_int, check_positive
 from medrob_gym.errors import InvalidArgumentError, MedRobError
 
 __all__ = ["BACKENDS", "MAX_LOCAL_WORKERS", "run_cells"]
@@ -114,8 +115,8 @@ def run_cells(
     """
     if backend not in BACKENDS:
         raise InvalidArgumentError(f"--backend: must be one of {', '.join(BACKENDS)}")
-    if workers < 1:
-        raise InvalidArgumentError(f"--workers: must be >= 1, got {workers}")
+    check_int(workers, "--workers", minimum=1)
+    check_positive(timeout_s, "--cell-timeout")
     if backend == "local":
         workers = min(workers, MAX_LOCAL_WORKERS, os.cpu_count() or 1)
     cache = cache or CellCache(None)

@@ -483,6 +483,11 @@ def _looks_like_float(s: str) -> bool:
 def read_config_file(algo: str, path: str | Path | None = None) -> dict[str, dict[str, Any]]:
     """Read and check every block of a config file; return ``{section: converted block}``."""
     file = config_path(algo, path)
+    return _check_blocks(algo, file, _read_yaml(file))
+
+
+def _read_yaml(file: Path) -> dict[Any, Any]:
+    """The config file as written (a non-empty mapping), or a ConfigError."""
     try:
         text = file.read_text(encoding="utf-8")
     except OSError as exc:
@@ -493,6 +498,10 @@ def read_config_file(algo: str, path: str | Path | None = None) -> dict[str, dic
         raise ConfigError(f"{file}: not valid YAML: {exc}") from exc
     if not isinstance(data, dict) or not data:
         raise ConfigError(f"{file}: expected a mapping 'env id -> hyperparameters' (and 'default')")
+    return data
+
+
+def _check_blocks(algo: str, file: Path, data: dict[Any, Any]) -> dict[str, dict[str, Any]]:
     return {
         str(section): _check_block(algo, file, str(section), block)
         for section, block in data.items()
@@ -506,12 +515,12 @@ def load_config(algo: str, env_id: str, path: str | Path | None = None) -> AlgoC
     :class:`ConfigError` if the file is malformed or has neither.
     """
     file = config_path(algo, path)
-    blocks = read_config_file(algo, file)
+    data = _read_yaml(file)
+    blocks = _check_blocks(algo, file, data)
     section = env_id if env_id in blocks else "default"
     if section not in blocks:
         raise ConfigError(f"{file}: no block for {env_id!r} and no 'default' block")
-    raw = yaml.safe_load(file.read_text(encoding="utf-8"))[section]
-    return _build(algo, env_id, file, section, raw, blocks[section])
+    return _build(algo, env_id, file, section, data[section], blocks[section])
 
 
 def parse_override(cfg: AlgoConfig, overrides: Mapping[str, Any]) -> AlgoConfig:
@@ -559,7 +568,11 @@ def import_wrappers(spec: list[Any] | None) -> Callable[[Any], Any] | None:
     for item in spec:
         name, kwargs = next(iter(item.items())) if isinstance(item, dict) else (item, {})
         module, _, cls = name.rpartition(".")
-        wrappers.append((getattr(importlib.import_module(module), cls), dict(kwargs or {})))
+        try:
+            wrapper = getattr(importlib.import_module(module), cls)
+        except (ImportError, AttributeError) as exc:
+            raise ConfigError(f"env_wrapper: cannot import {name!r} ({exc})") from exc
+        wrappers.append((wrapper, dict(kwargs or {})))
 
     def wrap(env: Any) -> Any:
         for cls, kwargs in wrappers:

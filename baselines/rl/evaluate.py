@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import math
+import zipfile
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -29,7 +30,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-import medrob_gym  # noqa: F401  (registers the MedRob/* ids)
+import medrob_gym  # (importing it registers the MedRob/* ids)
 from baselines.rl.config import import_wrappers
 from medrob_gym.errors import ConfigError, InvalidArgumentError
 
@@ -37,6 +38,7 @@ __all__ = [
     "EVAL_SEED",
     "EvalResult",
     "ObsNormalizer",
+    "check_env_id",
     "evaluate_policy_fn",
     "load_agent",
     "metadata_path",
@@ -100,6 +102,14 @@ class EvalResult:
         parts = [f"return {self.mean_return:.4f} ± {self.std_return:.4f} over {self.episodes} ep."]
         parts += [f"{k} {v:.4g}" for k, v in sorted(self.metrics.items())]
         return ", ".join(parts)
+
+
+def check_env_id(env_id: str, name: str = "env") -> str:
+    """``env_id``, checking that it is a registered gymnasium id (else a one-line error)."""
+    if env_id not in gym.registry:
+        ours = ", ".join(medrob_gym.ENV_IDS)
+        raise InvalidArgumentError(f"{name}: unknown environment id {env_id!r} (ours: {ours})")
+    return env_id
 
 
 def make_eval_env(
@@ -216,11 +226,16 @@ def load_agent(path: str | Path, *, device: str = "cpu") -> tuple[Any, dict[str,
     file = Path(path)
     if file.suffix != ".zip" or not file.is_file():
         raise InvalidArgumentError(f"agent: {file} is not an agent .zip file")
+    if not zipfile.is_zipfile(file):
+        raise ConfigError(f"{file}: not a zip file (an agent file is written by `medrob train`)")
     sidecar = read_metadata(file) if metadata_path(file).is_file() else None
     algo = sidecar["algo"] if sidecar else _algo_from_zip(file)
     if algo not in ALGO_CLASSES:
         raise ConfigError(f"{file}: unknown algorithm {algo!r} in its metadata")
-    model = ALGO_CLASSES[algo].load(file, device=device)
+    try:
+        model = ALGO_CLASSES[algo].load(file, device=device)
+    except (AssertionError, KeyError, ValueError) as exc:  # a zip, but not an SB3 save
+        raise ConfigError(f"{file}: not a stable-baselines3 {algo} agent ({exc})") from exc
     metadata = getattr(model, "medrob_metadata", None) or sidecar
     if not metadata:
         raise ConfigError(f"{file}: carries no medrob metadata (was it saved by `medrob train`?)")
@@ -229,11 +244,12 @@ def load_agent(path: str | Path, *, device: str = "cpu") -> tuple[Any, dict[str,
 
 def _algo_from_zip(file: Path) -> str:
     """The algorithm name stored (as JSON) in the zip's ``data`` (no unpickling)."""
-    import zipfile
-
-    with zipfile.ZipFile(file) as zf:
-        data = json.loads(zf.read("data"))
-    meta = data.get("medrob_metadata")
+    try:
+        with zipfile.ZipFile(file) as zf:
+            data = json.loads(zf.read("data"))
+    except (KeyError, ValueError) as exc:  # no "data" member, or not JSON
+        raise ConfigError(f"{file}: not a stable-baselines3 agent file ({exc})") from exc
+    meta = data.get("medrob_metadata") if isinstance(data, dict) else None
     if not isinstance(meta, dict) or "algo" not in meta:
         raise ConfigError(f"{file}: carries no medrob metadata (was it saved by `medrob train`?)")
     return str(meta["algo"])
@@ -249,10 +265,23 @@ def evaluate_agent(
 ) -> tuple[EvalResult, dict[str, Any]]:
     """Re-evaluate an agent file; defaults (env, episodes, seed) are those stored in it."""
     model, meta = load_agent(path)
+    result = _evaluate_model(model, meta, env_id, episodes, seed, frames)
+    return result, meta
+
+
+def _evaluate_model(
+    model: Any,
+    meta: dict[str, Any],
+    env_id: str | None = None,
+    episodes: int | None = None,
+    seed: int | None = None,
+    frames: list[np.ndarray] | None = None,
+) -> EvalResult:
     stored = meta["evaluation"]
-    env_id = env_id or meta["env_id"]
+    env_id = check_env_id(env_id or meta["env_id"])
+    _check_spaces(model, env_id, meta)
     normalizer = meta.get("obs_normalization")
-    result = evaluate_policy_fn(
+    return evaluate_policy_fn(
         sb3_policy(model, ObsNormalizer.from_dict(normalizer) if normalizer else None),
         env_id,
         episodes=stored["episodes"] if episodes is None else episodes,
@@ -261,7 +290,22 @@ def evaluate_agent(
         env_wrapper=meta.get("env_wrapper"),
         frames=frames,
     )
-    return result, meta
+
+
+def _check_spaces(model: Any, env_id: str, meta: dict[str, Any]) -> None:
+    """The agent's observation/action shapes must be the env's (else a one-line error)."""
+    env = make_eval_env(env_id, meta.get("env_kwargs"), meta.get("env_wrapper"))
+    try:
+        for kind in ("observation", "action"):
+            want = getattr(model, f"{kind}_space").shape
+            got = getattr(env, f"{kind}_space").shape
+            if want != got:
+                raise InvalidArgumentError(
+                    f"env: the agent was trained on {meta['env_id']} ({kind} shape {want}); "
+                    f"{env_id} has {kind} shape {got}: pass the env it was trained on"
+                )
+    finally:
+        env.close()
 
 
 def _render(env: gym.Env[Any, Any], env_id: str) -> np.ndarray:
@@ -332,7 +376,7 @@ def rescore_agent(path: str | Path) -> tuple[EvalResult, dict[str, Any]]:
 
     file = Path(path)
     model, meta = load_agent(file)
-    result, _ = evaluate_agent(file)
+    result = _evaluate_model(model, meta)
     old = dict(meta["evaluation"])
     meta = {
         **meta,

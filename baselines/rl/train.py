@@ -28,6 +28,8 @@ random streams restart.)
 from __future__ import annotations
 
 import datetime as dt
+import importlib
+import inspect
 import json
 import platform
 import shlex
@@ -60,12 +62,13 @@ from baselines.rl.evaluate import (
     EVAL_SEED,
     EvalResult,
     ObsNormalizer,
+    check_env_id,
     evaluate_policy_fn,
     metadata_path,
     sb3_policy,
 )
 from medrob_gym._validation import check_choice, check_int
-from medrob_gym.errors import InvalidArgumentError
+from medrob_gym.errors import ConfigError, InvalidArgumentError
 from medrob_gym.io import atomic_path, atomic_write_bytes, atomic_write_json
 
 __all__ = ["ALGO_CLASSES", "Args", "TrainResult", "run_dir", "train"]
@@ -147,13 +150,32 @@ def run_dir(args: Args) -> Path:
 def resolve_config(args: Args) -> AlgoConfig:
     """The config block for (algo, env id), with ``args.hyperparams`` applied and checked."""
     check_choice(args.algo, "algo", ALGOS)
-    if args.env_id not in gym.registry:
-        medrob = ", ".join(medrob_gym.ENV_IDS)
-        raise InvalidArgumentError(f"env: unknown environment id {args.env_id!r} (ours: {medrob})")
+    check_env_id(args.env_id)
     cfg = load_config(args.algo, args.env_id, args.config)
     if args.hyperparams:
         cfg = parse_override(cfg, args.hyperparams)
+    _check_env_kwargs(cfg)
     return cfg
+
+
+def _check_env_kwargs(cfg: AlgoConfig) -> None:
+    """Every ``env_kwargs`` key must be an argument of ``gym.make`` or the env's constructor."""
+    entry = gym.spec(cfg.env_id).entry_point
+    if not cfg.env_kwargs or not isinstance(entry, str):
+        return
+    module, _, name = entry.partition(":")
+    params = inspect.signature(getattr(importlib.import_module(module), name)).parameters
+    if any(p.kind is p.VAR_KEYWORD for p in params.values()):
+        return
+    unknown = sorted(
+        set(cfg.env_kwargs) - set(params) - set(inspect.signature(gym.make).parameters)
+    )
+    if unknown:
+        known = ", ".join(k for k in params if k != "self")
+        raise ConfigError(
+            f"{cfg.path}: {cfg.section}: env_kwargs {unknown} are not arguments of "
+            f"{cfg.env_id} ({entry}); it takes: {known}"
+        )
 
 
 def _schedule(value: Any) -> Any:
@@ -366,46 +388,50 @@ def _build_or_resume(
             model.load_replay_buffer(ckpt_dir / last["replay_buffer"])  # type: ignore[attr-defined]
         print(f"resuming from {ckpt_dir / last['model']} at {model.num_timesteps} steps")
         return model, venv
+    return _new_model(args, cfg, venv, verbose=args.verbose, tensorboard_log=str(folder / "tb"))
+
+
+def _new_model(
+    args: Args, cfg: AlgoConfig, venv: VecEnv, **extra: Any
+) -> tuple[BaseAlgorithm, VecEnv]:
+    """A fresh model on ``venv`` (wrapped in VecNormalize if the config says so)."""
     if cfg.normalize is not None:
         venv = VecNormalize(venv, **normalize_kwargs(cfg))
-    model = algo_cls(
-        cfg.policy,
-        venv,
-        seed=args.seed,
-        device=args.device,
-        verbose=args.verbose,
-        tensorboard_log=str(folder / "tb"),
-        **model_kwargs(cfg, venv),
-    )
-    return model, venv
+    # a config's `device` key wins over Args.device (passing both would be a TypeError)
+    kwargs = {"seed": args.seed, "device": args.device, **model_kwargs(cfg, venv), **extra}
+    return ALGO_CLASSES[args.algo](cfg.policy, venv, **kwargs), venv
+
+
+def _n_envs(args: Args, cfg: AlgoConfig) -> int:
+    return check_int(cfg.n_envs if args.n_envs is None else args.n_envs, "n_envs", minimum=1)
 
 
 def build_model(args: Args) -> BaseAlgorithm:
     """The untrained model ``train(args)`` starts from (for tests and notebooks)."""
     cfg = resolve_config(args)
-    n_envs = args.n_envs or cfg.n_envs
     torch.set_num_threads(args.torch_threads)
-    venv = make_envs(cfg, n_envs, args.seed, None)
-    if cfg.normalize is not None:
-        venv = VecNormalize(venv, **normalize_kwargs(cfg))
-    return ALGO_CLASSES[args.algo](
-        cfg.policy, venv, seed=args.seed, device=args.device, **model_kwargs(cfg, venv)
-    )
+    return _new_model(args, cfg, make_envs(cfg, _n_envs(args, cfg), args.seed, None))[0]
 
 
 def train(args: Args) -> TrainResult:
     """Train, evaluate and save one agent as ``args`` says; return where it went."""
     # -- config and run folder
     cfg = resolve_config(args)
-    timesteps = check_int(args.timesteps or cfg.n_timesteps, "timesteps", minimum=1)
-    n_envs = check_int(args.n_envs or cfg.n_envs, "n_envs", minimum=1)
+    timesteps = cfg.n_timesteps if args.timesteps is None else args.timesteps
+    timesteps = check_int(timesteps, "timesteps", minimum=1)
+    n_envs = _n_envs(args, cfg)
     folder = run_dir(args)
     if (folder / "agent.zip").exists() and not args.resume:
         raise InvalidArgumentError(
             f"out: {folder} already holds a finished run; pass --resume to continue it, or "
             "another --out / --seed"
         )
-    folder.mkdir(parents=True, exist_ok=True)
+    if args.export is not None and Path(args.export).exists() and not Path(args.export).is_dir():
+        raise InvalidArgumentError(f"export: {args.export} is a file; give a folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InvalidArgumentError(f"out: cannot create {folder} ({exc.strerror})") from exc
     torch.set_num_threads(args.torch_threads)
 
     # -- environments (training, and a separate one for the periodic evaluation)

@@ -15,7 +15,7 @@ import numpy as np
 from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import KalmanFilter
 
-from medrob_gym.bench import Bench
+from medrob_gym.bench import Bench, Figure
 from medrob_gym.predictors import PREDICTORS, Predictor, make_predictor
 from medrob_gym.signals import synthetic_trace
 
@@ -37,6 +37,15 @@ def _anchor(Z: np.ndarray):  # type: ignore[no-untyped-def]
             kf.update(z)
 
     return run
+
+
+def _note_target(fig: Figure, target_us: float) -> None:
+    """Note (and print) whether ``fig``'s subject meets the absolute µs/sample target."""
+    us = fig.subject_s * 1e6
+    fig.note = (
+        f"target ≤ {target_us:g} µs/sample: {'met' if us <= target_us else 'NOT met'} ({us:.1f})"
+    )
+    print(f"    note: {fig.note}", flush=True)
 
 
 def run(bench: Bench) -> None:
@@ -63,12 +72,7 @@ def run(bench: Bench) -> None:
             anchor_items_per_call=n,
             unit="samples",
         )
-        target = TARGET_US.get(name, DEFAULT_TARGET_US)
-        us = fig.subject_s * 1e6
-        fig.note = (
-            f"target ≤ {target:g} µs/sample: {'met' if us <= target else 'NOT met'} ({us:.1f})"
-        )
-        print(f"    note: {fig.note}", flush=True)
+        _note_target(fig, TARGET_US.get(name, DEFAULT_TARGET_US))
     for name in ("nlms", "kalman"):
         p = make_predictor(name, 4, 10.0)
 
@@ -86,6 +90,4 @@ def run(bench: Bench) -> None:
             items_per_call=n,
             unit="samples",
         )
-        us = fig.subject_s * 1e6
-        fig.note = f"target ≤ 38 µs/sample: {'met' if us <= 38 else 'NOT met'} ({us:.1f})"
-        print(f"    note: {fig.note}", flush=True)
+        _note_target(fig, DEFAULT_TARGET_US)

@@ -32,7 +32,8 @@ OFF_STEPS = 200
 def _ready(env_id: str) -> bool:
     try:
         gym.make(env_id).close()
-    except ModuleNotFoundError:
+    except ModuleNotFoundError as exc:
+        print(f"[rl] {env_id}: skipped, it needs the missing module {exc.name!r}")
         return False
     return True
 
@@ -60,7 +61,6 @@ def run(bench: Bench) -> None:
     items = N_ENVS * PPO_KW["n_steps"]
     for env_id in medrob_gym.ENV_IDS:
         if not _ready(env_id):
-            print(f"[rl] {env_id}: not implemented yet, skipped")
             continue
         bench.compare(
             "rl",

@@ -44,6 +44,13 @@ def run(args: argparse.Namespace) -> int:
     from baselines.rl.evaluate import evaluate_agent, rescore_agent, same_score, write_video
 
     if args.rescore:
+        given = [
+            f"--{k}" for k in ("env", "episodes", "seed", "video") if getattr(args, k) is not None
+        ]
+        if given:
+            raise InvalidArgumentError(
+                f"--rescore: uses the stored env, episodes and seed; drop {', '.join(given)}"
+            )
         result, meta = rescore_agent(args.agent)
         old = meta["evaluation_history"][-1]["mean_return"]
         print(f"{meta['algo']} on {result.env_id}: {result.summary()}")

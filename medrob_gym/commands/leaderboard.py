@@ -117,6 +117,8 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidArgumentError("--update-expected: give the file with --check FILE")
     if args.readme is not None:
         check_readme(args.readme)  # before the run, not after it
+    if args.check is not None and not args.update_expected:
+        _load_json(args.check)  # likewise (--update-expected may create the file)
     lb = run_leaderboard(
         args.profile,
         out=args.out,

@@ -52,10 +52,12 @@ __all__ = [
     "transition",
 ]
 
-# np.clip is a Python wrapper (~3 µs on tiny arrays); the clip ufunc underneath is not.
-_clip: Any = (
-    getattr(getattr(np, "_core", np), "umath", np).clip if hasattr(np, "_core") else np.clip
-)
+# np.clip is a Python wrapper (~3 µs on tiny arrays); the clip ufunc underneath is not, but
+# NumPy exposes it only privately (numpy._core.umath, NumPy >= 2). Where it is missing (NumPy 1,
+# or a future NumPy that moves it), the public np.maximum / np.minimum pair gives the same
+# numbers (the clip ufunc is min(max(x, lo), hi)), about 0.6 µs slower a step.
+_clip_ufunc = getattr(getattr(getattr(np, "_core", None), "umath", None), "clip", None)
+_CLIP: np.ufunc | None = _clip_ufunc if isinstance(_clip_ufunc, np.ufunc) else None
 
 #: default action scale: max(10 mm, latency * this speed), enough for breathing velocities
 _SCALE_SPEED_MM_S = 80.0
@@ -179,11 +181,12 @@ def transition(
     # command is then hit exactly (no rounding), so holding an exact measurement is exact.
     # The clip ufunc is faster on a few elements, maximum/minimum on many (clip is ~10x
     # slower on 1024); both give the same numbers.
-    if command.size <= 16:
-        _clip(command, beam + params.step_lo, beam + params.step_hi, out=command)
+    lo, hi = beam + params.step_lo, beam + params.step_hi
+    if _CLIP is not None and command.size <= 16:
+        _CLIP(command, lo, hi, out=command)
     else:
-        np.maximum(command, beam + params.step_lo, out=command)
-        np.minimum(command, beam + params.step_hi, out=command)
+        np.maximum(command, lo, out=command)
+        np.minimum(command, hi, out=command)
     return command, command - next_newest, target - command
 
 

@@ -315,7 +315,10 @@ class CorrelationEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         i = self._i
         if i >= self._n:
-            raise RuntimeError("CorrelationEnv.step() called after the episode ended; call reset()")
+            raise RuntimeError(
+                "CorrelationEnv.step() called before reset() or after the episode ended; "
+                "call reset()"
+            )
         p, ep = self.params, self._episode
         # the command is relative to the fixed reference: "newest" = 0 in action units
         beam, gap, error = transition(

@@ -95,9 +95,11 @@ class PIDTuningEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     own event); see :mod:`medrob_gym.pid.metrics`. The reward is the improvement of the **best
     cost so far**: r = best_before − min(best_before, cost) ∈ [0, cost_max − cost_min] (the
     initial gains' response starts "best"); so the episode return is the total improvement over
-    the initial gains and exploring costs nothing. An unstable response (the joint went over the
-    top, or an error above 50 % of the step remains at the end) gives r = −``unstable_penalty``
-    and ends the episode. Rewards are always finite.
+    the initial gains and exploring costs nothing. An unstable response (in the last 10 % of
+    the response: the joint went over the top, an error above 50 % of the step remains, it
+    limit-cycles, or the torque sits at its limit more than half of the time; the ``unstable``
+    metric of :mod:`medrob_gym.pid.metrics`) gives r = −``unstable_penalty`` and ends the
+    episode. Rewards are always finite.
 
     ## Starting State
 

@@ -418,7 +418,7 @@ class TeleopEnv(MujocoEnv, utils.EzPickle):
     def _tip_velocity_mm_s(self, q: list[float], qd: list[float]) -> tuple[float, float]:
         # v = sum_k l_k phidot_k (-sin phi_k, cos phi_k): the arm's Jacobian times qd
         phi = phid = vx = vz = 0.0
-        for li, qi, qdi in zip(self.controller._l, q, qd, strict=True):
+        for li, qi, qdi in zip(self.arm.lengths, q, qd, strict=True):
             phi += qi
             phid += qdi
             vx -= li * phid * math.sin(phi)
@@ -457,6 +457,8 @@ class TeleopEnv(MujocoEnv, utils.EzPickle):
 
     def action_to_prediction(self, action: FloatArray) -> FloatArray:
         """Setpoint (mm) that ``action`` commands at the current step (inverse of the above)."""
+        if self.control_mode != "setpoint":
+            raise InvalidArgumentError("action_to_prediction: only with control_mode='setpoint'")
         a = np.clip(as_finite_array(action, "action", shape=(2,)), -1.0, 1.0)
         return np.asarray(self._received[self._k] + a * self.action_scale_mm)
 
@@ -467,7 +469,10 @@ class TeleopEnv(MujocoEnv, utils.EzPickle):
         # plain floats throughout: numpy's per-call overhead dominates for 2-3 numbers
         act = [min(1.0, max(-1.0, float(v))) for v in action]
         if len(act) != self._n_act:
-            raise ValueError(f"action: expected {self._n_act} values, got {len(act)}")
+            raise InvalidArgumentError(
+                f"action: expected {self._n_act} values for control_mode="
+                f"{self.control_mode!r}, got {len(act)}"
+            )
         if self.control_mode == "setpoint":
             m = self._received[self._k]
             s = self.action_scale_mm * 1e-3

@@ -72,9 +72,9 @@ class TrackingEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     ## Observation Space
 
-    ``Box(-10, 10, ((history + 1) * axes,), float32)``, all in units of ``scale_mm``
-    (clipped to ±10, i.e. ±100 mm at the defaults), relative to the newest measurement
-    ``m[k-L]`` (so the observation is translation invariant and well scaled for RL):
+    ``Box(-inf, inf, ((history + 1) * axes,), float32)`` (not clipped), all in units of
+    ``scale_mm``, relative to the newest measurement ``m[k-L]`` (so the observation is
+    translation invariant and well scaled for RL):
 
     | Num                  | Observation                                  | Unit     |
     |----------------------|----------------------------------------------|----------|
@@ -87,10 +87,10 @@ class TrackingEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     ``reward = -min(|y[k] - b[k]|, max_error_mm)`` (Euclidean error in mm), so it lies in
     ``[-max_error_mm, 0]`` = ``[-50, 0]`` at the defaults; 0 means the beam is on the target.
-    ``info`` holds the error terms: ``target_mm``, ``beam_mm``, ``error_mm`` (target - beam,
-    ``(axes,)``), ``abs_error_mm``, ``no_prediction_error_mm`` (the error of holding the
-    newest measurement on this step) and ``measurement_mm`` (the newest measurement for the
-    *next* decision; at reset: for the first). :meth:`episode_metrics` gives ``rmse_mm``,
+    ``info`` holds ``target_mm`` (``(axes,)``), ``abs_error_mm`` (the Euclidean error),
+    ``no_prediction_error_mm`` (the error of holding the newest measurement on this step) and
+    ``measurement_mm`` (the newest measurement for the *next* decision; at reset: for the
+    first); the beam is ``env.unwrapped.beam_mm``. :meth:`episode_metrics` gives ``rmse_mm``,
     ``relative_rms`` (RMS error / RMS error of no prediction on the same steps), ...
 
     ## Starting State
@@ -213,7 +213,9 @@ class TrackingEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         i = self._i
         if i >= self._n:
-            raise RuntimeError("TrackingEnv.step() called after the episode ended; call reset()")
+            raise RuntimeError(
+                "TrackingEnv.step() called before reset() or after the episode ended; call reset()"
+            )
         p = self.params
         beam, gap, error = transition(
             self._beam, action, self._newest_u[i], self._target_u[i], self._newest_u[i + 1], p

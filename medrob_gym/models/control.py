@@ -76,7 +76,8 @@ class PID:
     measurement arrays given to :meth:`update`.
 
     Learned state (reset by :meth:`reset`): ``integral_`` (the integral term ``I``, in output
-    units), ``derivative_`` (the filtered derivative term ``D``), ``last_measurement_``.
+    units), ``derivative_`` (the filtered derivative term ``D``), ``last_measurement_``,
+    ``last_output_`` (the saturated output ``u`` of the last :meth:`update`).
 
     >>> pid = PID(kp=2.0, ki=1.0, kd=0.0, dt=0.01, output_limits=(-1.0, 1.0))
     >>> float(pid.update(setpoint=1.0, measurement=0.0))

@@ -230,7 +230,7 @@ def geometric_jacobian(dh_table: Sequence[DHJoint], q: ArrayLike) -> Array:
     z = frames[:-1, :3, 2]  # z_{i-1}, shape (n, 3)
     p = frames[:-1, :3, 3]
     p_end = frames[-1, :3, 3]
-    rev = np.array([j.is_revolute for j in table])
+    rev = _table_arrays(table)[0]
     jac = np.zeros((6, len(table)))
     jac[:3] = np.where(rev[:, None], np.cross(z, p_end - p), z).T
     jac[3:] = np.where(rev[:, None], z, 0.0).T
@@ -272,8 +272,8 @@ def planar_2link_ik(target: ArrayLike, l1: float, l2: float, *, tol: float = 1e-
     Args:
         target: tip position (x, y) in m, in the arm's plane.
         l1, l2: link lengths (m).
-        tol: slack (m², relative) accepted outside the workspace boundary; beyond it the
-            target is unreachable.
+        tol: slack accepted on ``|c2| ≤ 1`` (dimensionless) at the workspace boundary;
+            beyond it the target is unreachable.
 
     Returns:
         array (2, 2): row 0 is the ``q2 ≥ 0`` solution ("elbow down" when y points up),

@@ -228,6 +228,11 @@ def _pid_kernel(  # type: ignore[no-untyped-def]
     inertia, damping, mgl, tmax, delay, kp, ki, kd, ff_gain, tf, h, ref, load, noise,
     theta_out, u_out, sat_count, diverged,
 ):  # fmt: skip
+    # The controller below is the discrete law of medrob_gym.models.control.PID (derivative on
+    # the measurement, filter T_f, clamping anti-windup), written again as scalar code on
+    # purpose: numba cannot call that NumPy class, and calling PID.update per sample from
+    # Python takes ~80 ms for a 3000-sample response, against ~0.4 ms for this whole compiled
+    # loop. tests/test_pid_sim.py checks this loop against PID + the pendulum model.
     n_batch, n = theta_out.shape
     buf = np.zeros(delay.max() + 1)  # transport delay: a ring buffer of d + 1 commands
     a = tf / (tf + h)

@@ -27,7 +27,7 @@ Because one code path (``_step`` on a batch) serves the single stream and the ma
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
@@ -37,7 +37,7 @@ from sklearn.base import BaseEstimator
 from medrob_gym._validation import as_finite_array, check_in_range, check_int, check_positive
 from medrob_gym.errors import InvalidArgumentError
 
-__all__ = ["Array", "Predictor", "check_half_open", "lagged"]
+__all__ = ["Array", "Predictor", "check_half_open", "check_sequence", "lagged"]
 
 Array = NDArray[np.float64]
 
@@ -156,6 +156,15 @@ def check_half_open(value: Any, name: str, low: float, high: float) -> float:
     if not x > low:
         raise InvalidArgumentError(f"{name}: must be in ({low}, {high}], got {value!r}")
     return x
+
+
+def check_sequence(values: Any, name: str) -> tuple[Any, ...]:
+    """``values`` as a tuple; InvalidArgumentError if it is a single value or a string."""
+    if isinstance(values, str) or not isinstance(values, Iterable):
+        raise InvalidArgumentError(
+            f"{name}: expected a sequence of numbers, e.g. (1, 2), got {values!r}"
+        )
+    return tuple(values)
 
 
 class _History:

@@ -27,7 +27,7 @@ from scipy.signal import lfilter
 
 from medrob_gym._validation import check_int, check_positive
 from medrob_gym.errors import InvalidArgumentError
-from medrob_gym.predictors.base import Array, Predictor, _History, lagged
+from medrob_gym.predictors.base import Array, Predictor, _History, check_sequence, lagged
 from medrob_gym.predictors.lms import _Increments, increment_regressors
 from medrob_gym.predictors.simple import mulin_coefficients
 
@@ -35,13 +35,13 @@ __all__ = ["FastLanePredictor"]
 
 
 def _as_tuple(values: Any, name: str) -> tuple[float, ...]:
+    items = check_sequence(values, name)
     try:
-        out = tuple(float(v) for v in values)
-    except TypeError as exc:
+        return tuple(float(v) for v in items)
+    except (TypeError, ValueError) as exc:
         raise InvalidArgumentError(
             f"{name}: expected a sequence of numbers, got {values!r}"
         ) from exc
-    return out
 
 
 class FastLanePredictor(Predictor):
@@ -87,10 +87,10 @@ class FastLanePredictor(Predictor):
         mus = _as_tuple(self.mus, "mus")
         if not mus or any(not 0 < m < 2 for m in mus):
             raise InvalidArgumentError(f"mus: need at least one step size in (0, 2), got {mus}")
-        taps = [check_int(t, "taps", minimum=1) for t in self.taps]
+        taps = [check_int(t, "taps", minimum=1) for t in check_sequence(self.taps, "taps")]
         if not taps:
             raise InvalidArgumentError("taps: need at least one tap count")
-        for o in self.mulin_orders:
+        for o in check_sequence(self.mulin_orders, "mulin_orders"):
             if check_int(o, "mulin_orders", minimum=0) > 3:
                 raise InvalidArgumentError(f"mulin_orders: orders are 0-3, got {o}")
         if any(not 0 < m <= 1 for m in _as_tuple(self.mulin_mus, "mulin_mus")):

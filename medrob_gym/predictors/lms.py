@@ -118,11 +118,11 @@ class NLMSPredictor(Predictor):
         Step size, in (0, 2) for stability; the respiratory literature uses (0, 0.3].
     taps:
         ``M``, the number of past increments (1-15 typical).
+    eps:
+        Regulariser of the normalisation, mm².
 
     The defaults (``mu=0.05``, ``taps=15``) were chosen on synthetic breathing and on the
     warm-up segments of the ExtMarker traces (never on their scored part).
-    eps:
-        Regulariser of the normalisation, mm².
     """
 
     name = "nlms"

@@ -195,7 +195,7 @@ def protocol_dict(
     """The ``"protocol"`` block of the JSON output."""
     rounding = []
     for tr in traces:
-        fs = uniform(tr).sample_rate_hz
+        fs = tr.sample_rate_hz  # uniform() keeps the nominal rate
         for hms in horizons_ms:
             h = horizon_samples(hms, fs)
             used = round(h * 1000.0 / fs, 6)
@@ -212,7 +212,7 @@ def protocol_dict(
             "linear interpolation to a uniform grid at each trace's native rate, its phase "
             "chosen to hit the most recorded samples"
         ),
-        "sample_rates_hz": {tr.name: uniform(tr).sample_rate_hz for tr in traces},
+        "sample_rates_hz": {tr.name: tr.sample_rate_hz for tr in traces},
         "horizon_rounding": rounding,
         "error": "3-D Euclidean distance, mm",
         "reference": "none (hold the newest sample)",

@@ -30,7 +30,7 @@ from threadpoolctl import ThreadpoolController
 
 from medrob_gym._validation import check_int, check_positive
 from medrob_gym.errors import InvalidArgumentError
-from medrob_gym.predictors.base import Array, Predictor, check_half_open
+from medrob_gym.predictors.base import Array, Predictor, check_half_open, check_sequence
 
 __all__ = ["RidgePredictor"]
 
@@ -82,8 +82,8 @@ class RidgePredictor(Predictor):
 
     def _check_params(self) -> None:
         super()._check_params()
-        taps = tuple(self.taps)
-        alphas = tuple(self.alphas)
+        taps = check_sequence(self.taps, "taps")
+        alphas = check_sequence(self.alphas, "alphas")
         if not taps or not alphas:
             raise InvalidArgumentError("taps, alphas: each needs at least one value")
         for m in taps:

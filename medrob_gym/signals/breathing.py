@@ -35,7 +35,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from medrob_gym._validation import check_choice, check_in_range, check_int, check_positive
+from medrob_gym._validation import (
+    as_finite_array,
+    check_choice,
+    check_in_range,
+    check_int,
+    check_positive,
+)
 from medrob_gym.signals.trace import Trace
 
 __all__ = ["BreathingModel", "BreathingPattern", "synthetic_trace"]
@@ -132,6 +138,9 @@ class BreathingModel:
         check_in_range(self.amplitude_cv, "amplitude_cv", 0.0, 0.5)
         check_positive(self.drift_mm_per_min, "drift_mm_per_min", allow_zero=True)
         check_in_range(self.irregular_prob, "irregular_prob", 0.0, 1.0)
+        for name in ("axis_gains", "axis_lags_s"):  # (SI, AP, LR); a tuple keeps it hashable
+            values = as_finite_array(getattr(self, name), name, shape=(3,))
+            object.__setattr__(self, name, tuple(values.tolist()))
 
     @classmethod
     def draw(cls, rng: np.random.Generator) -> BreathingModel:

@@ -115,8 +115,13 @@ def grid_phase_s(trace: Trace, rate_hz: float | None = None) -> float:
     dt = 1.0 / rate
     phase = np.mod(trace.t_s - trace.t_s[0], dt)
     candidates = np.unique(np.round(phase, 6))
-    dist = np.abs(phase[None, :] - candidates[:, None])
-    cost = np.minimum(dist, dt - dist).sum(axis=1)
+    # cost of each candidate, in blocks of rows: a jittery recording can have as many
+    # candidates as samples, and the whole (candidates, T) matrix would take GBs
+    cost = np.empty(candidates.size)
+    rows = max(1, 2**20 // phase.size)
+    for k in range(0, candidates.size, rows):
+        dist = np.abs(phase[None, :] - candidates[k : k + rows, None])
+        cost[k : k + rows] = np.minimum(dist, dt - dist).sum(axis=1)
     best = float(candidates[int(np.argmin(cost))])
     return 0.0 if best > dt - 1e-9 else best
 

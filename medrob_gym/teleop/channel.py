@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from medrob_gym._validation import as_finite_array, check_in_range, check_positive
+from medrob_gym.errors import InvalidArgumentError
 
 __all__ = ["TeleopChannel"]
 
@@ -111,7 +112,10 @@ class TeleopChannel:
         k0 = self.n_sent_
         if self.payload_.shape[1] != x.shape[1]:
             if k0:
-                raise ValueError(f"master_mm: dimension changed from {self.payload_.shape[1]}")
+                raise InvalidArgumentError(
+                    f"master_mm: {x.shape[1]} axes, but this stream has "
+                    f"{self.payload_.shape[1]}; call reset() before changing the dimension"
+                )
             self.payload_ = np.zeros((1024, x.shape[1]))
         self.payload_ = _grown(self.payload_, k0 + n, 0.0)
         self.payload_[k0 : k0 + n] = self.scale * x

@@ -84,7 +84,7 @@ class ReplicatorController:
         self._kp = (m0 * wn * wn).tolist()  # N·m/rad (matrix: M0 Kp)
         self._kd = (m0 * (2 * self.damping_ratio * wn)).tolist()  # N·m·s/rad
         self._l = tuple(float(v) for v in arm.lengths)
-        self._gw = tuple(arm.g * float(v) for v in arm._w_vec)  # g w_k (N·m)
+        self._gw = tuple(arm.g * float(v) for v in arm.gravity_levers)  # g w_k (N·m)
         self.reset(self.q_home)
 
     def reset(self, q_d: FloatArray) -> None:
