@@ -53,7 +53,7 @@ def test_every_bundled_file_loads(path: Path) -> None:
     else:
         assert not caught
     amplitude = np.ptp(tr.position_mm @ principal_axis(tr))
-    assert 1.0 < amplitude < 60.0
+    assert 60.0 > amplitude > 1.0
 
 
 def test_known_glitches_are_repaired_and_reported() -> None:

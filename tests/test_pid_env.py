@@ -191,6 +191,6 @@ def test_other_bodies_identify_the_gravity_torque(body: str) -> None:
     env = PIDTuningEnv(body=body)
     for seed in range(3):
         _, info = env.reset(seed=seed)
-        assert 1.5 < env.plant.gravity_mps2 < 3.8
+        assert 3.8 > env.plant.gravity_mps2 > 1.5
         est = info["identification"]["gravity_torque_estimate_nm"]
         assert est == pytest.approx(env.plant.gravity_torque_nm, rel=0.05)
