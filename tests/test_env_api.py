@@ -6,7 +6,10 @@ file holds what every env must satisfy alike.
 
 from __future__ import annotations
 
+import ast
+import inspect
 import pickle
+import re
 import warnings
 from typing import Any
 
@@ -137,3 +140,40 @@ def test_class_docstring_follows_the_template(env_id: str) -> None:
     doc = cls.__doc__ or ""
     missing = [s for s in DOCSTRING_SECTIONS if s not in doc]
     assert not missing, f"{cls.__name__} docstring lacks sections {missing}"
+
+
+def _documented_defaults(cls: type) -> dict[str, str]:
+    """The ``| argument | default |`` rows of the docstring's Arguments section (backticks optional)."""
+    doc = inspect.getdoc(cls) or ""
+    section = doc.split("## Arguments", 1)[1].split("## Version History", 1)[0]
+    rows = re.findall(r"^\|\s*`?(\w+)`?\s*\|\s*`?([^`|]*?)`?\s*\|", section, flags=re.M)
+    return {name: value for name, value in rows if name.lower() != "argument"}
+
+
+def _signature_defaults(cls: type) -> dict[str, Any]:
+    params = inspect.signature(cls.__init__).parameters.values()  # type: ignore[misc]
+    return {
+        p.name: p.default
+        for p in params
+        if p.name != "self" and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)
+    }
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_documented_defaults_match_the_signature(env_id: str) -> None:
+    cls = type(gym.make(env_id).unwrapped)
+    documented = _documented_defaults(cls)
+    params = _signature_defaults(cls)
+    assert set(documented) == set(params)
+    for name, text in documented.items():
+        assert ast.literal_eval(text) == params[name], name  # the table holds Python literals
+
+
+def test_vector_tracking_env_takes_the_single_envs_arguments() -> None:
+    """TrackingVectorEnv repeats TrackingEnv's keyword list (explicit for users): keep them equal."""
+    from medrob_gym.envs.tracking import TrackingEnv
+    from medrob_gym.envs.tracking_vector import TrackingVectorEnv
+
+    vector = _signature_defaults(TrackingVectorEnv)
+    assert vector.pop("num_envs") == 1
+    assert vector == _signature_defaults(TrackingEnv)

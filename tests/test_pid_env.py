@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import inspect
-import re
 import warnings
 
 import gymnasium as gym
@@ -30,18 +28,6 @@ def test_gymnasium_and_sb3_check_env(kwargs: dict[str, object]) -> None:
         warnings.simplefilter("error")  # the checkers' warnings are failures too
         check_env(gym.make(ENV_ID, **kwargs).unwrapped)
     sb3_check_env(PIDTuningEnv(**kwargs), warn=True)  # type: ignore[arg-type]
-
-
-def test_documented_defaults_match_the_signature() -> None:
-    doc = inspect.getdoc(PIDTuningEnv) or ""
-    section = doc.split("## Arguments", 1)[1].split("## Version History", 1)[0]
-    rows = re.findall(r"^\|\s*(\w+)\s*\|\s*([^|]+?)\s*\|", section, flags=re.M)
-    documented = {name: value for name, value in rows if name not in ("Argument",)}
-    params = inspect.signature(PIDTuningEnv.__init__).parameters
-    expected = {n: p.default for n, p in params.items() if n != "self"}
-    assert set(documented) == set(expected)
-    for name, default in expected.items():
-        assert eval(documented[name]) == default, name
 
 
 def _rollout(env: gym.Env, seed: int, actions: np.ndarray) -> list[tuple]:  # type: ignore[type-arg]

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import inspect
-import re
-
 import gymnasium as gym
 import mujoco
 import numpy as np
@@ -243,16 +240,6 @@ def test_bad_arguments_raise_named_errors() -> None:
         TeleopEnv(control_mode="velocity")
     with pytest.raises(InvalidArgumentError, match="prediction_to_action"):
         TeleopEnv(control_mode="torque").prediction_to_action(np.zeros(2))
-
-
-def test_documented_defaults_match_the_signature() -> None:
-    doc = inspect.getdoc(TeleopEnv) or ""
-    rows = re.findall(r"^\| `(\w+)`\s*\| `([^`]*)`", doc, flags=re.M)
-    assert len(rows) >= 15
-    params = inspect.signature(TeleopEnv.__init__).parameters
-    for name, default in rows:
-        assert name in params, name
-        assert repr(params[name].default).replace("'", '"') == default, name
 
 
 # -- channel --------------------------------------------------------------------------------------

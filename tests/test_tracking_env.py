@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import inspect
 import pickle
-import re
 import warnings
 from pathlib import Path
 from typing import Any
@@ -16,7 +14,6 @@ from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import medrob_gym  # noqa: F401
-from medrob_gym.envs.correlation import CorrelationEnv
 from medrob_gym.envs.tracking import TrackingEnv
 from medrob_gym.errors import InvalidArgumentError
 
@@ -264,21 +261,3 @@ def test_step_after_the_end_raises() -> None:
         env.step(np.zeros(1, np.float32))
     with pytest.raises(RuntimeError, match="reset"):
         env.step(np.zeros(1, np.float32))
-
-
-def _documented_defaults(cls: type) -> dict[str, str]:
-    doc = inspect.getdoc(cls) or ""
-    args = doc.split("## Arguments", 1)[1].split("## Version History", 1)[0]
-    return dict(re.findall(r"^\|\s*`(\w+)`\s*\|\s*`([^`]*)`\s*\|", args, flags=re.MULTILINE))
-
-
-@pytest.mark.parametrize("cls", [TrackingEnv, CorrelationEnv])
-def test_documented_defaults_match_the_signature(cls: type) -> None:
-    documented = _documented_defaults(cls)
-    params = {
-        k: v.default for k, v in inspect.signature(cls.__init__).parameters.items() if k != "self"
-    }
-    assert set(documented) == set(params)
-    for name, text in documented.items():
-        assert eval(text) == params[name], name  # the table holds Python literals
-    assert "## Version History" in (cls.__doc__ or "")

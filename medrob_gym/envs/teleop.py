@@ -179,6 +179,8 @@ class TeleopEnv(MujocoEnv, utils.EzPickle):
     | `max_error_mm`     | `20.0`       | the error at which the tracking term is clipped (mm) |
     | `master_params`    | `None`       | a full MasterParams (overrides tremor_um, noise_um)  |
     | `render_mode`      | `None`       | None, `"rgb_array"` (headless with MUJOCO_GL=egl), `"human"` |
+    | `width`            | `480`        | rendered image width (pixels)                        |
+    | `height`           | `480`        | rendered image height (pixels)                       |
 
     Also on the unwrapped env: ``sample_rate_hz``, ``latency_steps`` (mean channel delay + 1
     step, rounded), ``action_scale_mm``, ``arm``, ``controller``, ``channel``, ``master``.
