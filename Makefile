@@ -25,11 +25,19 @@ $(STAMP): pyproject.toml
 	@touch $@
 
 lint: $(STAMP)
-	$(BIN)/ruff check medrob_gym baselines tests
-	$(BIN)/ruff format --check medrob_gym baselines tests
+	$(BIN)/ruff check medrob_gym baselines configs tests
+	$(BIN)/ruff format --check medrob_gym baselines configs tests
 
+# mypy cannot follow pyproject's package-dir mapping (baselines/ -> medrob_gym.baselines,
+# configs/ -> medrob_gym.configs), so it checks a tree of symlinks laid out as the wheel is
 typecheck: $(STAMP)
-	$(BIN)/mypy medrob_gym baselines
+	@rm -rf build/typecheck && $(BIN)/python -c "import os, shutil; \
+	  link = lambda a, b: shutil.copytree(a, b, copy_function=os.symlink, dirs_exist_ok=True, \
+	    ignore=shutil.ignore_patterns('__pycache__', 'data', 'trained')); \
+	  link(os.path.abspath('medrob_gym'), 'build/typecheck/medrob_gym'); \
+	  link(os.path.abspath('baselines'), 'build/typecheck/medrob_gym/baselines'); \
+	  link(os.path.abspath('configs'), 'build/typecheck/medrob_gym/configs')"
+	cd build/typecheck && $(CURDIR)/$(BIN)/mypy --config-file $(CURDIR)/pyproject.toml -p medrob_gym
 
 test: lint typecheck
 	$(BIN)/python -m pytest -q -m "not slow" -n 2 --dist loadfile

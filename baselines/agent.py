@@ -3,7 +3,7 @@
 An agent is a policy plus whatever state it needs (a predictor's weights, a tremor canceller's
 oscillator, a tuner's experiment). The leaderboard drives every agent the same way::
 
-    agent = make_agent(env_id, name)            # from baselines.registry
+    agent = make_agent(env_id, name)            # from medrob_gym.baselines.registry
     obs, info = env.reset(seed=seed)
     agent.reset(env, seed=seed)                 # once per episode, after env.reset
     while True:

@@ -31,9 +31,9 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from medrob_gym.baselines.agent import Agent
+from medrob_gym.baselines.registry import register_agent
 
-from baselines.agent import Agent
-from baselines.registry import register_agent
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.predictors import Predictor, make_predictor
 from medrob_gym.predictors.correlation import Correlator, make_correlation_model

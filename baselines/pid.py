@@ -31,37 +31,22 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from medrob_gym.baselines.agent import Agent
+from medrob_gym.baselines.registry import register_agent
 from numpy.typing import NDArray
-from scipy.optimize import least_squares, minimize
+from scipy.optimize import minimize
 
-from baselines.agent import Agent
-from baselines.registry import register_agent
 from medrob_gym._validation import check_choice
 from medrob_gym.errors import InvalidArgumentError
-from medrob_gym.pid.experiments import analyse_relay
+from medrob_gym.pid.greybox import GreyBoxModel, fit_grey_box
 from medrob_gym.pid.metrics import response_cost, response_metrics
-from medrob_gym.pid.rules import cohen_coon, simc, ziegler_nichols_relay, ziegler_nichols_step
-from medrob_gym.pid.simulate import (
-    PlantArrays,
-    simulate_closed_loop,
-    simulate_open_loop,
-    simulate_relay,
-)
+from medrob_gym.pid.rules import RULES, rule_gains
+from medrob_gym.pid.simulate import simulate_closed_loop
 
-__all__ = [
-    "FeatureRuleTuner",
-    "GreyBoxModel",
-    "ModelSearchTuner",
-    "fit_grey_box",
-]
+__all__ = ["FeatureRuleTuner", "ModelSearchTuner"]
 
 ENV_ID = "MedRob/PIDTuning-v0"
 FloatArray = NDArray[np.float64]
-
-#: the smallest dead time handed to the FOPDT rules (one controller sample would be 1 ms)
-_MIN_DEAD_TIME_S = 1e-3
-#: the rules :func:`rule_gains` knows
-_RULES = ("ziegler-nichols", "zn-step", "cohen-coon", "simc")
 
 
 def _pid_env(env: gym.Env[Any, Any]) -> Any:
@@ -71,28 +56,6 @@ def _pid_env(env: gym.Env[Any, Any]) -> Any:
     return u
 
 
-def rule_gains(rule: str, f: dict[str, float]) -> FloatArray:
-    """Gains (K_p, K_i, K_d) of a named classical rule from the identification features."""
-    if rule == "ziegler-nichols":
-        return ziegler_nichols_relay(f["ultimate_gain"], f["ultimate_period_s"])
-    if rule == "zn-step":
-        return ziegler_nichols_step(
-            f["fopdt_gain_rad_per_nm"],
-            f["tangent_time_constant_s"],
-            max(f["tangent_dead_time_s"], _MIN_DEAD_TIME_S),
-        )
-    k, t, dead = (
-        f["fopdt_gain_rad_per_nm"],
-        f["fopdt_time_constant_s"],
-        max(f["fopdt_dead_time_s"], _MIN_DEAD_TIME_S),
-    )
-    if rule == "cohen-coon":
-        return cohen_coon(k, t, dead)
-    if rule == "simc":
-        return simc(k, t, dead)
-    raise InvalidArgumentError(f"rule: unknown tuning rule {rule!r}")
-
-
 class FeatureRuleTuner(Agent):
     """A classical rule applied to the identification features; same gains every trial.
 
@@ -100,7 +63,7 @@ class FeatureRuleTuner(Agent):
     """
 
     def __init__(self, rule: str = "ziegler-nichols", feedforward: bool = False) -> None:
-        self.rule = check_choice(rule, "rule", _RULES)
+        self.rule = check_choice(rule, "rule", RULES)
         self.feedforward = feedforward
         self._env: Any = None
         self._action: NDArray[np.float32] | None = None
@@ -127,92 +90,6 @@ class FeatureRuleTuner(Agent):
             g, ff = self.gains(info)
             self._action = self._env.gains_to_action(*g, feedforward_nm=ff)
         return self._action
-
-
-# ---------------------------------------------------------------------------------------------
-# grey-box identification for the model-based search
-
-
-class GreyBoxModel:
-    """The joint model fitted from the identification records: I, b, m g l, delay, noise."""
-
-    def __init__(
-        self, inertia: float, damping: float, mgl: float, delay_s: float, noise_std: float
-    ) -> None:
-        self.inertia = inertia
-        self.damping = damping
-        self.mgl = mgl
-        self.delay_s = delay_s
-        self.noise_std = noise_std
-
-    def plants(
-        self,
-        torque_limit_nm: float,
-        *,
-        inertia_scale: FloatArray | None = None,
-        extra_delay_s: FloatArray | None = None,
-    ) -> PlantArrays:
-        """A batch of model variants (inertia scaled, delay added) as kernel arrays."""
-        i_s = np.ones(1) if inertia_scale is None else np.asarray(inertia_scale, dtype=float)
-        d_s = np.zeros(1) if extra_delay_s is None else np.asarray(extra_delay_s, dtype=float)
-        return PlantArrays.of(
-            self.inertia * i_s,
-            self.damping,
-            self.mgl,
-            torque_limit_nm,
-            np.maximum(self.delay_s + d_s, 0.0),
-        )
-
-
-def fit_grey_box(
-    records: dict[str, Any], features: dict[str, float], torque_limit_nm: float
-) -> GreyBoxModel:
-    """Fit the pendulum model to the identification records (measurements only).
-
-    m g l from the step test's final angle; I and b by least squares of the simulated step
-    response (``scipy.optimize.least_squares`` in log parameters); the delay as the candidate
-    (0–20 samples) whose simulated relay limit cycle best matches the measured period and
-    amplitude.
-    """
-    dt = float(records["dt_s"])
-    tau0 = float(records["step_torque_nm"])
-    y = np.asarray(records["step_y_rad"], dtype=float)
-    mgl = float(features["gravity_torque_estimate_nm"])
-    dec = 5
-    y_dec = y[::dec]
-    torque = np.full(len(y), tau0)
-
-    def sim_step(p: FloatArray, delay_s: float) -> FloatArray:
-        plant = PlantArrays.of(np.exp(p[0]), np.exp(p[1]), mgl, torque_limit_nm, delay_s)
-        th, _, _ = simulate_open_loop(plant, torque, dt_s=dt)
-        return th[0, ::dec]
-
-    # initial guess from the FOPDT fit: T ≈ b / (m g l) for an overdamped joint
-    b0 = max(features["fopdt_time_constant_s"] * mgl, 1e-3)
-    i0 = max(b0 * features["fopdt_dead_time_s"], 1e-3)
-    sol = least_squares(
-        lambda p: sim_step(p, 0.005) - y_dec, x0=np.log([i0, b0]), x_scale=1.0, max_nfev=60
-    )
-    inertia, damping = (float(v) for v in np.exp(sol.x))
-    # delay from the relay limit cycle: candidates simulated in one batch
-    relay_u = np.asarray(records["relay_u_nm"], dtype=float)
-    relay_y = np.asarray(records["relay_y_rad"], dtype=float)
-    a_meas, p_meas = analyse_relay(relay_y, relay_u, dt)
-    h = float(features["relay_height_nm"])
-    eps = 3.0 * float(features["noise_std_rad"])
-    cands = np.arange(0, 21, dtype=np.float64) * dt
-    n = len(cands)
-    plant = PlantArrays.of(inertia, damping, mgl, torque_limit_nm, cands)
-    _, ys, us = simulate_relay(plant, h, len(relay_y) * dt, hysteresis_rad=eps, dt_s=dt)
-    err = np.full(n, np.inf)
-    for j in range(n):
-        try:
-            a, p = analyse_relay(ys[j], us[j], dt)
-        except InvalidArgumentError:
-            continue
-        err[j] = abs(np.log(p / p_meas)) + abs(np.log(a / a_meas))
-    delay = float(cands[int(np.argmin(err))])
-    return GreyBoxModel(inertia, damping, mgl, delay, float(features["noise_std_rad"]))
 
 
 class ModelSearchTuner(Agent):

@@ -11,17 +11,18 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from baselines.agent import Agent, RandomAgent
+from medrob_gym.baselines.agent import Agent, RandomAgent
+
 from medrob_gym.envs import ENV_IDS
 from medrob_gym.errors import InvalidArgumentError
 
 #: modules that register agents when imported
 AGENT_MODULES: tuple[str, ...] = (
-    "baselines.tracking",
-    "baselines.correlation",
-    "baselines.teleop",
-    "baselines.pid",
-    "baselines.rl.agents",
+    "medrob_gym.baselines.tracking",
+    "medrob_gym.baselines.correlation",
+    "medrob_gym.baselines.teleop",
+    "medrob_gym.baselines.pid",
+    "medrob_gym.baselines.rl",
 )
 
 

@@ -17,9 +17,9 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from medrob_gym.baselines.agent import Agent
+from medrob_gym.baselines.registry import register_agent
 
-from baselines.agent import Agent
-from baselines.registry import register_agent
 from medrob_gym.predictors import PREDICTORS, Predictor, make_predictor
 
 __all__ = ["PredictorAgent"]

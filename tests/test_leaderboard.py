@@ -14,29 +14,30 @@ import signal
 import subprocess
 import sys
 import time
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import pytest
+from medrob_gym.baselines import registry
+from medrob_gym.baselines.agent import Agent, RandomAgent
 
-from baselines import registry
-from baselines.agent import Agent, RandomAgent
-from baselines.leaderboard import PROFILES, run_leaderboard
-from baselines.leaderboard.cache import CellCache, cell_key, code_fingerprint
-from baselines.leaderboard.gate import check, make_expected
-from baselines.leaderboard.grid import Cell, EnvPlan, Profile, build_cells
-from baselines.leaderboard.report import (
+from medrob_gym import cli
+from medrob_gym.errors import DataError, InvalidArgumentError
+from medrob_gym.leaderboard import PROFILES, run_leaderboard
+from medrob_gym.leaderboard.cache import CellCache, cell_key, code_fingerprint
+from medrob_gym.leaderboard.gate import check, make_expected
+from medrob_gym.leaderboard.grid import Cell, EnvPlan, Profile, build_cells
+from medrob_gym.leaderboard.report import (
     README_BEGIN,
     README_END,
     aggregate_rows,
     strip_timing,
     update_readme,
 )
-from baselines.leaderboard.runner import run_cell, run_cell_safe
-from medrob_gym import cli
-from medrob_gym.errors import DataError, InvalidArgumentError
+from medrob_gym.leaderboard.runner import run_cell, run_cell_safe
 
 TESTS = Path(__file__).resolve().parent
 WALK = "LBTest/Walk-v0"
@@ -207,7 +208,7 @@ def test_builtin_profiles_cover_every_env_with_fixed_seeds() -> None:
 
 
 def test_committed_expected_json_matches_the_registry() -> None:
-    path = TESTS.parent / "leaderboard" / "expected.json"
+    path = Path(str(resources.files("medrob_gym.leaderboard").joinpath("expected.json")))
     exp = json.loads(path.read_text())
     assert exp["profile"] == "quick"
     quick = PROFILES["quick"]
@@ -299,7 +300,7 @@ def test_cache_resumes_and_ignores_broken_or_foreign_files(tmp_path: Path) -> No
     cache_dir = tmp_path / "cache"
     assert len(list(cache_dir.glob("*.json"))) == len(part.cells)
     calls: list[Cell] = []
-    import baselines.leaderboard.backends as backends
+    import medrob_gym.leaderboard.backends as backends
 
     real = backends.run_cell_safe
 

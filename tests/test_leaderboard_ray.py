@@ -10,8 +10,8 @@ import pytest
 
 ray = pytest.importorskip("ray")
 
-from baselines.leaderboard import run_leaderboard  # noqa: E402
-from baselines.leaderboard.report import strip_timing  # noqa: E402
+from medrob_gym.leaderboard import run_leaderboard  # noqa: E402
+from medrob_gym.leaderboard.report import strip_timing  # noqa: E402
 
 TESTS = Path(__file__).resolve().parent
 AGENTS = ["random", "hold", "drift"]

@@ -1,12 +1,12 @@
-"""The classical tuners of ``baselines.pid`` and the tuning rules behind them."""
+"""The classical tuners of ``medrob_gym.baselines.pid`` and the tuning rules behind them."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from medrob_gym.baselines.pid import fit_grey_box
+from medrob_gym.baselines.registry import agents_for, make_agent
 
-from baselines.pid import fit_grey_box
-from baselines.registry import agents_for, make_agent
 from medrob_gym.envs.pid_tuning import PIDTuningEnv
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.pid import (

@@ -1,4 +1,4 @@
-"""The zoo-format hyperparameter files and their loader (baselines.rl.config)."""
+"""The zoo-format hyperparameter files and their loader (medrob_gym.rl.config)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,8 @@ import stable_baselines3
 import yaml
 from torch import nn
 
-from baselines.rl.config import (
+from medrob_gym.errors import ConfigError
+from medrob_gym.rl.config import (
     ALGOS,
     CONFIG_DIR,
     ZOO_KEYS,
@@ -21,7 +22,6 @@ from baselines.rl.config import (
     parse_safe_expression,
     read_config_file,
 )
-from medrob_gym.errors import ConfigError
 
 
 def write(tmp_path: Path, text: str) -> Path:

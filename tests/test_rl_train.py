@@ -1,4 +1,4 @@
-"""Training, saving, resuming and re-evaluating RL agents (baselines.rl.train / evaluate)."""
+"""Training, saving, resuming and re-evaluating RL agents (medrob_gym.rl.train / evaluate)."""
 
 from __future__ import annotations
 
@@ -11,15 +11,15 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from medrob_gym.baselines.registry import agents_for, make_agent
+from medrob_gym.baselines.rl import shipped_agents
 
-from baselines.registry import agents_for, make_agent
-from baselines.rl.agents import shipped_agents
-from baselines.rl.config import ALGOS, OFF_POLICY, read_config_file
-from baselines.rl.evaluate import evaluate_agent, read_metadata, same_score
-from baselines.rl.train import Args, AtomicCheckpoint, build_model, read_checkpoints, train
 from medrob_gym.cli import main
 from medrob_gym.envs import ENV_IDS
 from medrob_gym.errors import InvalidArgumentError
+from medrob_gym.rl.config import ALGOS, OFF_POLICY, read_config_file
+from medrob_gym.rl.evaluate import evaluate_agent, read_metadata, same_score
+from medrob_gym.rl.train import Args, AtomicCheckpoint, build_model, read_checkpoints, train
 
 #: episodes are cut to this many steps in the smoke runs (gym.make's max_episode_steps)
 SHORT = {"env_kwargs": {"max_episode_steps": 48}}

@@ -10,10 +10,10 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
+from medrob_gym.baselines.sb3 import algo_class
 
 import medrob_gym  # noqa: F401
-from baselines.rl.config import CONFIG_DIR
-from baselines.rl.train import ALGO_CLASSES
+from medrob_gym.rl.config import CONFIG_DIR
 
 pytest.importorskip("rl_zoo3")
 
@@ -78,7 +78,7 @@ def test_rl_zoo3_trains_our_id_from_our_config(tmp_path: Path, algo: str) -> Non
             assert saved[key] == block[key], key
     if isinstance(block.get("policy_kwargs"), dict):  # SB3 adds e.g. A2C's optimizer_class
         assert block["policy_kwargs"].items() <= saved["policy_kwargs"].items()
-    model = ALGO_CLASSES[algo].load(run / "MedRob-Tracking-v0.zip", device="cpu")
+    model = algo_class(algo).load(run / "MedRob-Tracking-v0.zip", device="cpu")
     assert model.num_timesteps >= 256
     env = gym.make(ENV_ID)
     obs, _ = env.reset(seed=0)

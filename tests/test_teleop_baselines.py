@@ -5,16 +5,16 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-
-import medrob_gym  # noqa: F401
-from baselines.registry import agents_for, make_agent
-from baselines.teleop import (
+from medrob_gym.baselines.registry import agents_for, make_agent
+from medrob_gym.baselines.teleop import (
     AGENTS,
     JitterBuffer,
     MinJerkCompensator,
     SmithCompensator,
     TeleopAgent,
 )
+
+import medrob_gym  # noqa: F401
 from medrob_gym.errors import InvalidArgumentError
 
 ENV_ID = "MedRob/Teleop-v0"

@@ -7,9 +7,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
+from medrob_gym.baselines.registry import agents_for, make_agent
 
 import medrob_gym  # noqa: F401
-from baselines.registry import agents_for, make_agent
 from medrob_gym.predictors import PREDICTORS
 
 TRACKING = "MedRob/Tracking-v0"
@@ -49,7 +49,8 @@ def test_adaptive_predictors_beat_no_prediction(name: str) -> None:
 
 
 def test_agent_commands_the_predictor_output() -> None:
-    from baselines.tracking import PredictorAgent
+    from medrob_gym.baselines.tracking import PredictorAgent
+
     from medrob_gym.predictors import make_predictor
 
     env = gym.make(TRACKING, episode_s=8.0, latency_ms=150.0, max_speed_mm_s=None, axes=3)

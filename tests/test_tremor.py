@@ -8,9 +8,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import signal
 
-from baselines.tremor import BMFLC, WFLC, ButterworthLowpass, _sos_response
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.teleop.master import MasterParams, MasterSimulator, minimum_jerk
+from medrob_gym.teleop.tremor import BMFLC, WFLC, ButterworthLowpass, _sos_response
 
 FS = 200.0
 

@@ -124,7 +124,7 @@ def tuner_scores(n_plants: int = 100, *, seed0: int = 0, progress: bool = True) 
     from tqdm import tqdm
 
     import medrob_gym  # noqa: F401
-    from baselines.registry import agents_for
+    from medrob_gym.baselines.registry import agents_for
 
     env = gym.make(ENV_ID)
     out: dict[str, Any] = {}
@@ -178,7 +178,7 @@ def plot_nominal_responses(path: Path) -> None:
     import matplotlib.pyplot as plt
 
     import medrob_gym  # noqa: F401
-    from baselines.registry import agents_for
+    from medrob_gym.baselines.registry import agents_for
     from medrob_gym.io import atomic_path
     from medrob_gym.pid import simulate_closed_loop
 

@@ -41,7 +41,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from baselines.rl.evaluate import evaluate_agent, rescore_agent, same_score, write_video
+    from medrob_gym.rl.evaluate import evaluate_agent, rescore_agent, same_score, write_video
 
     if args.rescore:
         given = [

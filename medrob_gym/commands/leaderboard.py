@@ -55,7 +55,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         default=[],
         metavar="MODULE",
         help="import these modules first (your own agents, registered with "
-        "baselines.registry.register_agent)",
+        "medrob_gym.baselines.registry.register_agent)",
     )
     parser.add_argument(
         "--workers",
@@ -71,8 +71,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--check",
         type=Path,
+        nargs="?",
+        const=_shipped_expected(),
         metavar="FILE",
-        help="compare with this expected.json (the CI gate); exit 1 with a diff on a regression",
+        help="compare with this expected.json (the CI gate; without FILE: the expected scores "
+        "shipped with the package); exit 1 with a diff on a regression",
     )
     parser.add_argument(
         "--update-expected",
@@ -94,6 +97,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _shipped_expected() -> Path:
+    from importlib import resources
+
+    return Path(str(resources.files("medrob_gym.leaderboard").joinpath("expected.json")))
+
+
 def _load_json(path: Path) -> dict:  # type: ignore[type-arg]
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
@@ -107,11 +116,11 @@ def _load_json(path: Path) -> dict:  # type: ignore[type-arg]
 
 
 def run(args: argparse.Namespace) -> int:
-    from baselines.leaderboard import run_leaderboard
-    from baselines.leaderboard.gate import check, dumps_expected, make_expected, sanity_failures
-    from baselines.leaderboard.grid import resolve_env_ids
-    from baselines.leaderboard.report import check_readme, update_readme
     from medrob_gym.io import atomic_write_text
+    from medrob_gym.leaderboard import run_leaderboard
+    from medrob_gym.leaderboard.gate import check, dumps_expected, make_expected, sanity_failures
+    from medrob_gym.leaderboard.grid import resolve_env_ids
+    from medrob_gym.leaderboard.report import check_readme, update_readme
 
     if args.update_expected and args.check is None:
         raise InvalidArgumentError("--update-expected: give the file with --check FILE")
@@ -150,7 +159,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"leaderboard table: {lb.files['md']}  (data: {lb.files['json']})")
 
     if args.check is not None:
-        from baselines.leaderboard import PROFILES
+        from medrob_gym.leaderboard import PROFILES
 
         envs = set(resolve_env_ids(PROFILES[args.profile], args.envs))
         wanted = set(args.agents or [])
@@ -181,7 +190,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _sanity_of(path: Path) -> list[dict[str, str]]:
-    from baselines.leaderboard.gate import DEFAULT_SANITY
+    from medrob_gym.leaderboard.gate import DEFAULT_SANITY
 
     if path.is_file():
         sanity: list[dict[str, str]] = _load_json(path).get("sanity", DEFAULT_SANITY)

@@ -5,11 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from medrob_gym.baselines.sb3 import ALGOS
 from medrob_gym.errors import InvalidArgumentError
 
 HELP = "train an RL agent (stable-baselines3; hyperparameters from configs/<algo>.yml)"
-
-ALGOS = ("ppo", "sac", "td3", "a2c")
 
 
 def _key_value(text: str) -> tuple[str, str]:
@@ -93,7 +92,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from baselines.rl.train import Args, train
+    from medrob_gym.rl.train import Args, train
 
     for name in ("timesteps", "n_envs", "eval_freq", "eval_episodes", "checkpoint_freq"):
         value = getattr(args, name)

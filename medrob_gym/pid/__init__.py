@@ -2,7 +2,7 @@
 experiments, response metrics and classical tuning rules.
 
 The building blocks of ``MedRob/PIDTuning-v0`` (:mod:`medrob_gym.envs.pid_tuning`) and of the
-tuners in :mod:`baselines.pid`; usable on their own::
+tuners in :mod:`medrob_gym.baselines.pid`; usable on their own::
 
     from medrob_gym.pid import JointParams, simulate_closed_loop, response_metrics, StepScenario
     sc = StepScenario()

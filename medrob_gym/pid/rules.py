@@ -24,10 +24,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from medrob_gym._validation import check_positive
+from medrob_gym.errors import InvalidArgumentError
 
 __all__ = [
+    "RULES",
     "cohen_coon",
     "ideal_to_parallel",
+    "rule_gains",
     "simc",
     "ziegler_nichols_relay",
     "ziegler_nichols_step",
@@ -88,3 +91,36 @@ def simc(
     # series form Kc (1 + 1/(Ti s))(1 + Td s) -> ideal form (Åström & Hägglund)
     f = 1.0 + t2 / ti
     return ideal_to_parallel(kc * f, ti * f, t2 / f)
+
+
+#: the smallest dead time handed to the FOPDT rules (one controller sample would be 1 ms)
+_MIN_DEAD_TIME_S = 1e-3
+#: the rules :func:`rule_gains` knows
+RULES: tuple[str, ...] = ("ziegler-nichols", "zn-step", "cohen-coon", "simc")
+
+
+def rule_gains(rule: str, f: dict[str, float]) -> NDArray[np.float64]:
+    """Gains (K_p, K_i, K_d) of the rule named ``rule`` (one of :data:`RULES`) from the features.
+
+    ``f`` holds the identification features of ``PIDTuning-v0`` (``info["identification"]``):
+    the relay's ultimate gain and period, the tangent and least-squares FOPDT fits. Dead times
+    below one controller sample (1 ms) are raised to it, so the FOPDT rules stay finite.
+    """
+    if rule == "ziegler-nichols":
+        return ziegler_nichols_relay(f["ultimate_gain"], f["ultimate_period_s"])
+    if rule == "zn-step":
+        return ziegler_nichols_step(
+            f["fopdt_gain_rad_per_nm"],
+            f["tangent_time_constant_s"],
+            max(f["tangent_dead_time_s"], _MIN_DEAD_TIME_S),
+        )
+    k, t, dead = (
+        f["fopdt_gain_rad_per_nm"],
+        f["fopdt_time_constant_s"],
+        max(f["fopdt_dead_time_s"], _MIN_DEAD_TIME_S),
+    )
+    if rule == "cohen-coon":
+        return cohen_coon(k, t, dead)
+    if rule == "simc":
+        return simc(k, t, dead)
+    raise InvalidArgumentError(f"rule: unknown tuning rule {rule!r}")

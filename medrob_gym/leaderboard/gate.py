@@ -1,4 +1,4 @@
-"""The CI gate: compare a leaderboard run with the committed ``leaderboard/expected.json``.
+"""The CI gate: compare a leaderboard run with the committed ``medrob_gym/leaderboard/expected.json``.
 
 ``expected.json`` holds the rows (without timings), the tolerances and the sanity orders::
 
@@ -17,7 +17,7 @@ A value may move by ``max(abs, rel * |expected|)``. The gate fails on
 - a broken sanity order (e.g. ``mulin`` must have a higher return than ``none``).
 
 An improvement beyond the tolerance, or a new row, passes with a note: run
-``medrob leaderboard ... --check leaderboard/expected.json --update-expected`` and commit the
+``medrob leaderboard ... --check --update-expected`` and commit the
 new expected.json with the change that caused it.
 """
 
@@ -28,8 +28,8 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from baselines.leaderboard.report import METRICS
 from medrob_gym.errors import ConfigError
+from medrob_gym.leaderboard.report import METRICS
 
 __all__ = [
     "DEFAULT_SANITY",
@@ -101,7 +101,7 @@ class GateResult:
         if self.failures:
             lines.append(
                 "  -> if the change is intended, rerun with --update-expected and commit "
-                "leaderboard/expected.json with it"
+                "medrob_gym/leaderboard/expected.json with it"
             )
         elif any("improved" in n or "new row" in n for n in self.notes):
             lines.append("  -> improvements/new rows: consider --update-expected")
@@ -271,7 +271,7 @@ def make_expected(
         "about": (
             "Expected leaderboard rows for the CI gate (.ci/run). Refresh with: "
             "medrob leaderboard --profile quick --out results/leaderboard "
-            "--check leaderboard/expected.json --update-expected"
+            "--check --update-expected"
         ),
         "tolerances": previous.get("tolerances", DEFAULT_TOLERANCES),
         "sanity": previous.get("sanity", DEFAULT_SANITY),

@@ -2,16 +2,16 @@
 
 ``medrob leaderboard`` (and ``make leaderboard``) call :func:`run_leaderboard`::
 
-    from baselines.leaderboard import run_leaderboard
+    from medrob_gym.leaderboard import run_leaderboard
     doc = run_leaderboard("quick", out="results/leaderboard", envs=["Tracking-v0"])
     doc["rows"][0]   # {"env", "agent", "dataset", "seeds", "return_mean", ...}
 
-Modules: :mod:`~baselines.leaderboard.grid` (profiles and cells),
-:mod:`~baselines.leaderboard.runner` (one cell = one seeded episode),
-:mod:`~baselines.leaderboard.backends` (local processes or Ray),
-:mod:`~baselines.leaderboard.cache` (per-cell results, resume),
-:mod:`~baselines.leaderboard.report` (JSON, Markdown, plots, README block),
-:mod:`~baselines.leaderboard.gate` (the CI comparison with ``leaderboard/expected.json``).
+Modules: :mod:`~medrob_gym.leaderboard.grid` (profiles and cells),
+:mod:`~medrob_gym.leaderboard.runner` (one cell = one seeded episode),
+:mod:`~medrob_gym.leaderboard.backends` (local processes or Ray),
+:mod:`~medrob_gym.leaderboard.cache` (per-cell results, resume),
+:mod:`~medrob_gym.leaderboard.report` (JSON, Markdown, plots, README block),
+:mod:`~medrob_gym.leaderboard.gate` (the CI comparison with ``medrob_gym/leaderboard/expected.json``).
 """
 
 from __future__ import annotations
@@ -21,11 +21,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from baselines.leaderboard.backends import run_cells
-from baselines.leaderboard.cache import CellCache
-from baselines.leaderboard.grid import PROFILES, Cell, Profile, build_cells, import_plugins
-from baselines.leaderboard.report import aggregate_rows, versions, write_outputs
 from medrob_gym.errors import InvalidArgumentError
+from medrob_gym.leaderboard.backends import run_cells
+from medrob_gym.leaderboard.cache import CellCache
+from medrob_gym.leaderboard.grid import PROFILES, Cell, Profile, build_cells, import_plugins
+from medrob_gym.leaderboard.report import aggregate_rows, versions, write_outputs
 
 __all__ = ["PROFILES", "LeaderboardRun", "run_leaderboard"]
 

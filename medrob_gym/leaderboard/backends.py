@@ -1,6 +1,6 @@
 """Where the cells run: ``local`` (processes on this machine) or ``ray`` (Ray tasks).
 
-Both backends run the same function (:func:`baselines.leaderboard.runner.run_cell_safe`) on
+Both backends run the same function (:func:`medrob_gym.leaderboard.runner.run_cell_safe`) on
 the same cells, and every cell is seeded, so they return the same numbers; only the agent's
 timings differ. :func:`run_cells` is the entry point: it skips the cells already in the cache,
 stores each result as soon as it arrives (so an interrupted run loses at most the cells in
@@ -18,11 +18,11 @@ from typing import Any
 
 from tqdm.auto import tqdm
 
-from baselines.leaderboard.cache import CellCache, cell_key, code_fingerprint
-from baselines.leaderboard.grid import Cell
-from baselines.leaderboard.runner import init_worker, run_cell_safe
 from medrob_gym._validation import check_int, check_positive
 from medrob_gym.errors import InvalidArgumentError, MedRobError
+from medrob_gym.leaderboard.cache import CellCache, cell_key, code_fingerprint
+from medrob_gym.leaderboard.grid import Cell
+from medrob_gym.leaderboard.runner import init_worker, run_cell_safe
 
 __all__ = ["BACKENDS", "MAX_LOCAL_WORKERS", "run_cells"]
 

@@ -213,7 +213,7 @@ def build_cells(
     imports: Sequence[str] = (),
 ) -> list[Cell]:
     """Every cell of ``profile`` restricted to ``envs`` and ``agents``, in a fixed order."""
-    from baselines.registry import agents_for
+    from medrob_gym.baselines.registry import agents_for
 
     import_plugins(imports)
     env_ids = resolve_env_ids(profile, envs)

@@ -54,11 +54,13 @@ import ast
 import importlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from medrob_gym.baselines.sb3 import ALGOS, OFF_POLICY, ON_POLICY
 from medrob_gym.errors import ConfigError
 
 __all__ = [
@@ -72,34 +74,12 @@ __all__ = [
     "parse_override",
     "parse_safe_expression",
     "read_config_file",
-    "shipped_dir",
 ]
 
-#: the algorithms we train (names as in stable-baselines3 / rl_zoo3 ``--algo``)
-ALGOS: tuple[str, ...] = ("ppo", "sac", "td3", "a2c")
-ON_POLICY: frozenset[str] = frozenset({"ppo", "a2c"})
-OFF_POLICY: frozenset[str] = frozenset({"sac", "td3"})
 
-
-def shipped_dir(name: str) -> Path:
-    """``configs`` / ``agents``: the repository's folder, else the installed copy.
-
-    A source checkout (or ``pip install -e .``) uses ``<repo>/<name>``; a wheel installs them
-    to ``<prefix>/share/medrob_gym/<name>`` (pyproject's ``data-files``).
-    """
-    import site
-    import sysconfig
-
-    repo = Path(__file__).resolve().parents[2] / name
-    prefixes = [Path(sysconfig.get_path("data")), Path(site.getuserbase())]
-    for candidate in (repo, *(p / "share" / "medrob_gym" / name for p in prefixes)):
-        if candidate.is_dir():
-            return candidate
-    return repo
-
-
-#: the folder with the shipped ``<algo>.yml`` files
-CONFIG_DIR: Path = shipped_dir("configs")
+#: the folder with the shipped ``<algo>.yml`` files: the package data ``medrob_gym.configs``
+#: (the repository's top-level ``configs/``, installed inside the package by the wheel)
+CONFIG_DIR: Path = Path(str(resources.files("medrob_gym.configs")))
 
 
 _ACTIVATIONS = ("ReLU", "Tanh", "ELU", "LeakyReLU", "SiLU", "GELU", "Sigmoid", "Identity")

@@ -1,6 +1,6 @@
 """Run one cell: one seeded episode of one agent on one environment.
 
-The loop is the one documented in :mod:`baselines.agent`. Only the time spent inside
+The loop is the one documented in :mod:`medrob_gym.baselines.agent`. Only the time spent inside
 ``agent.act`` is counted as the agent's time per step. The function runs in a worker process
 (local backend) or a Ray task; it returns plain JSON-able data and never raises: a failing
 cell comes back as ``{"error": <traceback>}`` (``{"error": <message>, "user_error": True}``
@@ -16,8 +16,8 @@ import time
 import traceback
 from typing import Any
 
-from baselines.leaderboard.grid import Cell, import_plugins
 from medrob_gym.errors import MedRobError
+from medrob_gym.leaderboard.grid import Cell, import_plugins
 
 __all__ = ["init_worker", "run_cell", "run_cell_safe"]
 
@@ -41,8 +41,8 @@ def run_cell(cell: Cell) -> dict[str, Any]:
     import gymnasium as gym
 
     import medrob_gym  # noqa: F401  (registers the envs)
-    from baselines.leaderboard.cache import code_fingerprint
-    from baselines.registry import make_agent
+    from medrob_gym.baselines.registry import make_agent
+    from medrob_gym.leaderboard.cache import code_fingerprint
 
     init_worker()
     import_plugins(cell.imports)

@@ -4,8 +4,8 @@ Each finished cell is one JSON file ``<cache>/<key>.json``, written atomically (
 with ``kill -9`` leaves either the whole file or none). The key hashes everything the result
 depends on: the cell's definition (env, agent, dataset, seed, env kwargs, plugins), the package
 version, and a fingerprint of the code and data that produce the numbers (the sources and data
-files of ``medrob_gym`` and ``baselines``, the repository's ``agents/`` and ``configs/``, and
-the plugin modules). Editing an env or an agent therefore invalidates its cells; editing the
+files of ``medrob_gym`` with its ``baselines`` (the trained agents included) and ``configs``,
+and the plugin modules). Editing an env or an agent therefore invalidates its cells; editing the
 report or the gate does not.
 """
 
@@ -18,17 +18,21 @@ import json
 from pathlib import Path
 from typing import Any
 
-from baselines.leaderboard.grid import Cell
 from medrob_gym.io import atomic_write_json
+from medrob_gym.leaderboard.grid import Cell
 
 __all__ = ["CellCache", "cell_key", "code_fingerprint"]
 
-#: files (relative to the package roots' parent) that do not change any number
+#: the packages whose files determine the numbers (``medrob_gym.baselines`` and
+#: ``medrob_gym.configs`` live in the repository's ``baselines/`` and ``configs/`` folders)
+_PACKAGES = ("medrob_gym", "medrob_gym.baselines", "medrob_gym.configs")
+#: files (as package paths, ``medrob_gym/...``) that do not change any number
 _NOT_IN_FINGERPRINT = (
-    "baselines/leaderboard/backends.py",
-    "baselines/leaderboard/cache.py",
-    "baselines/leaderboard/gate.py",
-    "baselines/leaderboard/report.py",
+    "medrob_gym/leaderboard/backends.py",
+    "medrob_gym/leaderboard/cache.py",
+    "medrob_gym/leaderboard/gate.py",
+    "medrob_gym/leaderboard/report.py",
+    "medrob_gym/leaderboard/expected.json",
     "medrob_gym/commands",
     "medrob_gym/bench",
 )
@@ -41,11 +45,12 @@ def _package_root(name: str) -> Path:
     return Path(spec.origin).parent
 
 
-def _hash_tree(h: Any, root: Path, base: Path) -> None:
+def _hash_tree(h: Any, root: Path, prefix: str, skip: tuple[Path, ...]) -> None:
     for path in sorted(root.rglob("*")):
-        rel = path.relative_to(base).as_posix()
+        rel = f"{prefix}/{path.relative_to(root).as_posix()}"
         if (
             not path.is_file()
+            or any(path.is_relative_to(s) for s in skip)
             or "__pycache__" in path.parts
             or path.suffix in (".pyc", ".pyo")
             or any(rel == x or rel.startswith(x + "/") for x in _NOT_IN_FINGERPRINT)
@@ -60,13 +65,12 @@ def _hash_tree(h: Any, root: Path, base: Path) -> None:
 def code_fingerprint() -> str:
     """A hash of the code and data files that determine a cell's numbers."""
     h = hashlib.sha256()
-    roots = [_package_root("medrob_gym"), _package_root("baselines")]
-    base = roots[0].parent
-    for root in roots:
-        _hash_tree(h, root, root.parent)
-    for extra in ("agents", "configs"):  # repository folders next to the packages
-        if (base / extra).is_dir():
-            _hash_tree(h, base / extra, base)
+    roots = {name: _package_root(name) for name in _PACKAGES}
+    for name, root in roots.items():
+        # files are named by their package path, so a checkout and a wheel hash the same; a
+        # subpackage inside the installed medrob_gym/ folder is hashed once, under its own name
+        inner = tuple(r for n, r in roots.items() if n.startswith(name + "."))
+        _hash_tree(h, root, name.replace(".", "/"), inner)
     return h.hexdigest()[:16]
 
 

@@ -1,6 +1,6 @@
 """Load a trained agent file and evaluate it: the score stored in the file must reproduce.
 
-An agent file is a stable-baselines3 ``.zip`` written by :mod:`baselines.rl.train`. Besides the
+An agent file is a stable-baselines3 ``.zip`` written by :mod:`medrob_gym.rl.train`. Besides the
 policy it carries, in the model's ``medrob_metadata`` attribute (saved inside the zip's ``data``
 and copied to a ``.json`` sidecar beside it), the config it was trained with, the seed, the
 library versions, the observation-normalisation statistics (if the config used
@@ -19,9 +19,7 @@ each ``env.unwrapped.episode_metrics()`` key (``rmse_mm``, ``itae``, ...).
 
 from __future__ import annotations
 
-import json
 import math
-import zipfile
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -31,8 +29,15 @@ import gymnasium as gym
 import numpy as np
 
 import medrob_gym  # (importing it registers the MedRob/* ids)
-from baselines.rl.config import import_wrappers
-from medrob_gym.errors import ConfigError, InvalidArgumentError
+from medrob_gym.baselines.sb3 import (
+    ObsNormalizer,
+    load_agent,
+    metadata_path,
+    read_metadata,
+    sb3_policy,
+)
+from medrob_gym.errors import InvalidArgumentError
+from medrob_gym.rl.config import import_wrappers
 
 __all__ = [
     "EVAL_SEED",
@@ -48,37 +53,6 @@ __all__ = [
 #: the first seed of the final evaluation (episodes use EVAL_SEED, EVAL_SEED + 1, ...);
 #: far from the training seeds (0, 1, ... for the n_envs training envs)
 EVAL_SEED = 1_000_000
-
-
-@dataclass(frozen=True)
-class ObsNormalizer:
-    """VecNormalize's observation transform, frozen: ``clip((obs - mean) / sqrt(var + eps))``."""
-
-    mean: np.ndarray
-    var: np.ndarray
-    clip_obs: float
-    epsilon: float
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        out = (np.asarray(obs, dtype=np.float64) - self.mean) / np.sqrt(self.var + self.epsilon)
-        return np.clip(out, -self.clip_obs, self.clip_obs).astype(np.float32)
-
-    def as_dict(self) -> dict[str, Any]:
-        return {
-            "mean": self.mean.tolist(),
-            "var": self.var.tolist(),
-            "clip_obs": self.clip_obs,
-            "epsilon": self.epsilon,
-        }
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> ObsNormalizer:
-        return cls(
-            np.asarray(d["mean"], dtype=np.float64),
-            np.asarray(d["var"], dtype=np.float64),
-            float(d["clip_obs"]),
-            float(d["epsilon"]),
-        )
 
 
 @dataclass
@@ -176,83 +150,6 @@ def evaluate_policy_fn(
         lengths=lengths,
         metrics={k: float(np.mean(v)) for k, v in metrics.items()},
     )
-
-
-def sb3_policy(model: Any, normalizer: ObsNormalizer | None) -> Callable[[np.ndarray], np.ndarray]:
-    """The deterministic policy of an SB3 model as ``obs -> action``."""
-
-    def policy(obs: np.ndarray) -> np.ndarray:
-        if normalizer is not None:
-            obs = normalizer(obs)
-        action, _ = model.predict(obs, deterministic=True)
-        return np.asarray(action)
-
-    return policy
-
-
-# --------------------------------------------------------------------------------------------
-# agent files
-# --------------------------------------------------------------------------------------------
-
-
-def metadata_path(agent_path: str | Path) -> Path:
-    """The JSON sidecar of an agent file: ``ppo-Tracking-v0.zip`` -> ``ppo-Tracking-v0.json``."""
-    return Path(agent_path).with_suffix(".json")
-
-
-def read_metadata(agent_path: str | Path) -> dict[str, Any]:
-    """The metadata of an agent file, from its JSON sidecar (nothing is unpickled)."""
-    path = metadata_path(agent_path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise InvalidArgumentError(
-            f"agent: no metadata file {path} beside the agent (written by `medrob train`)"
-        ) from exc
-    except json.JSONDecodeError as exc:
-        raise ConfigError(f"{path}: not valid JSON ({exc})") from exc
-    if not isinstance(data, dict) or "algo" not in data or "env_id" not in data:
-        raise ConfigError(f"{path}: not a medrob agent metadata file (needs 'algo' and 'env_id')")
-    return data
-
-
-def load_agent(path: str | Path, *, device: str = "cpu") -> tuple[Any, dict[str, Any]]:
-    """Load an agent file (UNPICKLES: trusted paths only); return ``(model, metadata)``.
-
-    The metadata is the one stored inside the zip (the sidecar is only a readable copy).
-    """
-    from baselines.rl.train import ALGO_CLASSES
-
-    file = Path(path)
-    if file.suffix != ".zip" or not file.is_file():
-        raise InvalidArgumentError(f"agent: {file} is not an agent .zip file")
-    if not zipfile.is_zipfile(file):
-        raise ConfigError(f"{file}: not a zip file (an agent file is written by `medrob train`)")
-    sidecar = read_metadata(file) if metadata_path(file).is_file() else None
-    algo = sidecar["algo"] if sidecar else _algo_from_zip(file)
-    if algo not in ALGO_CLASSES:
-        raise ConfigError(f"{file}: unknown algorithm {algo!r} in its metadata")
-    try:
-        model = ALGO_CLASSES[algo].load(file, device=device)
-    except (AssertionError, KeyError, ValueError) as exc:  # a zip, but not an SB3 save
-        raise ConfigError(f"{file}: not a stable-baselines3 {algo} agent ({exc})") from exc
-    metadata = getattr(model, "medrob_metadata", None) or sidecar
-    if not metadata:
-        raise ConfigError(f"{file}: carries no medrob metadata (was it saved by `medrob train`?)")
-    return model, metadata
-
-
-def _algo_from_zip(file: Path) -> str:
-    """The algorithm name stored (as JSON) in the zip's ``data`` (no unpickling)."""
-    try:
-        with zipfile.ZipFile(file) as zf:
-            data = json.loads(zf.read("data"))
-    except (KeyError, ValueError) as exc:  # no "data" member, or not JSON
-        raise ConfigError(f"{file}: not a stable-baselines3 agent file ({exc})") from exc
-    meta = data.get("medrob_metadata") if isinstance(data, dict) else None
-    if not isinstance(meta, dict) or "algo" not in meta:
-        raise ConfigError(f"{file}: carries no medrob metadata (was it saved by `medrob train`?)")
-    return str(meta["algo"])
 
 
 def evaluate_agent(

@@ -6,7 +6,7 @@ periodic evaluation, checkpoints), ``learn``, the final evaluation and the saved
 
 The command line is ``medrob train`` (:mod:`medrob_gym.commands.train`); from Python::
 
-    from baselines.rl.train import Args, train
+    from medrob_gym.rl.train import Args, train
     result = train(Args(algo="ppo", env_id="MedRob/Tracking-v0", timesteps=50_000))
     print(result.agent_path, result.evaluation.summary())
 
@@ -41,7 +41,6 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch
-from stable_baselines3 import A2C, PPO, SAC, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
@@ -50,30 +49,26 @@ from stable_baselines3.common.utils import LinearSchedule
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 import medrob_gym
-from baselines.rl.config import (
-    ALGOS,
+from medrob_gym._validation import check_choice, check_int
+from medrob_gym.baselines.sb3 import ALGOS, ObsNormalizer, algo_class, metadata_path, sb3_policy
+from medrob_gym.errors import ConfigError, InvalidArgumentError
+from medrob_gym.io import atomic_path, atomic_write_bytes, atomic_write_json
+from medrob_gym.rl.config import (
     CONFIG_DIR,
     AlgoConfig,
     import_wrappers,
     load_config,
     parse_override,
 )
-from baselines.rl.evaluate import (
+from medrob_gym.rl.evaluate import (
     EVAL_SEED,
     EvalResult,
-    ObsNormalizer,
     check_env_id,
     evaluate_policy_fn,
-    metadata_path,
-    sb3_policy,
 )
-from medrob_gym._validation import check_choice, check_int
-from medrob_gym.errors import ConfigError, InvalidArgumentError
-from medrob_gym.io import atomic_path, atomic_write_bytes, atomic_write_json
 
-__all__ = ["ALGO_CLASSES", "Args", "TrainResult", "run_dir", "train"]
+__all__ = ["Args", "TrainResult", "run_dir", "train"]
 
-ALGO_CLASSES: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC, "td3": TD3, "a2c": A2C}
 
 #: the version of the metadata layout stored in agent files
 METADATA_FORMAT = 1
@@ -149,7 +144,7 @@ def run_dir(args: Args) -> Path:
 
 def resolve_config(args: Args) -> AlgoConfig:
     """The config block for (algo, env id), with ``args.hyperparams`` applied and checked."""
-    check_choice(args.algo, "algo", ALGOS)
+    check_choice(args.algo, "algo", tuple(ALGOS))
     check_env_id(args.env_id)
     cfg = load_config(args.algo, args.env_id, args.config)
     if args.hyperparams:
@@ -373,7 +368,7 @@ def _build_or_resume(
     args: Args, cfg: AlgoConfig, venv: VecEnv, folder: Path
 ) -> tuple[BaseAlgorithm, VecEnv]:
     ckpt_dir = folder / "checkpoints"
-    algo_cls = ALGO_CLASSES[args.algo]
+    algo_cls = algo_class(args.algo)
     if args.resume:
         history = read_checkpoints(ckpt_dir)
         if not history:
@@ -399,7 +394,7 @@ def _new_model(
         venv = VecNormalize(venv, **normalize_kwargs(cfg))
     # a config's `device` key wins over Args.device (passing both would be a TypeError)
     kwargs = {"seed": args.seed, "device": args.device, **model_kwargs(cfg, venv), **extra}
-    return ALGO_CLASSES[args.algo](cfg.policy, venv, **kwargs), venv
+    return algo_class(args.algo)(cfg.policy, venv, **kwargs), venv
 
 
 def _n_envs(args: Args, cfg: AlgoConfig) -> int:

@@ -19,8 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from baselines.leaderboard.grid import Cell
 from medrob_gym.io import atomic_path, atomic_write_json, atomic_write_text
+from medrob_gym.leaderboard.grid import Cell
 
 __all__ = [
     "METRICS",
@@ -231,12 +231,12 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9]+", "-", text).strip("-").lower()
 
 
-#: bar colours by agent kind (baselines.registry.AgentSpec.kind)
+#: bar colours by agent kind (medrob_gym.baselines.registry.AgentSpec.kind)
 _KIND_COLOURS = {"classical": "tab:blue", "rl": "tab:orange", "reference": "tab:gray"}
 
 
 def _agent_kinds(env: str) -> dict[str, str]:
-    from baselines.registry import agents_for
+    from medrob_gym.baselines.registry import agents_for
 
     try:
         return {name: spec.kind for name, spec in agents_for(env).items()}

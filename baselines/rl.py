@@ -1,0 +1,60 @@
+"""The committed trained agents (``trained/<algo>-<env>.zip``) as leaderboard agents.
+
+Importing this module registers, for each agent file with a metadata sidecar, an agent named by
+its algorithm (``ppo``, ``td3``, ...) on its env id, ``kind="rl"``. Registration reads only the
+JSON sidecars; the zip (a pickle: it can run code) is loaded on the agent's first ``reset``,
+and only from :data:`AGENT_DIR`, this package's own folder, or a path the user passes to
+:class:`~medrob_gym.baselines.sb3.SB3Agent` explicitly.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from medrob_gym.baselines.registry import register_agent
+from medrob_gym.baselines.sb3 import SB3Agent, read_metadata
+
+from medrob_gym.envs import ENV_IDS
+
+__all__ = ["AGENT_DIR", "shipped_agents"]
+
+
+#: the folder of the shipped agent files: the package data ``medrob_gym.baselines.trained``
+AGENT_DIR: Path = Path(str(resources.files("medrob_gym.baselines.trained")))
+
+
+def shipped_agents(folder: Path | None = None) -> list[tuple[Path, dict[str, Any]]]:
+    """``(zip path, metadata)`` of every agent file in ``folder`` (default :data:`AGENT_DIR`)."""
+    folder = AGENT_DIR if folder is None else Path(folder)
+    found = []
+    for zip_path in sorted(folder.glob("*.zip")):
+        if zip_path.with_suffix(".json").is_file():
+            found.append((zip_path, read_metadata(zip_path)))
+    return found
+
+
+#: the metrics quoted in an agent's description (the contracts' keys)
+_HEADLINE = ("rmse_mm", "relative_rms", "tremor_reduction_pct", "itae", "overshoot_pct")
+
+
+def _register() -> None:
+    for zip_path, meta in shipped_agents():
+        if meta["env_id"] not in ENV_IDS:
+            continue
+        score = meta["evaluation"]
+        shown = [k for k in _HEADLINE if k in score["metrics"]]
+        metrics = ", ".join(f"{k} {score['metrics'][k]:.3g}" for k in shown)
+        register_agent(
+            meta["env_id"],
+            meta["algo"],
+            SB3Agent,
+            f"{meta['algo'].upper()} (stable-baselines3), {meta['timesteps']} steps, seed "
+            f"{meta['seed']}: trained/{zip_path.name} ({metrics})",
+            kind="rl",
+            path=str(zip_path),
+        )
+
+
+_register()

@@ -1,0 +1,199 @@
+"""Trained stable-baselines3 policies as leaderboard agents, and the agent files they come in.
+
+An agent file is a stable-baselines3 ``.zip`` written by ``medrob train``
+(:mod:`medrob_gym.rl.train`). Besides the policy it carries, in the model's ``medrob_metadata``
+attribute (saved inside the zip's ``data`` and copied to a ``.json`` sidecar beside it), the
+config it was trained with, the seed, the library versions, the observation-normalisation
+statistics (if the config used ``normalize``) and its evaluation score.
+
+.. warning::
+
+   Loading a ``.zip`` unpickles Python objects: it can run arbitrary code. Load agent files only
+   from this package (:mod:`medrob_gym.baselines.trained`) or from a path you trust. The sidecar
+   ``.json`` is plain data and safe to read; :func:`read_metadata` reads it without unpickling.
+
+torch and stable-baselines3 are imported only when a policy is loaded.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import zipfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from medrob_gym.baselines.agent import Agent
+
+from medrob_gym.errors import ConfigError, InvalidArgumentError
+
+__all__ = [
+    "ALGOS",
+    "OFF_POLICY",
+    "ON_POLICY",
+    "ObsNormalizer",
+    "SB3Agent",
+    "algo_class",
+    "load_agent",
+    "metadata_path",
+    "read_metadata",
+    "sb3_policy",
+]
+
+#: the algorithms (names as in stable-baselines3 / rl_zoo3 ``--algo``) -> ``module:class``; the
+#: one table that configs, training and agent files use (classes imported on first use: torch)
+ALGOS: dict[str, str] = {
+    "ppo": "stable_baselines3:PPO",
+    "sac": "stable_baselines3:SAC",
+    "td3": "stable_baselines3:TD3",
+    "a2c": "stable_baselines3:A2C",
+}
+ON_POLICY: frozenset[str] = frozenset({"ppo", "a2c"})
+OFF_POLICY: frozenset[str] = frozenset({"sac", "td3"})
+
+
+def algo_class(algo: str) -> Any:
+    """The stable-baselines3 class of ``algo`` (a key of :data:`ALGOS`; imports torch)."""
+    if algo not in ALGOS:
+        raise InvalidArgumentError(
+            f"algo: unknown algorithm {algo!r}; choose one of {', '.join(ALGOS)}"
+        )
+    module, name = ALGOS[algo].split(":")
+    return getattr(importlib.import_module(module), name)
+
+
+@dataclass(frozen=True)
+class ObsNormalizer:
+    """VecNormalize's observation transform, frozen: ``clip((obs - mean) / sqrt(var + eps))``."""
+
+    mean: np.ndarray
+    var: np.ndarray
+    clip_obs: float
+    epsilon: float
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        out = (np.asarray(obs, dtype=np.float64) - self.mean) / np.sqrt(self.var + self.epsilon)
+        return np.clip(out, -self.clip_obs, self.clip_obs).astype(np.float32)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "mean": self.mean.tolist(),
+            "var": self.var.tolist(),
+            "clip_obs": self.clip_obs,
+            "epsilon": self.epsilon,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> ObsNormalizer:
+        return cls(
+            np.asarray(d["mean"], dtype=np.float64),
+            np.asarray(d["var"], dtype=np.float64),
+            float(d["clip_obs"]),
+            float(d["epsilon"]),
+        )
+
+
+def sb3_policy(model: Any, normalizer: ObsNormalizer | None) -> Callable[[np.ndarray], np.ndarray]:
+    """The deterministic policy of an SB3 model as ``obs -> action``."""
+
+    def policy(obs: np.ndarray) -> np.ndarray:
+        if normalizer is not None:
+            obs = normalizer(obs)
+        action, _ = model.predict(obs, deterministic=True)
+        return np.asarray(action)
+
+    return policy
+
+
+def metadata_path(agent_path: str | Path) -> Path:
+    """The JSON sidecar of an agent file: ``ppo-Tracking-v0.zip`` -> ``ppo-Tracking-v0.json``."""
+    return Path(agent_path).with_suffix(".json")
+
+
+def read_metadata(agent_path: str | Path) -> dict[str, Any]:
+    """The metadata of an agent file, from its JSON sidecar (nothing is unpickled)."""
+    path = metadata_path(agent_path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise InvalidArgumentError(
+            f"agent: no metadata file {path} beside the agent (written by `medrob train`)"
+        ) from exc
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"{path}: not valid JSON ({exc})") from exc
+    if not isinstance(data, dict) or "algo" not in data or "env_id" not in data:
+        raise ConfigError(f"{path}: not a medrob agent metadata file (needs 'algo' and 'env_id')")
+    return data
+
+
+def load_agent(path: str | Path, *, device: str = "cpu") -> tuple[Any, dict[str, Any]]:
+    """Load an agent file (UNPICKLES: trusted paths only); return ``(model, metadata)``.
+
+    The metadata is the one stored inside the zip (the sidecar is only a readable copy).
+    """
+    file = Path(path)
+    if file.suffix != ".zip" or not file.is_file():
+        raise InvalidArgumentError(f"agent: {file} is not an agent .zip file")
+    if not zipfile.is_zipfile(file):
+        raise ConfigError(f"{file}: not a zip file (an agent file is written by `medrob train`)")
+    sidecar = read_metadata(file) if metadata_path(file).is_file() else None
+    algo = sidecar["algo"] if sidecar else _algo_from_zip(file)
+    if algo not in ALGOS:
+        raise ConfigError(f"{file}: unknown algorithm {algo!r} in its metadata")
+    try:
+        model = algo_class(algo).load(file, device=device)
+    except (AssertionError, KeyError, ValueError) as exc:  # a zip, but not an SB3 save
+        raise ConfigError(f"{file}: not a stable-baselines3 {algo} agent ({exc})") from exc
+    metadata = getattr(model, "medrob_metadata", None) or sidecar
+    if not metadata:
+        raise ConfigError(f"{file}: carries no medrob metadata (was it saved by `medrob train`?)")
+    return model, metadata
+
+
+def _algo_from_zip(file: Path) -> str:
+    """The algorithm name stored (as JSON) in the zip's ``data`` (no unpickling)."""
+    try:
+        with zipfile.ZipFile(file) as zf:
+            data = json.loads(zf.read("data"))
+    except (KeyError, ValueError) as exc:  # no "data" member, or not JSON
+        raise ConfigError(f"{file}: not a stable-baselines3 agent file ({exc})") from exc
+    meta = data.get("medrob_metadata") if isinstance(data, dict) else None
+    if not isinstance(meta, dict) or "algo" not in meta:
+        raise ConfigError(f"{file}: carries no medrob metadata (was it saved by `medrob train`?)")
+    return str(meta["algo"])
+
+
+class SB3Agent(Agent):
+    """A trained stable-baselines3 agent file, driven deterministically.
+
+    ``path`` is loaded (unpickled) on the first :meth:`reset`: pass only files you trust.
+    Observations are normalised with the statistics stored in the file, exactly as in
+    ``medrob evaluate``.
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self._policy: Any = None
+        self.metadata_: dict[str, Any] | None = None
+
+    def reset(self, env: gym.Env[Any, Any], *, seed: int | None = None) -> None:
+        if self._policy is None:
+            model, meta = load_agent(self.path)
+            norm = meta.get("obs_normalization")
+            self._policy = sb3_policy(model, ObsNormalizer.from_dict(norm) if norm else None)
+            self.metadata_ = meta
+        assert self.metadata_ is not None
+        env_id = env.spec.id if env.spec is not None else None
+        if env_id is not None and env_id != self.metadata_["env_id"]:
+            raise InvalidArgumentError(
+                f"agent: {self.path.name} was trained on {self.metadata_['env_id']}, not {env_id}"
+            )
+
+    def act(self, observation: Any, info: dict[str, Any]) -> np.ndarray:
+        if self._policy is None:
+            raise RuntimeError("SB3Agent.act called before reset(env)")
+        return np.asarray(self._policy(observation))
