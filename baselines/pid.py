@@ -33,7 +33,6 @@ import gymnasium as gym
 import numpy as np
 from medrob_gym.baselines.agent import Agent
 from medrob_gym.baselines.registry import register_agent
-from numpy.typing import NDArray
 from scipy.optimize import minimize
 
 from medrob_gym._validation import check_choice
@@ -42,11 +41,11 @@ from medrob_gym.pid.greybox import GreyBoxModel, fit_grey_box
 from medrob_gym.pid.metrics import response_cost, response_metrics
 from medrob_gym.pid.rules import RULES, rule_gains
 from medrob_gym.pid.simulate import simulate_closed_loop
+from medrob_gym.typing import Float32Array, FloatArray
 
 __all__ = ["FeatureRuleTuner", "ModelSearchTuner"]
 
 ENV_ID = "MedRob/PIDTuning-v0"
-FloatArray = NDArray[np.float64]
 
 
 def _pid_env(env: gym.Env[Any, Any]) -> Any:
@@ -66,7 +65,7 @@ class FeatureRuleTuner(Agent):
         self.rule = check_choice(rule, "rule", RULES)
         self.feedforward = feedforward
         self._env: Any = None
-        self._action: NDArray[np.float32] | None = None
+        self._action: Float32Array | None = None
 
     def reset(self, env: gym.Env[Any, Any], *, seed: int | None = None) -> None:
         self._env = _pid_env(env)
@@ -83,7 +82,7 @@ class FeatureRuleTuner(Agent):
         ff = float(f["gravity_torque_estimate_nm"]) if self.feedforward else 0.0
         return g, ff
 
-    def act(self, observation: Any, info: dict[str, Any]) -> NDArray[np.float32]:
+    def act(self, observation: Any, info: dict[str, Any]) -> Float32Array:
         if self._env is None:
             raise RuntimeError(f"{type(self).__name__}.act called before reset(env)")
         if self._action is None:
@@ -126,12 +125,12 @@ class ModelSearchTuner(Agent):
                 "make it with feedforward=True (the default)"
             )
         self.model_: GreyBoxModel | None = None
-        self.best_action_: NDArray[np.float32] | None = None
+        self.best_action_: Float32Array | None = None
         self.best_cost_ = np.inf
-        self._pending: NDArray[np.float32] | None = None
-        self._candidates: list[NDArray[np.float32]] = []
+        self._pending: Float32Array | None = None
+        self._candidates: list[Float32Array] = []
 
-    def _optimise(self, info: dict[str, Any]) -> NDArray[np.float32]:
+    def _optimise(self, info: dict[str, Any]) -> Float32Array:
         env = self._env
         feats = info["identification"]
         ff = float(feats["gravity_torque_estimate_nm"]) if self.feedforward else 0.0
@@ -167,7 +166,7 @@ class ModelSearchTuner(Agent):
             *env.action_to_gains(np.append(x, -1.0) if env.feedforward else x)[0], feedforward_nm=ff
         )
 
-    def act(self, observation: Any, info: dict[str, Any]) -> NDArray[np.float32]:
+    def act(self, observation: Any, info: dict[str, Any]) -> Float32Array:
         if self._env is None:
             raise RuntimeError("ModelSearchTuner.act called before reset(env)")
         if self.best_action_ is None and self._pending is None:
@@ -187,7 +186,7 @@ class ModelSearchTuner(Agent):
         self._pending = self._candidates.pop(0)
         return self._pending
 
-    def _neighbours(self, a: NDArray[np.float32]) -> list[NDArray[np.float32]]:
+    def _neighbours(self, a: Float32Array) -> list[Float32Array]:
         out = []
         for i in (0, 2, 1):
             for s in (+1.0, -1.0):

@@ -10,9 +10,9 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from medrob_gym.errors import InvalidArgumentError
+from medrob_gym.typing import FloatArray
 
 __all__ = [
     "as_finite_array",
@@ -30,13 +30,13 @@ def as_finite_array(
     shape: Sequence[int | None] | None = None,
     ndim: int | None = None,
     dtype: type = np.float64,
-) -> NDArray[np.float64]:
+) -> FloatArray:
     """Return ``value`` as a float array, checking that it is finite and of the expected shape.
 
     ``shape`` may contain ``None`` for a free dimension, e.g. ``(None, 3)``.
     """
     try:
-        arr: NDArray[np.float64] = np.asarray(value, dtype=dtype)
+        arr: FloatArray = np.asarray(value, dtype=dtype)
     except (TypeError, ValueError) as exc:
         raise InvalidArgumentError(f"{name}: expected numbers, got {value!r:.80}") from exc
     if ndim is not None and arr.ndim != ndim:

@@ -186,3 +186,13 @@ def test_the_library_loads_neither_torch_nor_sb3() -> None:
     ).stdout
     assert out.strip().endswith("loaded: []"), out
     assert medrob_gym.ENV_IDS  # the ids the subprocess made
+
+
+def test_array_aliases_are_defined_once() -> None:
+    import re
+
+    alias = re.compile(r"^\w+(: TypeAlias)? = (npt\.)?NDArray\[", re.M)
+    own = [
+        m for m, p in MODULES.items() if m != "medrob_gym.typing" and alias.search(p.read_text())
+    ]
+    assert not own, f"import the aliases from medrob_gym.typing instead: {own}"

@@ -38,6 +38,7 @@ from medrob_gym.signals.breathing import BreathingModel
 from medrob_gym.signals.datasets import DATASETS, load_dataset
 from medrob_gym.signals.loaders import load_traces
 from medrob_gym.signals.trace import Trace, project_1d, resample
+from medrob_gym.typing import Float32Array, FloatArray
 
 __all__ = [
     "Episode",
@@ -105,8 +106,8 @@ class TrackingParams:
     warmup: int = field(init=False, repr=False)
     obs_dim: int = field(init=False, repr=False)
     # the clip bounds as (axes,) arrays: ufuncs take arrays much faster than Python floats
-    step_lo: NDArray[np.float64] = field(init=False, repr=False, compare=False)
-    step_hi: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    step_lo: FloatArray = field(init=False, repr=False, compare=False)
+    step_hi: FloatArray = field(init=False, repr=False, compare=False)
     max_error_mm_neg: float = field(init=False, repr=False)
 
     @classmethod
@@ -159,13 +160,13 @@ def check_render_mode(render_mode: str | None, modes: Sequence[str]) -> str | No
 
 
 def transition(
-    beam: NDArray[np.float64],
+    beam: FloatArray,
     action: ArrayLike,
-    newest: NDArray[np.float64],
-    target: NDArray[np.float64],
-    next_newest: NDArray[np.float64],
+    newest: FloatArray,
+    target: FloatArray,
+    next_newest: FloatArray,
     params: TrackingParams,
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """One step of the robot: returns ``(beam, gap, error)``; pure and shape-generic.
 
     All positions are in *action units* (mm / ``scale_mm``), arrays of shape ``(..., d)``:
@@ -176,7 +177,7 @@ def transition(
     next_newest`` (the observation's beam entry) and ``error = target - beam``. The task's
     reward is ``-min(|error| * scale_mm, max_error_mm)`` (:func:`reward`).
     """
-    command: NDArray[np.float64] = newest + action  # type: ignore[operator, assignment]
+    command: FloatArray = newest + action  # type: ignore[operator, assignment]
     # clip(command, beam - lim, beam + lim), not beam + clip(command - beam): a reachable
     # command is then hit exactly (no rounding), so holding an exact measurement is exact.
     # The clip ufunc is faster on a few elements, maximum/minimum on many (clip is ~10x
@@ -190,9 +191,7 @@ def transition(
     return command, command - next_newest, target - command
 
 
-def reward(
-    error: NDArray[np.float64], params: TrackingParams
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def reward(error: FloatArray, params: TrackingParams) -> tuple[FloatArray, FloatArray]:
     """``(distance_mm, reward)`` for a batch of errors ``(n, d)`` in action units.
 
     ``distance_mm`` is the Euclidean error in mm, ``reward = -min(distance_mm, max_error_mm)``
@@ -203,10 +202,10 @@ def reward(
 
 
 def observation(
-    window: NDArray[np.float32],
-    gap: NDArray[np.float64],
+    window: Float32Array,
+    gap: FloatArray,
     params: TrackingParams,
-) -> NDArray[np.float32]:
+) -> Float32Array:
     """Observation from the last ``history + 1`` measurements (oldest first) and the gap.
 
     ``window``: ``(..., history + 1, d)`` float32 measurements in action units
@@ -308,7 +307,7 @@ def make_episode(
     traces: tuple[Trace, ...] | None,
     rng: np.random.Generator,
     breathing: BreathingModel | None = None,
-) -> tuple[NDArray[np.float64], NDArray[np.float64], int]:
+) -> tuple[FloatArray, FloatArray, int]:
     """Draw one episode: ``(target_mm, measured_mm, n_steps)``, arrays ``(warmup+n_steps+1, d)``.
 
     Decision ``i`` (0-based) targets sample ``warmup + i``; the extra last sample serves only
@@ -345,19 +344,19 @@ class Episode(NamedTuple):
 
     n: int
     #: true target of decision i, mm and action units, ``(n, d)``
-    target_mm: NDArray[np.float64]
-    target_u: NDArray[np.float64]
+    target_mm: FloatArray
+    target_u: FloatArray
     #: newest measurement at decision i (row n: after the last step), ``(n + 1, d)``
-    newest_mm: NDArray[np.float64]
-    newest_u: NDArray[np.float64]
+    newest_mm: FloatArray
+    newest_u: FloatArray
     #: all measurements in action units as float32 (the observation's precision), ``(T, d)``
-    measured_f32: NDArray[np.float32]
+    measured_f32: Float32Array
     #: error of holding the newest measurement at decision i (mm), ``(n,)``
-    no_prediction_mm: NDArray[np.float64]
+    no_prediction_mm: FloatArray
 
 
 def prepare_episode(
-    target: NDArray[np.float64], measured: NDArray[np.float64], n: int, params: TrackingParams
+    target: FloatArray, measured: FloatArray, n: int, params: TrackingParams
 ) -> Episode:
     """Cut the arrays of :func:`make_episode` into what a step reads (computed once at reset)."""
     w, h = params.warmup, params.history
@@ -377,7 +376,7 @@ def prepare_episode(
 
 
 def episode_metrics_from(
-    abs_error_mm: NDArray[np.float64], no_prediction_error_mm: NDArray[np.float64]
+    abs_error_mm: FloatArray, no_prediction_error_mm: FloatArray
 ) -> dict[str, float]:
     """Metrics of the steps taken so far (arrays of the per-step Euclidean errors, mm).
 

@@ -21,6 +21,7 @@ from medrob_gym.envs._tracking_core import (
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.signals.breathing import BreathingModel
 from medrob_gym.signals.pairs import CorrelationModel
+from medrob_gym.typing import Float32Array, FloatArray
 
 __all__ = ["CorrelationEnv", "XRayParams"]
 
@@ -50,7 +51,7 @@ class XRayParams:
         check_choice(self.surrogate_axes, "surrogate_axes", (1, 3))
 
 
-class CorrelationEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
+class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
     """
     ## Description
 
@@ -284,7 +285,7 @@ class CorrelationEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     # -- gymnasium API ---------------------------------------------------------------------
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+    ) -> tuple[Float32Array, dict[str, Any]]:
         super().reset(seed=seed)
         self._draw_episode()
         self._i = 0
@@ -310,9 +311,7 @@ class CorrelationEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             "xray_age_s": ep["xray_age_s"][i],
         }
 
-    def step(
-        self, action: ArrayLike
-    ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+    def step(self, action: ArrayLike) -> tuple[Float32Array, float, bool, bool, dict[str, Any]]:
         i = self._i
         if i >= self._n:
             raise RuntimeError(
@@ -368,12 +367,12 @@ class CorrelationEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self._obs_gap = self._episode["obs"][:, -self.params.axes :]
 
     # -- contracts ---------------------------------------------------------------------
-    def prediction_to_action(self, pred_mm: ArrayLike) -> NDArray[np.float32]:
+    def prediction_to_action(self, pred_mm: ArrayLike) -> Float32Array:
         """The action that commands ``pred_mm`` (estimated internal target, mm); clipped."""
         rel = (np.asarray(pred_mm, dtype=np.float64) - self.reference_mm) / self.scale_mm
         return np.clip(rel, -1.0, 1.0).astype(np.float32).reshape(self.action_space.shape)
 
-    def action_to_prediction(self, action: ArrayLike) -> NDArray[np.float64]:
+    def action_to_prediction(self, action: ArrayLike) -> FloatArray:
         """The commanded position (mm) that ``action`` stands for."""
         return self.reference_mm + np.asarray(action, dtype=np.float64) * self.scale_mm
 

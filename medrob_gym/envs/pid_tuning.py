@@ -22,16 +22,16 @@ from medrob_gym.pid.metrics import (
 )
 from medrob_gym.pid.plant import GRAVITY_MPS2, JointParams, sample_joint_params
 from medrob_gym.pid.simulate import StepScenario, simulate_closed_loop
+from medrob_gym.typing import Float32Array, FloatArray
 
 __all__ = ["PIDTuningEnv"]
 
-FloatArray = NDArray[np.float64]
 
 #: metric caps (upper observation bounds), as multiples of the scenario (see _metric_caps)
 _OVERSHOOT_CAP_PCT = 1000.0
 
 
-class PIDTuningEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
+class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
     """
     ## Description
 
@@ -266,7 +266,7 @@ class PIDTuningEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     def gains_to_action(
         self, kp: float, ki: float, kd: float, feedforward_nm: float = 0.0
-    ) -> NDArray[np.float32]:
+    ) -> Float32Array:
         """The action for the gains (clipped to the ranges) and feed-forward gain G (N·m)."""
         g = np.clip(np.array([kp, ki, kd], dtype=np.float64), self.gain_low, self.gain_high)
         a = 2.0 * np.log(g / self.gain_low) / np.log(self.gain_high / self.gain_low) - 1.0
@@ -298,7 +298,7 @@ class PIDTuningEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._last_response = resp
         return metrics, cost
 
-    def _get_obs(self) -> NDArray[np.float32]:
+    def _get_obs(self) -> Float32Array:
         feats = self.identification.features if self.identification is not None else {}
         obs = np.concatenate(
             [
@@ -326,7 +326,7 @@ class PIDTuningEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+    ) -> tuple[Float32Array, dict[str, Any]]:
         super().reset(seed=seed)
         opts = options or {}
         if "plant" in opts:
@@ -373,9 +373,7 @@ class PIDTuningEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         }
         return self._get_obs(), info
 
-    def step(
-        self, action: NDArray[np.float32]
-    ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+    def step(self, action: Float32Array) -> tuple[Float32Array, float, bool, bool, dict[str, Any]]:
         if self.identification is None:
             raise RuntimeError("PIDTuningEnv.step called before reset()")
         if self._trials >= self.iterations or (

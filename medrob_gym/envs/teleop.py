@@ -9,7 +9,6 @@ import mujoco
 import numpy as np
 from gymnasium import spaces, utils
 from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
-from numpy.typing import NDArray
 from scipy import signal
 
 from medrob_gym._validation import (
@@ -24,10 +23,10 @@ from medrob_gym.models.dynamics import PlanarArm
 from medrob_gym.teleop.channel import TeleopChannel
 from medrob_gym.teleop.controller import ReplicatorController
 from medrob_gym.teleop.master import MasterParams, MasterSimulator
+from medrob_gym.typing import Float32Array, FloatArray
 
 __all__ = ["TREMOR_BAND_HZ", "TeleopEnv", "band_rms", "replicator_arm"]
 
-FloatArray = NDArray[np.float64]
 
 #: the band in which tremor reduction is measured (Hz)
 TREMOR_BAND_HZ = (6.0, 16.0)
@@ -393,7 +392,7 @@ class TeleopEnv(MujocoEnv, utils.EzPickle):
         self._feat = np.concatenate([self._feat, feat.astype(np.float32)])
         self._split = self._split + split.tolist()
 
-    def reset_model(self) -> NDArray[np.float32]:  # type: ignore[override]
+    def reset_model(self) -> Float32Array:  # type: ignore[override]
         seeds = self.np_random.integers(0, 2**63 - 1, size=2)
         self.master.reset(int(seeds[0]))
         self.channel.reset(int(seeds[1]))
@@ -427,7 +426,7 @@ class TeleopEnv(MujocoEnv, utils.EzPickle):
             vz += li * phid * math.cos(phi)
         return vx * 1e3, vz * 1e3
 
-    def _get_obs(self) -> NDArray[np.float32]:
+    def _get_obs(self) -> Float32Array:
         k = self._k
         m = self._received[k]
         a = self.action_scale_mm
@@ -449,7 +448,7 @@ class TeleopEnv(MujocoEnv, utils.EzPickle):
         return o.copy()
 
     # -- action conversion -----------------------------------------------------------------------
-    def prediction_to_action(self, setpoint_mm: FloatArray) -> NDArray[np.float32]:
+    def prediction_to_action(self, setpoint_mm: FloatArray) -> Float32Array:
         """Action that commands the replicator's tip to ``setpoint_mm`` (x, z) (mm), clipped."""
         if self.control_mode != "setpoint":
             raise InvalidArgumentError("prediction_to_action: only with control_mode='setpoint'")
@@ -466,8 +465,8 @@ class TeleopEnv(MujocoEnv, utils.EzPickle):
 
     # -- step -------------------------------------------------------------------------------------
     def step(  # type: ignore[override]
-        self, action: NDArray[np.float32]
-    ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        self, action: Float32Array
+    ) -> tuple[Float32Array, float, bool, bool, dict[str, Any]]:
         # plain floats throughout: numpy's per-call overhead dominates for 2-3 numbers
         act = [min(1.0, max(-1.0, float(v))) for v in action]
         if len(act) != self._n_act:

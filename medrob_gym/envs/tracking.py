@@ -24,13 +24,14 @@ from medrob_gym.envs._tracking_core import (
     windows,
 )
 from medrob_gym.signals.breathing import BreathingModel
+from medrob_gym.typing import Float32Array, FloatArray
 
 __all__ = ["TrackingEnv"]
 
 _AXIS_NAMES = ("SI", "AP", "LR")
 
 
-class TrackingEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
+class TrackingEnv(gym.Env[Float32Array, Float32Array]):
     """
     ## Description
 
@@ -189,7 +190,7 @@ class TrackingEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     # -- gymnasium API ---------------------------------------------------------------------
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+    ) -> tuple[Float32Array, dict[str, Any]]:
         super().reset(seed=seed)
         p = self.params
         ep = prepare_episode(*make_episode(p, self._traces, self.np_random, self.breathing), p)
@@ -208,9 +209,7 @@ class TrackingEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._beam = self._newest_u[0].copy()
         return self._obs[0], {"measurement_mm": self._newest_mm[0]}
 
-    def step(
-        self, action: ArrayLike
-    ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+    def step(self, action: ArrayLike) -> tuple[Float32Array, float, bool, bool, dict[str, Any]]:
         i = self._i
         if i >= self._n:
             raise RuntimeError(
@@ -239,7 +238,7 @@ class TrackingEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         return self._obs[i], rew, False, i >= self._n, info
 
     @property
-    def beam_mm(self) -> NDArray[np.float64]:
+    def beam_mm(self) -> FloatArray:
         """The beam (robot) position now, mm ``(axes,)``."""
         return self._beam * self.params.scale_mm
 
@@ -269,7 +268,7 @@ class TrackingEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._obs_gap = self._obs[:, self._kd :]
 
     # -- contracts ---------------------------------------------------------------------
-    def prediction_to_action(self, pred_mm: ArrayLike) -> NDArray[np.float32]:
+    def prediction_to_action(self, pred_mm: ArrayLike) -> Float32Array:
         """The action that commands ``pred_mm`` (predicted target one latency ahead, mm).
 
         Uses the newest measurement of the current decision; clipped to the action box.
@@ -277,7 +276,7 @@ class TrackingEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         rel = (np.asarray(pred_mm, dtype=np.float64) - self._newest_mm[self._i]) / self.scale_mm
         return np.clip(rel, -1.0, 1.0).astype(np.float32).reshape(self.action_space.shape)
 
-    def action_to_prediction(self, action: ArrayLike) -> NDArray[np.float64]:
+    def action_to_prediction(self, action: ArrayLike) -> FloatArray:
         """The commanded position (mm) that ``action`` stands for at the current decision."""
         return self._newest_mm[self._i] + np.asarray(action, dtype=np.float64) * self.scale_mm
 

@@ -18,7 +18,7 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from medrob_gym._validation import check_int
 from medrob_gym.envs._tracking_core import (
@@ -31,11 +31,12 @@ from medrob_gym.envs._tracking_core import (
 )
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.signals.breathing import BreathingModel
+from medrob_gym.typing import BoolArray, Float32Array, FloatArray
 
 __all__ = ["TrackingVectorEnv"]
 
 
-class TrackingVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArray[np.float64]]):
+class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
     """``num_envs`` Tracking-v0 environments batched with NumPy (autoreset: next step).
 
     Takes the keyword arguments of :class:`~medrob_gym.envs.tracking.TrackingEnv` (except
@@ -158,7 +159,7 @@ class TrackingVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDAr
         self._beam[idx] = tm[h, 0, idx] * inv
         self._gap[idx] = 0.0
 
-    def _decision_rows(self) -> NDArray[np.float64]:
+    def _decision_rows(self) -> FloatArray:
         """``(2, 2, num_envs, axes)``: the rows ``history + i`` and ``+ 1`` of ``_tm`` at every
         env's decision ``i``: a view while all envs are at the same step, else a gather
         (whether they are in step changes only on resets)."""
@@ -168,7 +169,7 @@ class TrackingVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDAr
             return self._tm[k : k + 2]
         return self._tm[row + self._pair, :, self._rows].transpose(0, 2, 1, 3)
 
-    def _observation(self) -> NDArray[np.float32]:
+    def _observation(self) -> Float32Array:
         """The observations ``(num_envs, obs_dim)`` by :func:`observation` (the single env's).
 
         It is handed the windows as an ``(env, history + 1, axes)`` *view* of the
@@ -188,7 +189,7 @@ class TrackingVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDAr
         *,
         seed: int | Sequence[int | None] | None = None,
         options: dict[str, Any] | None = None,
-    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+    ) -> tuple[Float32Array, dict[str, Any]]:
         """Reset every sub-env (``seed``: an int, seeding sub-env e with ``seed + e``, or a list)."""
         if seed is None:
             seeds: list[int | None] = [None] * self.num_envs
@@ -214,10 +215,10 @@ class TrackingVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDAr
     def step(  # type: ignore[override]
         self, actions: ArrayLike
     ) -> tuple[
-        NDArray[np.float32],
-        NDArray[np.float64],
-        NDArray[np.bool_],
-        NDArray[np.bool_],
+        Float32Array,
+        FloatArray,
+        BoolArray,
+        BoolArray,
         dict[str, Any],
     ]:
         p = self.params
@@ -268,15 +269,15 @@ class TrackingVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDAr
         self.__dict__.update(state)
         self._ep = np.zeros((self.num_envs, *self._tm.shape[:2], self.params.axes))
 
-    def prediction_to_action(self, pred_mm: ArrayLike) -> NDArray[np.float32]:
+    def prediction_to_action(self, pred_mm: ArrayLike) -> Float32Array:
         """Actions ``(num_envs, axes)`` that command the predictions ``pred_mm`` (mm)."""
         rel = (np.asarray(pred_mm, dtype=np.float64) - self._newest()) / self.scale_mm
         return np.clip(rel, -1.0, 1.0).astype(np.float32)
 
-    def action_to_prediction(self, actions: ArrayLike) -> NDArray[np.float64]:
+    def action_to_prediction(self, actions: ArrayLike) -> FloatArray:
         """The commanded positions (mm) that ``actions`` stand for at the current decisions."""
         return self._newest() + np.asarray(actions, dtype=np.float64) * self.scale_mm
 
-    def _newest(self) -> NDArray[np.float64]:
+    def _newest(self) -> FloatArray:
         """The newest measurement (mm) of every env's current decision, ``(num_envs, axes)``."""
         return self._tm[self.params.history + self._i, 0, self._rows]

@@ -10,19 +10,19 @@ from __future__ import annotations
 from typing import Literal
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from medrob_gym._validation import as_finite_array, check_choice, check_positive
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.models.dynamics import PlanarArm
+from medrob_gym.typing import FloatArray
 
 __all__ = ["PID", "computed_torque", "gravity_compensation", "pd_gravity_compensation"]
 
-Array = NDArray[np.float64]
 AntiWindup = Literal["clamping", "back_calculation", "none"]
 
 
-def _nonneg(x: ArrayLike, name: str) -> Array:
+def _nonneg(x: ArrayLike, name: str) -> FloatArray:
     arr = as_finite_array(x, name)
     if np.any(arr < 0):
         raise InvalidArgumentError(f"{name}: must be >= 0, got {np.asarray(x)!r:.80}")
@@ -140,12 +140,12 @@ class PID:
 
     def reset(self) -> None:
         """Clear the integrator, the derivative filter and the last measurement."""
-        self.integral_: Array | None = None
-        self.derivative_: Array | None = None
-        self.last_measurement_: Array | None = None
-        self.last_output_: Array | None = None
+        self.integral_: FloatArray | None = None
+        self.derivative_: FloatArray | None = None
+        self.last_measurement_: FloatArray | None = None
+        self.last_output_: FloatArray | None = None
 
-    def update(self, setpoint: ArrayLike, measurement: ArrayLike) -> Array:
+    def update(self, setpoint: ArrayLike, measurement: ArrayLike) -> FloatArray:
         """One control period: return the output ``u_k`` for set-point ``r_k``, measurement ``y_k``."""
         r = as_finite_array(setpoint, "setpoint")
         y = as_finite_array(measurement, "measurement")
@@ -181,7 +181,7 @@ class PID:
         return u
 
 
-def gravity_compensation(arm: PlanarArm, q: ArrayLike) -> Array:
+def gravity_compensation(arm: PlanarArm, q: ArrayLike) -> FloatArray:
     """Torques (N·m) that cancel gravity at ``q``: ``τ = g(q)`` (the arm then floats)."""
     return arm.gravity(q)
 
@@ -193,7 +193,7 @@ def pd_gravity_compensation(
     q_ref: ArrayLike,
     kp: ArrayLike,
     kd: ArrayLike,
-) -> Array:
+) -> FloatArray:
     """PD control plus gravity compensation: ``τ = kp (q_ref − q) − kd q̇ + g(q)`` (N·m).
 
     Globally asymptotically stable for a constant ``q_ref`` and any ``kp, kd > 0`` when
@@ -215,7 +215,7 @@ def computed_torque(
     qdd_ref: ArrayLike,
     kp: ArrayLike,
     kd: ArrayLike,
-) -> Array:
+) -> FloatArray:
     """Computed-torque (inverse-dynamics) control, N·m.
 
     ``τ = M(q) (q̈_ref + kd ė + kp e) + h(q, q̇) + b q̇`` with ``e = q_ref − q``. If ``arm`` is

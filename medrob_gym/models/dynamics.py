@@ -29,11 +29,12 @@ from typing import Literal
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from medrob_gym._validation import as_finite_array, check_choice, check_positive
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.models.kinematics import dls_solve, planar_2link_ik
+from medrob_gym.typing import FloatArray
 
 __all__ = [
     "GRAVITY",
@@ -43,13 +44,12 @@ __all__ = [
     "pendulum_torque",
 ]
 
-Array = NDArray[np.float64]
 
 #: standard gravity (m/s²)
 GRAVITY = 9.81
 
 
-def _positive(x: ArrayLike, name: str, *, allow_zero: bool = False) -> Array:
+def _positive(x: ArrayLike, name: str, *, allow_zero: bool = False) -> FloatArray:
     arr = as_finite_array(x, name)
     bad = arr < 0 if allow_zero else arr <= 0
     if np.any(bad):
@@ -60,7 +60,7 @@ def _positive(x: ArrayLike, name: str, *, allow_zero: bool = False) -> Array:
 
 def _pendulum_params(
     mass: ArrayLike, length: ArrayLike, damping: ArrayLike, g: ArrayLike
-) -> tuple[Array, Array, Array, Array]:
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     return (
         _positive(mass, "mass"),
         _positive(length, "length"),
@@ -77,7 +77,7 @@ def pendulum_torque(
     length: ArrayLike,
     damping: ArrayLike = 0.0,
     g: ArrayLike = GRAVITY,
-) -> Array:
+) -> FloatArray:
     """Joint torque (N·m) of the pendulum: ``τ = m l² θ̈ + b θ̇ + m g l sin θ``.
 
     Args:
@@ -105,7 +105,7 @@ def pendulum_acceleration(
     length: ArrayLike,
     damping: ArrayLike = 0.0,
     g: ArrayLike = GRAVITY,
-) -> Array:
+) -> FloatArray:
     """Angular acceleration (rad/s²): ``θ̈ = (τ − b θ̇ − m g l sin θ) / (m l²)``.
 
     The inverse of :func:`pendulum_torque`; same arguments with ``torque`` (N·m) in place of
@@ -124,7 +124,7 @@ def pendulum_energy(
     mass: ArrayLike,
     length: ArrayLike,
     g: ArrayLike = GRAVITY,
-) -> Array:
+) -> FloatArray:
     """Total energy (J) ``½ m l² θ̇² − m g l cos θ`` (potential zero at the pivot height)."""
     th = as_finite_array(theta, "theta")
     thd = as_finite_array(theta_dot, "theta_dot")
@@ -132,7 +132,7 @@ def pendulum_energy(
     return 0.5 * m * ln * ln * thd * thd - m * gv * ln * np.cos(th)
 
 
-def _as_tuple(value: ArrayLike | None, name: str, n: int, default: Array) -> tuple[float, ...]:
+def _as_tuple(value: ArrayLike | None, name: str, n: int, default: FloatArray) -> tuple[float, ...]:
     if value is None:
         arr = default
     else:
@@ -234,23 +234,23 @@ class PlanarArm:
         return len(self.lengths)
 
     @cached_property
-    def _l(self) -> Array:
+    def _l(self) -> FloatArray:
         return np.array(self.lengths)
 
     @cached_property
-    def _b(self) -> Array:
+    def _b(self) -> FloatArray:
         return np.array(self.damping)
 
     @cached_property
-    def _inertia(self) -> Array:
+    def _inertia(self) -> FloatArray:
         return np.array(self.inertias)
 
     @cached_property
-    def _diag_inertia(self) -> Array:
+    def _diag_inertia(self) -> FloatArray:
         return np.diag(self._inertia)
 
     @cached_property
-    def _lever(self) -> Array:
+    def _lever(self) -> FloatArray:
         """``A[i, k]``: lever of link k in the COM position of link i (m)."""
         n = self.n
         a = np.tril(np.broadcast_to(self._l, (n, n)), k=-1).copy()
@@ -258,20 +258,20 @@ class PlanarArm:
         return a
 
     @cached_property
-    def _w_mat(self) -> Array:
+    def _w_mat(self) -> FloatArray:
         """``W = Aᵀ diag(m) A`` (kg·m²)."""
         a = self._lever
         return a.T @ (np.array(self.masses)[:, None] * a)
 
     @cached_property
-    def _w_vec(self) -> Array:
+    def _w_vec(self) -> FloatArray:
         """``w = Aᵀ m`` (kg·m): gravity lever of each absolute angle."""
         w = self._lever.T @ np.array(self.masses)
         w.flags.writeable = False
         return w
 
     @property
-    def gravity_levers(self) -> Array:
+    def gravity_levers(self) -> FloatArray:
         """``w = Aᵀ m`` (kg·m), so that ``g(q) = Tᵀ (g w ∘ cos φ)`` and ``V = g w · sin φ``.
 
         For hand-inlined fast paths (e.g. an env's per-step gravity compensation):
@@ -286,7 +286,7 @@ class PlanarArm:
 
     # -- argument checks ----------------------------------------------------------------------
 
-    def as_joint_array(self, x: ArrayLike, name: str) -> Array:
+    def as_joint_array(self, x: ArrayLike, name: str) -> FloatArray:
         """``x`` as a finite float array of shape (..., n), else InvalidArgumentError naming it."""
         arr = as_finite_array(x, name)
         if arr.ndim < 1 or arr.shape[-1] != self.n:
@@ -298,7 +298,7 @@ class PlanarArm:
 
     # -- kinematics ---------------------------------------------------------------------------
 
-    def joint_positions(self, q: ArrayLike) -> Array:
+    def joint_positions(self, q: ArrayLike) -> FloatArray:
         """Positions (x, z) in m of the base, every joint and the tip: shape (..., n+1, 2)."""
         phi = np.cumsum(self.as_joint_array(q, "q"), axis=-1)
         seg = self._l[:, None] * np.stack([np.cos(phi), np.sin(phi)], axis=-1)
@@ -306,12 +306,12 @@ class PlanarArm:
         pts[..., 1:, :] = np.cumsum(seg, axis=-2)
         return pts
 
-    def tip_position(self, q: ArrayLike) -> Array:
+    def tip_position(self, q: ArrayLike) -> FloatArray:
         """Tip position ``(x, z)`` in m: ``Σ_k l_k (cos φ_k, sin φ_k)``; shape (..., 2)."""
         c, s = self._trig(self.as_joint_array(q, "q"))
         return np.stack([c @ self._l, s @ self._l], axis=-1)
 
-    def jacobian(self, q: ArrayLike) -> Array:
+    def jacobian(self, q: ArrayLike) -> FloatArray:
         """Tip Jacobian ``∂(x, z)/∂q`` (m/rad), shape (..., 2, n).
 
         Column j: ``Σ_{k≥j} l_k (−sin φ_k, cos φ_k)``.
@@ -328,7 +328,7 @@ class PlanarArm:
         elbow: Literal["down", "up"] = "down",
         tol: float = 1e-10,
         strict: bool = True,
-    ) -> Array:
+    ) -> FloatArray:
         """Joint angles (n,) that put the tip at ``target`` = (x, z) in m.
 
         Two links: the closed form (:func:`~medrob_gym.models.kinematics.planar_2link_ik`),
@@ -368,39 +368,39 @@ class PlanarArm:
     # -- dynamics ---------------------------------------------------------------------------
 
     @cached_property
-    def _tri(self) -> Array:
+    def _tri(self) -> FloatArray:
         """``T``: lower-triangular ones, ``φ = T q`` (and ``Tᵀ x = Σ_{k≥j} x_k``)."""
         return np.tril(np.ones((self.n, self.n)))
 
-    def _trig(self, q: Array) -> tuple[Array, Array]:
+    def _trig(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
         """``cos φ`` and ``sin φ`` of the absolute link angles ``φ = T q``."""
         phi = q @ self._tri.T
         return np.cos(phi), np.sin(phi)
 
-    def _mass(self, c: Array, s: Array) -> Array:
+    def _mass(self, c: FloatArray, s: FloatArray) -> FloatArray:
         # cos(φ_k − φ_j) = c_k c_j + s_k s_j
         cd = c[..., :, None] * c[..., None, :] + s[..., :, None] * s[..., None, :]
         h = self._w_mat * cd + self._diag_inertia
         return self._tri.T @ h @ self._tri
 
-    def _bias(self, c: Array, s: Array, qd: Array) -> Array:
+    def _bias(self, c: FloatArray, s: FloatArray, qd: FloatArray) -> FloatArray:
         phid = qd @ self._tri.T
         # sin(φ_k − φ_j) = s_k c_j − c_k s_j
         sd = s[..., :, None] * c[..., None, :] - c[..., :, None] * s[..., None, :]
         cor = ((self._w_mat * sd) @ (phid * phid)[..., None])[..., 0]
         return (cor + self.g * self._w_vec * c) @ self._tri
 
-    def _forward(self, q: Array, qd: Array, tau: Array) -> Array:
+    def _forward(self, q: FloatArray, qd: FloatArray, tau: FloatArray) -> FloatArray:
         c, s = self._trig(q)
         rhs = tau - self._bias(c, s, qd) - self._b * qd
         qdd = np.linalg.solve(self._mass(c, s), rhs[..., None])[..., 0]
         return np.asarray(qdd, dtype=np.float64)
 
-    def mass_matrix(self, q: ArrayLike) -> Array:
+    def mass_matrix(self, q: ArrayLike) -> FloatArray:
         """Joint-space inertia matrix ``M(q)`` (kg·m²), shape (..., n, n); symmetric PD."""
         return self._mass(*self._trig(self.as_joint_array(q, "q")))
 
-    def gravity(self, q: ArrayLike) -> Array:
+    def gravity(self, q: ArrayLike) -> FloatArray:
         """Gravity torques ``g(q) = ∂V/∂q`` (N·m), shape (..., n).
 
         The torque that holds the arm still at ``q`` (gravity compensation).
@@ -408,7 +408,7 @@ class PlanarArm:
         c, _ = self._trig(self.as_joint_array(q, "q"))
         return (self.g * self._w_vec * c) @ self._tri
 
-    def bias(self, q: ArrayLike, qd: ArrayLike) -> Array:
+    def bias(self, q: ArrayLike, qd: ArrayLike) -> FloatArray:
         """Coriolis + centrifugal + gravity torques ``h(q, q̇)`` (N·m) = MuJoCo ``qfrc_bias``.
 
         Damping is not included (MuJoCo counts it in ``qfrc_passive``).
@@ -416,7 +416,7 @@ class PlanarArm:
         c, s = self._trig(self.as_joint_array(q, "q"))
         return self._bias(c, s, self.as_joint_array(qd, "qd"))
 
-    def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> Array:
+    def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> FloatArray:
         """Joint torques ``τ = M(q) q̈ + h(q, q̇) + b ∘ q̇`` (N·m) that produce ``qdd``.
 
         Same as MuJoCo's ``mj_inverse`` ``qfrc_inverse`` (which also includes damping).
@@ -427,7 +427,7 @@ class PlanarArm:
         mq = (self._mass(c, s) @ qdd_a[..., None])[..., 0]
         return mq + self._bias(c, s, qd_a) + self._b * qd_a
 
-    def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike) -> Array:
+    def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike) -> FloatArray:
         """Joint accelerations ``q̈ = M⁻¹ (τ − h − b ∘ q̇)`` (rad/s²) = MuJoCo ``qacc``."""
         return self._forward(
             self.as_joint_array(q, "q"),
@@ -435,24 +435,24 @@ class PlanarArm:
             self.as_joint_array(tau, "tau"),
         )
 
-    def kinetic_energy(self, q: ArrayLike, qd: ArrayLike) -> Array:
+    def kinetic_energy(self, q: ArrayLike, qd: ArrayLike) -> FloatArray:
         """``½ q̇ᵀ M(q) q̇`` (J)."""
         qd_a = self.as_joint_array(qd, "qd")
         ke = 0.5 * np.einsum("...i,...ij,...j->...", qd_a, self.mass_matrix(q), qd_a)
         return np.asarray(ke, dtype=np.float64)
 
-    def potential_energy(self, q: ArrayLike) -> Array:
+    def potential_energy(self, q: ArrayLike) -> FloatArray:
         """``g Σ m_i z_ci = g w · sin φ`` (J), zero with every COM at the base height."""
         _, s = self._trig(self.as_joint_array(q, "q"))
         return self.g * (s @ self._w_vec)
 
-    def energy(self, q: ArrayLike, qd: ArrayLike) -> Array:
+    def energy(self, q: ArrayLike, qd: ArrayLike) -> FloatArray:
         """Total mechanical energy (J): kinetic + potential. Constant in a free, undamped swing."""
         return self.kinetic_energy(q, qd) + self.potential_energy(q)
 
     def rk4_step(
         self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike, dt: float
-    ) -> tuple[Array, Array]:
+    ) -> tuple[FloatArray, FloatArray]:
         """One classical Runge–Kutta-4 step of length ``dt`` (s) with ``tau`` held constant.
 
         Returns ``(q, qd)`` after the step (rad, rad/s). Batched states work too.

@@ -22,11 +22,12 @@ from functools import lru_cache
 from typing import Any, Literal
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from medrob_gym._validation import as_finite_array, check_choice, check_int, check_positive
 from medrob_gym.errors import InvalidArgumentError
+from medrob_gym.typing import BoolArray, FloatArray
 
 __all__ = [
     "DHJoint",
@@ -43,16 +44,15 @@ __all__ = [
     "trans",
 ]
 
-Array = NDArray[np.float64]
 _AXES = ("x", "y", "z")
 JointKind = Literal["revolute", "prismatic"]
 
 
-def _angle(theta: ArrayLike, name: str) -> Array:
+def _angle(theta: ArrayLike, name: str) -> FloatArray:
     return as_finite_array(theta, name)
 
 
-def rot(axis: str, theta: ArrayLike) -> Array:
+def rot(axis: str, theta: ArrayLike) -> FloatArray:
     """Homogeneous rotation ``R(axis, θ)`` by ``theta`` (rad) about ``axis`` ("x", "y" or "z").
 
     ``theta`` may be an array; the result then has shape ``theta.shape + (4, 4)``.
@@ -75,7 +75,7 @@ def rot(axis: str, theta: ArrayLike) -> Array:
     return out
 
 
-def trans(axis: str, a: ArrayLike) -> Array:
+def trans(axis: str, a: ArrayLike) -> FloatArray:
     """Homogeneous translation ``T(axis, a)`` by ``a`` (m) along ``axis`` ("x", "y" or "z")."""
     check_choice(axis, "axis", _AXES)
     d = as_finite_array(a, "a")
@@ -85,7 +85,7 @@ def trans(axis: str, a: ArrayLike) -> Array:
     return out
 
 
-def _dh_unchecked(theta: ArrayLike, d: ArrayLike, a: ArrayLike, alpha: ArrayLike) -> Array:
+def _dh_unchecked(theta: ArrayLike, d: ArrayLike, a: ArrayLike, alpha: ArrayLike) -> FloatArray:
     """``R(z,θ) T(z,d) T(x,a) R(x,α)`` in closed form, broadcast over its arguments."""
     theta, d, a, alpha = np.broadcast_arrays(theta, d, a, alpha)
     ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
@@ -105,7 +105,7 @@ def _dh_unchecked(theta: ArrayLike, d: ArrayLike, a: ArrayLike, alpha: ArrayLike
     return out
 
 
-def dh(theta: ArrayLike, d: ArrayLike, a: ArrayLike, alpha: ArrayLike) -> Array:
+def dh(theta: ArrayLike, d: ArrayLike, a: ArrayLike, alpha: ArrayLike) -> FloatArray:
     """Standard Denavit–Hartenberg transform ``R(z, θ) · T(z, d) · T(x, a) · R(x, α)``.
 
     ``theta``, ``alpha`` in rad; ``d``, ``a`` in m. Arguments broadcast (result ``(..., 4, 4)``).
@@ -151,7 +151,7 @@ class DHJoint:
     def is_revolute(self) -> bool:
         return self.kind == "revolute"
 
-    def transform(self, q: float) -> Array:
+    def transform(self, q: float) -> FloatArray:
         """The 4×4 transform ``A_i(q)`` of this joint at joint value ``q`` (rad or m)."""
         qv = as_finite_array(q, "q", shape=())
         return _joint_transforms((self,), qv[None])[0]
@@ -172,26 +172,26 @@ def _check_table(dh_table: Sequence[DHJoint]) -> tuple[DHJoint, ...]:
 @lru_cache(maxsize=128)
 def _table_arrays(
     table: tuple[DHJoint, ...],
-) -> tuple[NDArray[np.bool_], Array, Array, Array, Array]:
+) -> tuple[BoolArray, FloatArray, FloatArray, FloatArray, FloatArray]:
     """The DH parameters of a chain as arrays (cached: DHJoint is frozen and hashable)."""
     rev = np.array([j.is_revolute for j in table])
     params = np.array([(j.theta, j.d, j.a, j.alpha) for j in table]).T
     return rev, params[0], params[1], params[2], params[3]
 
 
-def _joint_transforms(table: tuple[DHJoint, ...], q: Array) -> Array:
+def _joint_transforms(table: tuple[DHJoint, ...], q: FloatArray) -> FloatArray:
     """All joint transforms ``A_1 … A_n`` at once, shape (n, 4, 4)."""
     rev, theta, d, a, alpha = _table_arrays(table)
     return _dh_unchecked(np.where(rev, theta + q, theta), np.where(rev, d, d + q), a, alpha)
 
 
-def _check_q(q: ArrayLike, n: int, name: str = "q") -> Array:
+def _check_q(q: ArrayLike, n: int, name: str = "q") -> FloatArray:
     return as_finite_array(q, name, shape=(n,))
 
 
 def forward_kinematics(
     dh_table: Sequence[DHJoint], q: ArrayLike, *, all_frames: bool = False
-) -> Array:
+) -> FloatArray:
     """Pose of the end-effector, ``ᴮM_G = A_1(q_1) · A_2(q_2) ⋯ A_n(q_n)``.
 
     Args:
@@ -215,7 +215,7 @@ def forward_kinematics(
     return frames
 
 
-def geometric_jacobian(dh_table: Sequence[DHJoint], q: ArrayLike) -> Array:
+def geometric_jacobian(dh_table: Sequence[DHJoint], q: ArrayLike) -> FloatArray:
     """Geometric Jacobian (6×n) of the end-effector origin, in the base frame.
 
     Column i (joint i acting about / along ``z_{i-1}``, the z axis of frame i-1):
@@ -237,7 +237,7 @@ def geometric_jacobian(dh_table: Sequence[DHJoint], q: ArrayLike) -> Array:
     return jac
 
 
-def static_torques(jacobian: ArrayLike, wrench: ArrayLike) -> Array:
+def static_torques(jacobian: ArrayLike, wrench: ArrayLike) -> FloatArray:
     """Joint torques / forces that balance a wrench at the end-effector: ``τ = Jᵀ f``.
 
     Args:
@@ -262,7 +262,7 @@ def static_torques(jacobian: ArrayLike, wrench: ArrayLike) -> Array:
     return jac.T @ f
 
 
-def planar_2link_ik(target: ArrayLike, l1: float, l2: float, *, tol: float = 1e-9) -> Array:
+def planar_2link_ik(target: ArrayLike, l1: float, l2: float, *, tol: float = 1e-9) -> FloatArray:
     """Closed-form inverse kinematics of the planar 2-link arm, both elbow solutions.
 
     Tip position ``x = l1 cos q1 + l2 cos(q1+q2)``, ``y = l1 sin q1 + l2 sin(q1+q2)``.
@@ -315,16 +315,16 @@ class IKResult:
         error: final task-space error norm (m, or mixed m/rad for a full pose).
     """
 
-    q: Array
+    q: FloatArray
     converged: bool
     iterations: int
     error: float
 
 
 def dls_solve(
-    residual: Callable[[Array], Array],
-    jacobian: Callable[[Array], Array],
-    q0: Array,
+    residual: Callable[[FloatArray], FloatArray],
+    jacobian: Callable[[FloatArray], FloatArray],
+    q0: FloatArray,
     *,
     damping: float = 1e-2,
     tol: float = 1e-9,
@@ -364,7 +364,7 @@ def dls_solve(
     return IKResult(q=q, converged=err <= tol, iterations=it, error=err)
 
 
-def _pose_error(current: Array, target: Array) -> Array:
+def _pose_error(current: FloatArray, target: FloatArray) -> FloatArray:
     """6-vector ``[p_target − p; rotvec(R_target Rᵀ)]`` in the base frame."""
     e = np.empty(6)
     e[:3] = target[:3, 3] - current[:3, 3]
@@ -399,18 +399,18 @@ def inverse_kinematics_dls(
     start = np.zeros(n) if q0 is None else _check_q(q0, n, "q0")
     if tgt.shape == (4, 4):
 
-        def residual(q: Array) -> Array:
+        def residual(q: FloatArray) -> FloatArray:
             return _pose_error(forward_kinematics(table, q), tgt)
 
-        def jac(q: Array) -> Array:
+        def jac(q: FloatArray) -> FloatArray:
             return geometric_jacobian(table, q)
 
     elif tgt.shape == (3,):
 
-        def residual(q: Array) -> Array:
+        def residual(q: FloatArray) -> FloatArray:
             return tgt - forward_kinematics(table, q)[:3, 3]
 
-        def jac(q: Array) -> Array:
+        def jac(q: FloatArray) -> FloatArray:
             return geometric_jacobian(table, q)[:3]
 
     else:

@@ -39,6 +39,7 @@ from medrob_gym._validation import check_positive
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.pid.plant import JointParams
 from medrob_gym.pid.simulate import PlantArrays, simulate_open_loop, simulate_relay
+from medrob_gym.typing import FloatArray
 
 __all__ = [
     "IDENTIFICATION_FEATURES",
@@ -55,7 +56,6 @@ __all__ = [
     "ultimate_point",
 ]
 
-FloatArray = NDArray[np.float64]
 Plant = JointParams | Sequence[JointParams] | PlantArrays
 
 

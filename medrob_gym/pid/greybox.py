@@ -11,16 +11,14 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.pid.experiments import analyse_relay
 from medrob_gym.pid.simulate import PlantArrays, simulate_open_loop, simulate_relay
+from medrob_gym.typing import FloatArray
 
 __all__ = ["GreyBoxModel", "fit_grey_box"]
-
-FloatArray = NDArray[np.float64]
 
 
 class GreyBoxModel:

@@ -39,9 +39,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
-from numpy.typing import NDArray
 
 from medrob_gym.pid.simulate import Response, StepScenario
+from medrob_gym.typing import FloatArray
 
 __all__ = [
     "METRIC_NAMES",
@@ -51,7 +51,6 @@ __all__ = [
     "unstable_cost",
 ]
 
-FloatArray = NDArray[np.float64]
 
 #: metric names in the env's observation order
 METRIC_NAMES: tuple[str, ...] = (

@@ -21,10 +21,10 @@ are K_p = K_c, K_i = K_c / T_i, K_d = K_c T_d (N·m/rad, N·m/(rad·s), N·m·s/
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
 
 from medrob_gym._validation import check_positive
 from medrob_gym.errors import InvalidArgumentError
+from medrob_gym.typing import FloatArray
 
 __all__ = [
     "RULES",
@@ -37,21 +37,19 @@ __all__ = [
 ]
 
 
-def ideal_to_parallel(kc: float, ti: float, td: float) -> NDArray[np.float64]:
+def ideal_to_parallel(kc: float, ti: float, td: float) -> FloatArray:
     """(K_p, K_i, K_d) = (K_c, K_c / T_i, K_c T_d); T_i = inf means no integral action."""
     return np.array([kc, 0.0 if np.isinf(ti) else kc / ti, kc * td])
 
 
-def ziegler_nichols_relay(ultimate_gain: float, ultimate_period_s: float) -> NDArray[np.float64]:
+def ziegler_nichols_relay(ultimate_gain: float, ultimate_period_s: float) -> FloatArray:
     """Z–N PID from the ultimate gain K_u and period P_u."""
     ku = check_positive(ultimate_gain, "ultimate_gain")
     pu = check_positive(ultimate_period_s, "ultimate_period_s")
     return ideal_to_parallel(0.6 * ku, pu / 2.0, pu / 8.0)
 
 
-def ziegler_nichols_step(
-    gain: float, time_constant_s: float, dead_time_s: float
-) -> NDArray[np.float64]:
+def ziegler_nichols_step(gain: float, time_constant_s: float, dead_time_s: float) -> FloatArray:
     """Z–N reaction-curve PID from the tangent fit (K, T, L)."""
     k = check_positive(gain, "gain")
     t = check_positive(time_constant_s, "time_constant_s")
@@ -60,7 +58,7 @@ def ziegler_nichols_step(
     return ideal_to_parallel(1.2 / a, 2.0 * l_, 0.5 * l_)
 
 
-def cohen_coon(gain: float, time_constant_s: float, dead_time_s: float) -> NDArray[np.float64]:
+def cohen_coon(gain: float, time_constant_s: float, dead_time_s: float) -> FloatArray:
     """Cohen–Coon PID from an FOPDT model (K, T, L)."""
     k = check_positive(gain, "gain")
     t = check_positive(time_constant_s, "time_constant_s")
@@ -79,7 +77,7 @@ def simc(
     *,
     tau_c_s: float | None = None,
     second_time_constant_s: float = 0.0,
-) -> NDArray[np.float64]:
+) -> FloatArray:
     """SIMC PI (or series PID with an SOPDT's second time constant) from (K, T, L)."""
     k = check_positive(gain, "gain")
     t = check_positive(time_constant_s, "time_constant_s")
@@ -99,7 +97,7 @@ _MIN_DEAD_TIME_S = 1e-3
 RULES: tuple[str, ...] = ("ziegler-nichols", "zn-step", "cohen-coon", "simc")
 
 
-def rule_gains(rule: str, f: dict[str, float]) -> NDArray[np.float64]:
+def rule_gains(rule: str, f: dict[str, float]) -> FloatArray:
     """Gains (K_p, K_i, K_d) of the rule named ``rule`` (one of :data:`RULES`) from the features.
 
     ``f`` holds the identification features of ``PIDTuning-v0`` (``info["identification"]``):

@@ -33,11 +33,12 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from medrob_gym._validation import as_finite_array, check_in_range, check_positive
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.pid.plant import JointParams
+from medrob_gym.typing import BoolArray, FloatArray, IntArray
 
 __all__ = [
     "PlantArrays",
@@ -47,8 +48,6 @@ __all__ = [
     "simulate_open_loop",
     "simulate_relay",
 ]
-
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -183,7 +182,7 @@ class Response:
     #: fraction of samples at the torque limit, shape (N,)
     saturation_fraction: FloatArray
     #: the joint went over the top (|θ − r| > π) or became non-finite; simulation stopped
-    diverged: NDArray[np.bool_]
+    diverged: BoolArray
     #: the torque limit of each plant, N·m, shape (N,) (None: unknown)
     torque_limit_nm: FloatArray | None = None
 
@@ -326,7 +325,7 @@ def _noise(
     return rng.standard_normal((n_batch, n)) * plants.noise_std[:, None]
 
 
-def _delay_steps(plants: PlantArrays, dt_s: float) -> NDArray[np.int64]:
+def _delay_steps(plants: PlantArrays, dt_s: float) -> IntArray:
     return np.rint(plants.delay_s / dt_s).astype(np.int64)
 
 

@@ -36,10 +36,9 @@ from sklearn.base import BaseEstimator
 
 from medrob_gym._validation import as_finite_array, check_in_range, check_int, check_positive
 from medrob_gym.errors import InvalidArgumentError
+from medrob_gym.typing import FloatArray
 
-__all__ = ["Array", "Predictor", "check_half_open", "check_sequence", "lagged"]
-
-Array = NDArray[np.float64]
+__all__ = ["FloatArray", "Predictor", "check_half_open", "check_sequence", "lagged"]
 
 
 class Predictor(BaseEstimator):  # type: ignore[misc]
@@ -91,7 +90,7 @@ class Predictor(BaseEstimator):  # type: ignore[misc]
         self.n_seen_ = 0
         self._start(n_streams, n_axes)
 
-    def update(self, y: Any) -> Array:
+    def update(self, y: Any) -> FloatArray:
         """Feed the newest sample ``y`` (``(d,)``, mm); return the prediction of ``y[n+horizon]``."""
         arr = as_finite_array(y, "y", ndim=1)
         if not self.is_started:
@@ -105,7 +104,7 @@ class Predictor(BaseEstimator):  # type: ignore[misc]
         self.n_seen_ += 1
         return np.array(out[0], dtype=np.float64)
 
-    def predict_trace(self, Y: Any) -> Array:
+    def predict_trace(self, Y: Any) -> FloatArray:
         """Predictions for a whole trace ``Y`` (``(T, d)``, mm) from a fresh state.
 
         ``out[n]`` is the prediction of ``Y[n + horizon]`` made after seeing ``Y[0..n]``; equal to
@@ -115,7 +114,7 @@ class Predictor(BaseEstimator):  # type: ignore[misc]
         arr = as_finite_array(Y, "Y", ndim=2)
         return self.predict_streams(arr[None])[0]
 
-    def predict_streams(self, Y: Any) -> Array:
+    def predict_streams(self, Y: Any) -> FloatArray:
         """Predictions for ``S`` independent streams ``Y`` (``(S, T, d)``, mm) at once.
 
         ``out[s]`` equals ``predict_trace(Y[s])``; all streams are advanced together in NumPy.
@@ -134,11 +133,11 @@ class Predictor(BaseEstimator):  # type: ignore[misc]
     def _start(self, n_streams: int, n_axes: int) -> None:
         """Create the learned state for ``n_streams`` streams of ``n_axes`` axes."""
 
-    def _step(self, y: Array) -> Array:  # pragma: no cover - abstract
+    def _step(self, y: FloatArray) -> FloatArray:  # pragma: no cover - abstract
         """Take samples ``y`` (``(S, d)``); return predictions ``(S, d)``."""
         raise NotImplementedError
 
-    def _run(self, Y: Array) -> Array:
+    def _run(self, Y: FloatArray) -> FloatArray:
         """Predictions for a block ``Y`` (``(T, S, d)``); default: loop over :meth:`_step`."""
         out = np.empty_like(Y)
         for n in range(Y.shape[0]):
@@ -176,27 +175,27 @@ class _History:
 
     def __init__(self, size: int, shape: tuple[int, ...]) -> None:
         self.size = size
-        self.buf: Array = np.zeros((size, *shape))
+        self.buf: FloatArray = np.zeros((size, *shape))
         self.pos = -1  # index of the newest entry
         self.count = 0
 
-    def push(self, x: Array) -> None:
+    def push(self, x: FloatArray) -> None:
         if self.count == 0:
             self.buf[:] = x
         self.pos = (self.pos + 1) % self.size
         self.buf[self.pos] = x
         self.count += 1
 
-    def lag(self, k: int) -> Array:
+    def lag(self, k: int) -> FloatArray:
         """The entry pushed ``k`` pushes ago (``k = 0``: the newest); ``k < size``."""
         return self.buf[(self.pos - k) % self.size]
 
-    def lags(self, ks: NDArray[Any] | Sequence[int]) -> Array:
+    def lags(self, ks: NDArray[Any] | Sequence[int]) -> FloatArray:
         """Entries at the lags ``ks`` stacked on a new first axis."""
         return self.buf[(self.pos - np.asarray(ks)) % self.size]
 
 
-def lagged(Y: Array, lags: NDArray[Any] | Sequence[int]) -> Array:
+def lagged(Y: FloatArray, lags: NDArray[Any] | Sequence[int]) -> FloatArray:
     """``out[j, n] = Y[max(n - lags[j], 0)]`` for a block ``Y`` of shape ``(T, ...)``.
 
     The vectorised twin of :class:`_History` (samples before the start repeat ``Y[0]``).

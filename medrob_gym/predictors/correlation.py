@@ -32,7 +32,7 @@ from sklearn.svm import SVR
 
 from medrob_gym._validation import as_finite_array, check_int, check_positive
 from medrob_gym.errors import InvalidArgumentError
-from medrob_gym.predictors.base import Array
+from medrob_gym.typing import FloatArray
 
 __all__ = [
     "CORRELATION_MODELS",
@@ -44,7 +44,7 @@ __all__ = [
 ]
 
 
-def _as_2d(x: Any, name: str) -> Array:
+def _as_2d(x: Any, name: str) -> FloatArray:
     arr = as_finite_array(x, name)
     if arr.ndim == 1:
         arr = arr[:, None]
@@ -63,7 +63,9 @@ class Correlator(BaseEstimator):  # type: ignore[misc]
     def _min_samples(self, n_features: int) -> int:
         return n_features + 1
 
-    def _velocity(self, surrogate: Array, velocity: Any, *, fitting: bool) -> Array | None:
+    def _velocity(
+        self, surrogate: FloatArray, velocity: Any, *, fitting: bool
+    ) -> FloatArray | None:
         if velocity is None or not self.uses_velocity:
             return None
         v = as_finite_array(velocity, "surrogate_velocity")
@@ -106,7 +108,7 @@ class Correlator(BaseEstimator):  # type: ignore[misc]
         self._fit(s, t, v)
         return self
 
-    def predict(self, surrogate: Any, surrogate_velocity: Any = None) -> Array:
+    def predict(self, surrogate: Any, surrogate_velocity: Any = None) -> FloatArray:
         """Target estimate ``(M, d_t)`` (mm) for surrogate samples ``(M, d_s)``."""
         if not hasattr(self, "n_target_axes_"):
             raise InvalidArgumentError(f"{self.name}: call fit() before predict()")
@@ -118,10 +120,10 @@ class Correlator(BaseEstimator):  # type: ignore[misc]
         v = self._velocity(s, surrogate_velocity, fitting=False)
         return np.asarray(self._predict(s, v), dtype=float).reshape(s.shape[0], -1)
 
-    def _fit(self, s: Array, t: Array, v: Array | None) -> None:  # pragma: no cover
+    def _fit(self, s: FloatArray, t: FloatArray, v: FloatArray | None) -> None:  # pragma: no cover
         raise NotImplementedError
 
-    def _predict(self, s: Array, v: Array | None) -> Array:  # pragma: no cover
+    def _predict(self, s: FloatArray, v: FloatArray | None) -> FloatArray:  # pragma: no cover
         raise NotImplementedError
 
 
@@ -130,10 +132,10 @@ class LinearCorrelation(Correlator):
 
     name = "linear"
 
-    def _fit(self, s: Array, t: Array, v: Array | None) -> None:
+    def _fit(self, s: FloatArray, t: FloatArray, v: FloatArray | None) -> None:
         self.model_ = LinearRegression().fit(s, t)
 
-    def _predict(self, s: Array, v: Array | None) -> Array:
+    def _predict(self, s: FloatArray, v: FloatArray | None) -> FloatArray:
         return np.asarray(self.model_.predict(s))
 
 
@@ -173,7 +175,7 @@ class PolynomialCorrelation(Correlator):
         check_int(self.degree, "degree", minimum=1)
         return self._n_features(n_features) + 1
 
-    def _fit(self, s: Array, t: Array, v: Array | None) -> None:
+    def _fit(self, s: FloatArray, t: FloatArray, v: FloatArray | None) -> None:
         self.model_ = self._pipeline().fit(s, t)
         self.inhale_model_: Pipeline | None = None
         self.exhale_model_: Pipeline | None = None
@@ -184,7 +186,7 @@ class PolynomialCorrelation(Correlator):
                 self.inhale_model_ = self._pipeline().fit(s[up], t[up])
                 self.exhale_model_ = self._pipeline().fit(s[~up], t[~up])
 
-    def _predict(self, s: Array, v: Array | None) -> Array:
+    def _predict(self, s: FloatArray, v: FloatArray | None) -> FloatArray:
         out = np.asarray(self.model_.predict(s), dtype=float).reshape(s.shape[0], -1)
         if v is not None and self.inhale_model_ is not None and self.exhale_model_ is not None:
             up = v >= 0
@@ -212,10 +214,10 @@ class SVRCorrelation(Correlator):
     def _min_samples(self, n_features: int) -> int:
         return 5
 
-    def _features(self, s: Array, v: Array | None) -> Array:
+    def _features(self, s: FloatArray, v: FloatArray | None) -> FloatArray:
         return s if v is None else np.column_stack([s, v])
 
-    def _fit(self, s: Array, t: Array, v: Array | None) -> None:
+    def _fit(self, s: FloatArray, t: FloatArray, v: FloatArray | None) -> None:
         check_positive(self.C, "C")
         check_positive(self.epsilon, "epsilon", allow_zero=True)
         self.with_velocity_ = v is not None
@@ -224,7 +226,7 @@ class SVRCorrelation(Correlator):
             self._features(s, v), t
         )
 
-    def _predict(self, s: Array, v: Array | None) -> Array:
+    def _predict(self, s: FloatArray, v: FloatArray | None) -> FloatArray:
         if self.with_velocity_ and v is None:
             raise InvalidArgumentError(
                 "surrogate_velocity: the model was fitted with a velocity; pass it to predict()"

@@ -27,9 +27,10 @@ from scipy.signal import lfilter
 
 from medrob_gym._validation import check_int, check_positive
 from medrob_gym.errors import InvalidArgumentError
-from medrob_gym.predictors.base import Array, Predictor, _History, check_sequence, lagged
+from medrob_gym.predictors.base import Predictor, _History, check_sequence, lagged
 from medrob_gym.predictors.lms import _Increments, increment_regressors
 from medrob_gym.predictors.simple import mulin_coefficients
+from medrob_gym.typing import FloatArray
 
 __all__ = ["FastLanePredictor"]
 
@@ -150,7 +151,7 @@ class FastLanePredictor(Predictor):
         self.lane_ = np.zeros(n_streams, dtype=int)
         self.stream_index_ = np.arange(n_streams)
 
-    def _nlms_step(self, y: Array) -> Array:
+    def _nlms_step(self, y: FloatArray) -> FloatArray:
         """Advance the batched nLMS lanes by one sample; their predictions ``(S, d, L_nlms)``."""
         # the nLMS lanes, one batched filter (weights beyond a lane's taps stay 0)
         inc = self.increments_.push(y)
@@ -164,7 +165,7 @@ class FastLanePredictor(Predictor):
         w += step
         return np.asarray(y[..., None] + (w @ u_now[..., None])[..., 0])
 
-    def _step(self, y: Array) -> Array:
+    def _step(self, y: FloatArray) -> FloatArray:
         h = self.horizon
         hist = self.history_
         hist.push(y)
@@ -196,7 +197,7 @@ class FastLanePredictor(Predictor):
         self.pred_history_.push(preds)
         return np.asarray(preds[self.stream_index_, :, self.lane_])  # (S, d)
 
-    def _run(self, Y: Array) -> Array:
+    def _run(self, Y: FloatArray) -> FloatArray:
         """The whole block at once: only the nLMS recursion loops; the MULIN lanes, the lane
         errors and the choice are vectorised over time (same numbers as :meth:`_step`)."""
         h, n_t = self.horizon, Y.shape[0]
@@ -236,7 +237,7 @@ class FastLanePredictor(Predictor):
         self.lane_ = lane[-1].copy()
         return np.asarray(out[..., 0])
 
-    def predict_lanes(self, Y: Any) -> tuple[Array, Array]:
+    def predict_lanes(self, Y: Any) -> tuple[FloatArray, FloatArray]:
         """``(predict_trace(Y), lanes)`` with every lane's predictions ``lanes`` (``(T, d, L)``),
         in :meth:`lane_params` order — to compare the fast lane with each of its lanes."""
         self._keep_lanes = True

@@ -33,13 +33,14 @@ from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import KalmanFilter
 
 from medrob_gym._validation import check_choice, check_positive
-from medrob_gym.predictors.base import Array, Predictor
+from medrob_gym.predictors.base import Predictor
+from medrob_gym.typing import FloatArray
 
-_GAIN_CACHE: dict[tuple[object, ...], Array] = {}
+_GAIN_CACHE: dict[tuple[object, ...], FloatArray] = {}
 _MAX_GAIN_STEPS = 100_000
 
 
-def gain_sequence(kf: KalmanFilter, tol: float = 1e-12) -> Array:
+def gain_sequence(kf: KalmanFilter, tol: float = 1e-12) -> FloatArray:
     """Kalman gains ``K_1, K_2, ...`` (``(n, dim_x)``) of ``kf`` until they change < ``tol``.
 
     Runs filterpy's ``predict()``/``update()`` (the covariance recursion does not depend on the
@@ -153,7 +154,7 @@ class KalmanPredictor(Predictor):
         """Whether the filter runs on its steady-state gain now."""
         return bool(self.n_seen_ >= len(self.gains_))
 
-    def _step(self, y: Array) -> Array:
+    def _step(self, y: FloatArray) -> FloatArray:
         n = self.n_seen_
         if n == 0:
             self.x_[..., 0] = y

@@ -17,7 +17,8 @@ from __future__ import annotations
 import numpy as np
 
 from medrob_gym._validation import check_int, check_positive
-from medrob_gym.predictors.base import Array, Predictor, _History, check_half_open
+from medrob_gym.predictors.base import Predictor, _History, check_half_open
+from medrob_gym.typing import FloatArray
 
 __all__ = ["LMSPredictor", "NLMSPredictor", "RLSPredictor", "increment_regressors"]
 
@@ -34,9 +35,9 @@ class _Increments:
         self.size = size
         self.buf = np.zeros((*shape, 2 * size))
         self.pos = size  # the window is buf[..., pos : pos + size]
-        self.prev: Array | None = None
+        self.prev: FloatArray | None = None
 
-    def push(self, y: Array) -> Array:
+    def push(self, y: FloatArray) -> FloatArray:
         self.pos = self.pos - 1 if self.pos > 0 else self.size - 1
         pos, buf = self.pos, self.buf
         if self.prev is None:
@@ -48,7 +49,9 @@ class _Increments:
         return buf[..., pos : pos + self.size]
 
 
-def increment_regressors(inc: Array, taps: int, horizon: int) -> tuple[Array, Array, Array]:
+def increment_regressors(
+    inc: FloatArray, taps: int, horizon: int
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """``(u_now, u_old, target)`` from the increments ``inc`` (``(S, d, >= taps + horizon)``).
 
     ``u_now[..., j] = y[n-j] - y[n-j-1]`` and ``u_old`` the same at ``n - horizon``, both
@@ -93,7 +96,7 @@ class LMSPredictor(Predictor):
         self.w_ = np.ones((n_streams, n_axes))
         self.history_ = _History(self.horizon + 1, (n_streams, n_axes))
 
-    def _step(self, y: Array) -> Array:
+    def _step(self, y: FloatArray) -> FloatArray:
         self.history_.push(y)
         if self.n_seen_ >= self.horizon:
             y_old = self.history_.lag(self.horizon)
@@ -150,7 +153,7 @@ class NLMSPredictor(Predictor):
         self.w_ = np.zeros((n_streams, n_axes, self.taps))
         self.increments_ = _Increments(self.taps + self.horizon, (n_streams, n_axes))
 
-    def _step(self, y: Array) -> Array:
+    def _step(self, y: FloatArray) -> FloatArray:
         inc = self.increments_.push(y)
         u_now, u_old, target = increment_regressors(inc, self.taps, self.horizon)
         w = self.w_
@@ -217,7 +220,7 @@ class RLSPredictor(Predictor):
         self.outer_ = np.empty_like(self.P_)  # scratch for the rank-1 update
         self.increments_ = _Increments(self.taps + self.horizon, (n_streams, n_axes))
 
-    def _step(self, y: Array) -> Array:
+    def _step(self, y: FloatArray) -> FloatArray:
         inc = self.increments_.push(y)
         u_now, u_old, target = increment_regressors(inc, self.taps, self.horizon)
         lam = float(self.forgetting)

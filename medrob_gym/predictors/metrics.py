@@ -14,7 +14,7 @@ import numpy as np
 
 from medrob_gym._validation import as_finite_array, check_int
 from medrob_gym.errors import InvalidArgumentError
-from medrob_gym.predictors.base import Array
+from medrob_gym.typing import FloatArray
 
 __all__ = [
     "PredictionScore",
@@ -29,7 +29,7 @@ __all__ = [
 ]
 
 
-def _pair(y_true: Array, y_pred: Array) -> tuple[Array, Array]:
+def _pair(y_true: FloatArray, y_pred: FloatArray) -> tuple[FloatArray, FloatArray]:
     a = as_finite_array(y_true, "y_true")
     b = as_finite_array(y_pred, "y_pred")
     if a.ndim == 1:
@@ -39,19 +39,19 @@ def _pair(y_true: Array, y_pred: Array) -> tuple[Array, Array]:
     return a, b
 
 
-def error_norms(y_true: Array, y_pred: Array) -> Array:
+def error_norms(y_true: FloatArray, y_pred: FloatArray) -> FloatArray:
     """Euclidean error per sample, ``‖y_true[n] - y_pred[n]‖`` (``(T,)``, mm)."""
     a, b = _pair(y_true, y_pred)
     return np.asarray(np.linalg.norm(a - b, axis=-1))
 
 
-def rmse(y_true: Array, y_pred: Array) -> float:
+def rmse(y_true: FloatArray, y_pred: FloatArray) -> float:
     """Root mean square of the 3D Euclidean error, mm."""
     e = error_norms(y_true, y_pred)
     return float(np.sqrt(np.mean(e * e)))
 
 
-def relative_rms(y_true: Array, y_pred: Array, y_ref: Array) -> float:
+def relative_rms(y_true: FloatArray, y_pred: FloatArray, y_ref: FloatArray) -> float:
     """``RMS(y_true - y_pred) / RMS(y_true - y_ref)`` on the same samples (``y_ref``: ``none``)."""
     ref = rmse(y_true, y_ref)
     if ref == 0.0:
@@ -59,17 +59,17 @@ def relative_rms(y_true: Array, y_pred: Array, y_ref: Array) -> float:
     return rmse(y_true, y_pred) / ref
 
 
-def max_error(y_true: Array, y_pred: Array) -> float:
+def max_error(y_true: FloatArray, y_pred: FloatArray) -> float:
     """Largest Euclidean error, mm."""
     return float(np.max(error_norms(y_true, y_pred)))
 
 
-def p95_error(y_true: Array, y_pred: Array) -> float:
+def p95_error(y_true: FloatArray, y_pred: FloatArray) -> float:
     """95th percentile of the Euclidean error, mm."""
     return float(np.percentile(error_norms(y_true, y_pred), 95.0))
 
 
-def jitter(y_pred: Array) -> float:
+def jitter(y_pred: FloatArray) -> float:
     """Mean distance between consecutive predictions, ``mean ‖ŷ[n+1] - ŷ[n]‖`` (mm)."""
     p = as_finite_array(y_pred, "y_pred")
     if p.ndim == 1:
@@ -80,8 +80,8 @@ def jitter(y_pred: Array) -> float:
 
 
 def prediction_errors(
-    Y: Array, Y_hat: Array, horizon: int, start: int = 0
-) -> tuple[Array, Array, Array]:
+    Y: FloatArray, Y_hat: FloatArray, horizon: int, start: int = 0
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """``(truth, prediction, reference)`` aligned: ``Y[n+h]``, ``Y_hat[n]``, ``Y[n]``.
 
     Over ``n`` in ``[start, T - h)``: the predictions whose target exists and that were made
@@ -114,7 +114,9 @@ class PredictionScore:
         return asdict(self)
 
 
-def score_prediction(Y: Array, Y_hat: Array, horizon: int, start: int = 0) -> PredictionScore:
+def score_prediction(
+    Y: FloatArray, Y_hat: FloatArray, horizon: int, start: int = 0
+) -> PredictionScore:
     """Every metric of ``Y_hat`` (predictions ``horizon`` samples ahead) from sample ``start``."""
     truth, pred, ref = prediction_errors(Y, Y_hat, horizon, start)
     return PredictionScore(

@@ -27,9 +27,9 @@ import numpy as np
 from medrob_gym._validation import check_positive
 from medrob_gym.errors import DataError, InvalidArgumentError
 from medrob_gym.predictors import PREDICTORS, make_predictor
-from medrob_gym.predictors.base import Array
 from medrob_gym.predictors.metrics import score_prediction
 from medrob_gym.signals import Trace, grid_phase_s, resample
+from medrob_gym.typing import FloatArray
 
 __all__ = [
     "DEFAULT_HORIZONS_MS",
@@ -89,7 +89,7 @@ class EvalResult:
     params: dict[str, Any]
     #: the horizon asked for (ms) and the predictions (not part of the JSON)
     requested_ms: float = 0.0
-    prediction: Array | None = field(default=None, repr=False)
+    prediction: FloatArray | None = field(default=None, repr=False)
 
     def as_dict(self) -> dict[str, Any]:
         keys = (

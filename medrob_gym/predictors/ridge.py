@@ -30,7 +30,8 @@ from threadpoolctl import ThreadpoolController
 
 from medrob_gym._validation import check_int, check_positive
 from medrob_gym.errors import InvalidArgumentError
-from medrob_gym.predictors.base import Array, Predictor, check_half_open, check_sequence
+from medrob_gym.predictors.base import Predictor, check_half_open, check_sequence
+from medrob_gym.typing import FloatArray
 
 __all__ = ["RidgePredictor"]
 
@@ -110,7 +111,7 @@ class RidgePredictor(Predictor):
         # (each value written twice) keeps the window contiguous
         self.inc_ = np.zeros((n_streams, 2 * m_max, n_axes))
         self.inc_pos_ = m_max
-        self.prev_: Array | None = None
+        self.prev_: FloatArray | None = None
         # regressors u[n] and samples y[n] of the last refit_every + horizon samples: the pairs
         # (u[n-h], y[n] - y[n-h]) of a block are folded into G_, b_ at the next fit (the same
         # sums as a rank-1 update per sample, in one matrix product)
@@ -155,7 +156,7 @@ class RidgePredictor(Predictor):
                             continue  # keep the lane's previous weights
                         self.W_[s, :k, col : col + d] = w
 
-    def _step(self, y: Array) -> Array:
+    def _step(self, y: FloatArray) -> FloatArray:
         h, n = self.horizon, self.n_seen_
         m_max = self.inc_.shape[1] // 2
         pos = self.inc_pos_ = (self.inc_pos_ - 1) % m_max

@@ -12,7 +12,8 @@ import numpy as np
 from scipy.signal import lfilter
 
 from medrob_gym._validation import check_in_range, check_int
-from medrob_gym.predictors.base import Array, Predictor, _History, check_half_open, lagged
+from medrob_gym.predictors.base import Predictor, _History, check_half_open, lagged
+from medrob_gym.typing import FloatArray
 
 __all__ = ["MulinPredictor", "NonePredictor"]
 
@@ -28,14 +29,14 @@ class NonePredictor(Predictor):
     def __init__(self, horizon: int = 1, sample_rate_hz: float = 26.0) -> None:
         super().__init__(horizon=horizon, sample_rate_hz=sample_rate_hz)
 
-    def _step(self, y: Array) -> Array:
+    def _step(self, y: FloatArray) -> FloatArray:
         return y.copy()
 
-    def _run(self, Y: Array) -> Array:
+    def _run(self, Y: FloatArray) -> FloatArray:
         return Y.copy()
 
 
-def mulin_coefficients(order: int) -> Array:
+def mulin_coefficients(order: int) -> FloatArray:
     """Weights ``a_j`` with ``ŷ(n + h) = Σ_j a_j y(n - j h)``, ``j = 0..order+1``, for MULIN_order.
 
     From the notes: ``p(n+h) = p(n) + e*(n+h)`` with the error ``e(n) = p(n) - p(n-h)``
@@ -85,7 +86,7 @@ class MulinPredictor(Predictor):
         self.history_ = _History(int(self.lags_[-1]) + 1, (n_streams, n_axes))
         self.smoothed_ = np.zeros((n_streams, n_axes))
 
-    def _step(self, y: Array) -> Array:
+    def _step(self, y: FloatArray) -> FloatArray:
         self.history_.push(y)
         c = np.tensordot(self.coef_, self.history_.lags(self.lags_), axes=1)
         if self.n_seen_ == 0:
@@ -94,7 +95,7 @@ class MulinPredictor(Predictor):
             self.smoothed_ = self.mu * c + (1.0 - self.mu) * self.smoothed_
         return y + self.smoothed_
 
-    def _run(self, Y: Array) -> Array:
+    def _run(self, Y: FloatArray) -> FloatArray:
         c = np.tensordot(self.coef_, lagged(Y, self.lags_), axes=1)  # (T, S, d)
         mu = float(self.mu)
         zi = ((1.0 - mu) * c[0])[None]

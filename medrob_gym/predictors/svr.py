@@ -25,7 +25,8 @@ from numpy.typing import NDArray
 from sklearn.svm import SVR
 
 from medrob_gym._validation import check_int, check_positive
-from medrob_gym.predictors.base import Array, Predictor, _History
+from medrob_gym.predictors.base import Predictor, _History
+from medrob_gym.typing import FloatArray
 
 __all__ = ["SVRPredictor"]
 
@@ -102,7 +103,9 @@ class SVRPredictor(Predictor):
         size = self.window_ + self.taps + self.horizon + 1
         self.history_ = _History(size, (n_streams, n_axes))
         self.lag_index_ = np.arange(self.taps + 1)
-        self.models_: list[tuple[Array, Array, float, float] | None] = [None] * (n_streams * n_axes)
+        self.models_: list[tuple[FloatArray, FloatArray, float, float] | None] = [None] * (
+            n_streams * n_axes
+        )
         self.scale_ = np.ones((n_streams, n_axes))
         self.pending_ = _History(self.horizon + 1, (n_streams, n_axes))
         # retraining bookkeeping, per stream (streams are independent)
@@ -111,7 +114,7 @@ class SVRPredictor(Predictor):
         self.err_before_ = np.full(n_streams, np.inf)
         self.n_fits_ = np.zeros(n_streams, dtype=int)
 
-    def _training_set(self, n_avail: int) -> tuple[Array, Array]:
+    def _training_set(self, n_avail: int) -> tuple[FloatArray, FloatArray]:
         """Inputs ``(S, d, N, taps)`` and targets ``(S, d, N)`` of the known pairs (oldest first)."""
         k = min(n_avail, self.history_.size)
         ys = self.history_.lags(np.arange(k)[::-1])  # (k, S, d) oldest first
@@ -155,7 +158,7 @@ class SVRPredictor(Predictor):
             self.since_fit_[s] = 0
             self.err_sum_[s] = 0.0
 
-    def _inputs(self, scaled: Array, axis: int) -> Array:
+    def _inputs(self, scaled: FloatArray, axis: int) -> FloatArray:
         """SVR inputs for ``axis`` from scaled windows ``(d, ..., taps)``: its own increments,
         or (``cross_axis``) those of all axes side by side (in axis order, the same for every
         axis: the RBF kernel does not care about the order, only that it is fixed)."""
@@ -163,7 +166,7 @@ class SVRPredictor(Predictor):
             return np.asarray(scaled[axis])
         return np.concatenate(list(scaled), axis=-1)
 
-    def _step(self, y: Array) -> Array:
+    def _step(self, y: FloatArray) -> FloatArray:
         self.history_.push(y)
         if self.n_seen_ >= self.horizon:
             err = np.abs(y - self.pending_.lag(self.horizon - 1)).mean(axis=-1)

@@ -43,6 +43,7 @@ from medrob_gym._validation import (
     check_positive,
 )
 from medrob_gym.signals.trace import Trace
+from medrob_gym.typing import FloatArray
 
 __all__ = ["BreathingModel", "BreathingPattern", "synthetic_trace"]
 
@@ -62,19 +63,19 @@ class BreathingPattern:
 
     n: int
     phase_t_s: NDArray[Any]
-    phase_rad: NDArray[np.float64]
+    phase_rad: FloatArray
     amp_t_s: NDArray[Any]
-    amp_scale: NDArray[np.float64]
+    amp_scale: FloatArray
     cough_t_s: NDArray[Any]
-    cough_scale: NDArray[np.float64]
+    cough_scale: FloatArray
     cough_width_s: float
     drift_mm_per_s: float
 
-    def phase(self, t_s: NDArray[Any]) -> NDArray[np.float64]:
+    def phase(self, t_s: NDArray[Any]) -> FloatArray:
         """theta(t) in rad (any shape)."""
         return np.interp(t_s, self.phase_t_s, self.phase_rad)
 
-    def shape(self, t_s: NDArray[Any]) -> NDArray[np.float64]:
+    def shape(self, t_s: NDArray[Any]) -> FloatArray:
         """Relative inhale depth a(t) * cos^(2n)(theta(t)) plus coughs (0 at exhale rest)."""
         c = np.cos(self.phase(t_s))
         c *= c
@@ -89,7 +90,7 @@ class BreathingPattern:
             s[near] += sc * np.exp(-0.5 * d * d)
         return s
 
-    def slope(self, t_s: NDArray[Any]) -> NDArray[np.float64]:
+    def slope(self, t_s: NDArray[Any]) -> FloatArray:
         """d shape / d theta normalised to [-1, 1]: > 0 while inhaling (for hysteresis)."""
         th = self.phase(t_s)
         c, s = np.cos(th), np.sin(th)
@@ -207,9 +208,7 @@ class BreathingModel:
             drift_mm_per_s=float(rng.standard_normal()) * self.drift_mm_per_min / 60.0,
         )
 
-    def positions(
-        self, pattern: BreathingPattern, t_s: NDArray[Any], axes: int = 1
-    ) -> NDArray[np.float64]:
+    def positions(self, pattern: BreathingPattern, t_s: NDArray[Any], axes: int = 1) -> FloatArray:
         """Target positions (mm), shape ``(len(t_s), axes)``, of ``pattern`` at ``t_s``."""
         check_choice(axes, "axes", (1, 3))
         gains = np.asarray(self.axis_gains[:axes])

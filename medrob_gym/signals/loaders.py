@@ -30,10 +30,10 @@ from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
 from medrob_gym.errors import DataError, DataRepairWarning
 from medrob_gym.signals.trace import Trace
+from medrob_gym.typing import FloatArray
 
 __all__ = ["TRACE_SUFFIXES", "load_trace", "load_traces"]
 
@@ -218,9 +218,7 @@ def _load_plain_csv(path: Path, lines: list[tuple[int, str]]) -> Trace:
     return _make_trace(path, arr[:, 0] * scale_to_s, arr[:, 1:], repairs)
 
 
-def _make_trace(
-    path: Path, t_s: NDArray[np.float64], pos: NDArray[np.float64], repairs: list[str]
-) -> Trace:
+def _make_trace(path: Path, t_s: FloatArray, pos: FloatArray, repairs: list[str]) -> Trace:
     rate = 1.0 / float(np.median(np.diff(t_s)))
     return Trace(
         name=path.stem,

@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 from medrob_gym._validation import check_choice, check_positive
 from medrob_gym.signals.breathing import BreathingModel, BreathingPattern
 from medrob_gym.signals.trace import Trace
+from medrob_gym.typing import FloatArray
 
 __all__ = ["CorrelationModel", "internal_external_pair"]
 
@@ -79,7 +80,7 @@ class CorrelationModel:
         pattern: BreathingPattern,
         t_s: NDArray[Any],
         axes: int = 1,
-    ) -> NDArray[np.float64]:
+    ) -> FloatArray:
         """Surrogate positions (mm), shape ``(len(t_s), axes)``, for the internal target of
         ``breathing.positions(pattern, t_s)``."""
         check_choice(axes, "axes", (1, 3))

@@ -12,15 +12,15 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
 
 from medrob_gym._validation import as_finite_array, check_choice, check_positive
 from medrob_gym.errors import InvalidArgumentError
+from medrob_gym.typing import FloatArray
 
 __all__ = ["Trace", "principal_axis", "project_1d", "resample"]
 
 
-def _readonly(a: NDArray[np.float64]) -> NDArray[np.float64]:
+def _readonly(a: FloatArray) -> FloatArray:
     a = np.array(a, dtype=np.float64, copy=True)
     a.setflags(write=False)
     return a
@@ -44,8 +44,8 @@ class Trace:
     """
 
     name: str
-    t_s: NDArray[np.float64]
-    position_mm: NDArray[np.float64]
+    t_s: FloatArray
+    position_mm: FloatArray
     sample_rate_hz: float
     source: str = ""
     repairs: tuple[str, ...] = field(default=())
@@ -169,7 +169,7 @@ def resample(
     )
 
 
-def principal_axis(trace: Trace) -> NDArray[np.float64]:
+def principal_axis(trace: Trace) -> FloatArray:
     """Unit vector (``(d,)``) of the direction of largest motion (first principal component).
 
     The sign is fixed so that the largest component is positive (deterministic). For the
@@ -183,7 +183,7 @@ def principal_axis(trace: Trace) -> NDArray[np.float64]:
     return np.asarray(axis, dtype=np.float64)
 
 
-def project_1d(trace: Trace, axis: NDArray[np.float64] | None = None) -> Trace:
+def project_1d(trace: Trace, axis: FloatArray | None = None) -> Trace:
     """The 1-D trace of ``trace`` along ``axis`` (default :func:`principal_axis`), mean removed.
 
     Use it to feed a 3-D recording to a 1-D environment or predictor (``axes=1``).

@@ -19,15 +19,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.typing import NDArray
 
 from medrob_gym._validation import as_finite_array, check_in_range, check_positive
 from medrob_gym.errors import InvalidArgumentError
+from medrob_gym.typing import BoolArray, FloatArray, IntArray
 
 __all__ = ["TeleopChannel"]
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 def _grown(arr: np.ndarray, size: int, fill: float | int) -> np.ndarray:
@@ -122,7 +119,7 @@ class TeleopChannel:
         sent = k0 + np.arange(n)
         delay_ms = self.delay_ms + self.jitter_ms * self._rng_delay.random(n)
         arrival = sent + np.ceil(delay_ms / self.period_ms - 1e-9).astype(np.int64)
-        keep: NDArray[np.bool_] = np.asarray(self._rng_loss.random(n) >= self.loss_prob)
+        keep: BoolArray = np.asarray(self._rng_loss.random(n) >= self.loss_prob)
         if k0 == 0 and n:
             keep[0] = True  # the handshake pose always arrives
         self._best = _grown(self._best, int(arrival.max(initial=0)) + 1, -1)

@@ -28,15 +28,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.typing import NDArray
 
 from medrob_gym._validation import as_finite_array, check_in_range, check_positive
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.models.dynamics import PlanarArm
+from medrob_gym.typing import FloatArray
 
 __all__ = ["ReplicatorController"]
-
-FloatArray = NDArray[np.float64]
 
 
 class ReplicatorController:

@@ -22,15 +22,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 from scipy import signal
 
 from medrob_gym._validation import check_in_range, check_int, check_positive
 from medrob_gym.errors import InvalidArgumentError
+from medrob_gym.typing import FloatArray
 
 __all__ = ["MasterBlock", "MasterParams", "MasterSimulator", "minimum_jerk"]
 
-FloatArray = NDArray[np.float64]
 
 #: E[tanh(x)^2] for x ~ N(0, 1) (numerical integration), for the amplitude normalisation
 _E_TANH2 = 0.3941

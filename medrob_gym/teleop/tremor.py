@@ -39,10 +39,9 @@ from scipy import signal
 
 from medrob_gym._validation import as_finite_array, check_in_range, check_int, check_positive
 from medrob_gym.errors import InvalidArgumentError
+from medrob_gym.typing import FloatArray
 
 __all__ = ["BMFLC", "WFLC", "ButterworthLowpass", "TremorEstimator"]
-
-FloatArray = NDArray[np.float64]
 
 
 def _check_band(band_hz: tuple[float, float], name: str, sample_rate_hz: float) -> None:
@@ -54,9 +53,7 @@ def _check_band(band_hz: tuple[float, float], name: str, sample_rate_hz: float) 
         )
 
 
-def _bandpass(
-    band_hz: tuple[float, float], order: int, sample_rate_hz: float
-) -> NDArray[np.float64]:
+def _bandpass(band_hz: tuple[float, float], order: int, sample_rate_hz: float) -> FloatArray:
     _check_band(band_hz, "prefilter_hz", sample_rate_hz)
     lo, hi = band_hz
     return np.asarray(
