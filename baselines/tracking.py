@@ -87,7 +87,7 @@ class PredictorAgent(Agent):
 _DESCRIPTIONS = {
     "none": "no prediction: hold the newest measurement (the reference)",
     "mulin": "MULIN (order 1, exponential smoothing), Ernst & Schweikard 2008",
-    "lms": "the lecture notes' scalar-weight LMS",
+    "lms": "scalar-weight LMS (Schweikard & Ernst 2015)",
     "nlms": "normalised LMS on the increments (15 taps)",
     "rls": "recursive least squares on the increments",
     "ridge": "online ridge regression on lagged increments, lag window and α chosen online",

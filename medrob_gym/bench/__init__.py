@@ -50,7 +50,7 @@ class Figure:
     #: how many items (steps, samples, ...) one call processes
     items_per_call: int
     unit: str
-    #: the target for ``ratio`` (subject speed / anchor speed), if the issue names one
+    #: the target for ``ratio`` (subject speed / anchor speed), if the project sets one
     target_ratio: float | None = None
     note: str = ""
 

@@ -3,7 +3,7 @@
 Subject: ``predict_trace`` of a 3-axis synthetic breathing trace at 10 Hz with a 400 ms horizon
 (the causal per-sample recursion over the whole trace), in µs per sample. Anchor, in the same
 run: one :class:`filterpy.kalman.KalmanFilter` (constant velocity, one axis)
-``predict()`` + ``update(z)`` per sample. The issue's targets are absolute: every predictor but
+``predict()`` + ``update(z)`` per sample. The targets are absolute: every predictor but
 ``svr`` ≤ 38 µs per sample (1000× real time at 26 Hz), ``svr`` ≤ 1.3 ms; each figure's note
 says whether it is met. The per-sample :meth:`~medrob_gym.predictors.base.Predictor.update`
 path (what an env adapter calls) is measured for ``nlms`` and ``kalman`` too.

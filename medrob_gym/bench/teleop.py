@@ -1,7 +1,7 @@
 """Speed of ``MedRob/Teleop-v0`` against gymnasium's ``Reacher-v5`` (also a 2-link MuJoCo arm).
 
 Both are made with ``gym.make`` (same wrapper stack: TimeLimit, OrderEnforcing, the passive env
-checker) and stepped with a constant action, resetting at the end of an episode. The issue's
+checker) and stepped with a constant action, resetting at the end of an episode. The
 target: Teleop steps/s >= Reacher's (ratio >= 1).
 """
 

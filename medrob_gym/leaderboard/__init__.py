@@ -1,10 +1,16 @@
 """The leaderboard: every agent on every environment, scored the same way.
 
-``medrob leaderboard`` (and ``make leaderboard``) call :func:`run_leaderboard`::
+``medrob leaderboard`` (and ``make leaderboard``) call :func:`run_leaderboard`, which returns a
+:class:`LeaderboardRun` (``document`` is what ``leaderboard.json`` holds)::
 
-    from medrob_gym.leaderboard import run_leaderboard
-    doc = run_leaderboard("quick", out="results/leaderboard", envs=["Tracking-v0"])
-    doc["rows"][0]   # {"env", "agent", "dataset", "seeds", "return_mean", ...}
+    >>> from medrob_gym.leaderboard import run_leaderboard
+    >>> run = run_leaderboard(
+    ...     "quick", out=None, envs=["MedRob/Tracking-v0"], agents=["none", "nlms"], progress=False
+    ... )
+    >>> sorted({(row["agent"], row["dataset"]) for row in run.document["rows"]})
+    [('nlms', 'extmarker'), ('nlms', 'synthetic'), ('none', 'extmarker'), ('none', 'synthetic')]
+    >>> sorted(run.document["rows"][0])[:4]
+    ['agent', 'dataset', 'env', 'metrics']
 
 Modules: :mod:`~medrob_gym.leaderboard.grid` (profiles and cells),
 :mod:`~medrob_gym.leaderboard.runner` (one cell = one seeded episode),

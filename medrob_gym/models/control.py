@@ -32,7 +32,7 @@ def _nonneg(x: ArrayLike, name: str) -> FloatArray:
 class PID:
     """Discrete PID controller, parallel form, derivative on the measurement.
 
-    Continuous law (lecture notes, with the derivative acting on ``−y`` instead of ``e`` so a
+    Continuous law (Åström & Murray, *Feedback Systems*, 2008, with the derivative acting on ``−y`` instead of ``e`` so a
     set-point step gives no derivative kick, and a first-order filter of time constant Tf)::
 
         u = kp e + ki ∫ e dt − kd · d/dt[ y / (1 + Tf s) ],      e = r − y

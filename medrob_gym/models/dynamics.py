@@ -1,9 +1,9 @@
-"""Rigid-body dynamics: the pendulum joint of the lecture notes and the n-link planar arm.
+"""Rigid-body dynamics: the pendulum joint and the n-link planar arm.
 
 Everything is SI: rad, m, kg, s, N·m. Functions broadcast over NumPy arrays, so one call
 evaluates many states (or many plants with different parameters) at once.
 
-**Pendulum joint** (lecture notes, Lagrange): a point mass ``m`` on a massless rod of length
+**Pendulum joint** (Lagrange; Schweikard & Ernst, Medical Robotics, Springer 2015): a point mass ``m`` on a massless rod of length
 ``l``, angle ``θ`` from the downward vertical, viscous joint damping ``b``::
 
     L = ½ m l² θ̇² + m g l cos θ

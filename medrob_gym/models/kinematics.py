@@ -9,7 +9,7 @@ Conventions (SI units throughout):
 * a wrench is ``[f_x, f_y, f_z, m_x, m_y, m_z]`` (N, N·m) acting at the end-effector origin,
   expressed in the base frame.
 
-The elementary matrices are the lecture notes' ``R(axis, θ)`` and ``T(axis, a)``; a standard
+The elementary matrices are ``R(axis, θ)`` and ``T(axis, a)`` as in Schweikard & Ernst (Medical Robotics, Springer 2015); a standard
 Denavit–Hartenberg (DH) row is ``A_i = R(z, θ_i) · T(z, d_i) · T(x, a_i) · R(x, α_i)`` and the
 chain's pose is ``ᴮM_G = A_1 · A_2 ⋯ A_n``.
 """
@@ -426,7 +426,7 @@ def c_arm_dh(
     arm_offset_m: float = 0.5,
     source_isocenter_m: float = 0.6,
 ) -> tuple[DHJoint, ...]:
-    """DH table of the C-arm of the lecture notes: 2 prismatic + 3 revolute joints.
+    """DH table of the C-arm of Schweikard & Ernst (2015): 2 prismatic + 3 revolute joints.
 
     Joint order (base = the mobile cart, z₀ vertical up):
 

@@ -19,7 +19,7 @@ auto-tuner's usual first pass), keeping the angle small and well above the noise
 is estimated), a torque step τ₀ is applied. From the record:
 
 * static gain K = θ_ss / τ₀ (rad/N·m; θ_ss = mean angle over the last 20 %), and the gravity-torque
-  estimate m g l ≈ τ₀ / sin θ_ss (the lecture notes' holding torque, solved for m g l);
+  estimate m g l ≈ τ₀ / sin θ_ss (the static holding torque, solved for m g l);
 * FOPDT fit K e^{−Ls} / (T s + 1): T and L by least squares (``scipy.optimize.least_squares``)
   started from the two-point (28.3 % / 63.2 %) method, with K fixed at its static value;
 * the tangent at the steepest point (Ziegler–Nichols reaction curve): apparent dead time

@@ -1,6 +1,6 @@
 """The robot joint plant: a pendulum from the Lagrangian, with motor, saturation, noise, delay.
 
-Equation of motion (lecture notes, Lagrange theorem applied to one rotational joint, plus the
+Equation of motion (Schweikard & Ernst, Medical Robotics, Springer 2015; the Lagrange equation applied to one rotational joint, plus the
 motor's reflected inertia ``J`` and viscous damping ``b``)::
 
     (m l² + J) θ̈ + b θ̇ + m g l sin θ = τ
@@ -96,7 +96,7 @@ class JointParams:
         return self.mass_kg * self.gravity_mps2 * self.length_m
 
     def holding_torque_nm(self, theta_rad: float | np.ndarray) -> float | np.ndarray:
-        """Static holding torque m g l sin θ (lecture notes: θ̈ = 0 in the Lagrange equation)."""
+        """Static holding torque m g l sin θ (θ̈ = 0 in the Lagrange equation)."""
         return self.gravity_torque_nm * np.sin(theta_rad)
 
     @property

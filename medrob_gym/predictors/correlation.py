@@ -2,7 +2,7 @@
 
 Fitted on the sparse target samples (X-ray positions of the tumour, ``(N, d_t)`` mm) and the
 surrogate at their acquisition times (``(N, d_s)`` mm), then applied to the continuously measured
-surrogate (lecture notes, "Motion Correlation and Tracking"; CyberKnife Synchrony):
+surrogate (Schweikard & Ernst 2015, "Motion correlation and tracking"; CyberKnife Synchrony):
 
 - ``linear``: least squares ``target ≈ A s + b`` (the notes' Gaussian least squares), sklearn
   :class:`~sklearn.linear_model.LinearRegression`;

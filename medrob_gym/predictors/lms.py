@@ -62,7 +62,7 @@ def increment_regressors(
 
 
 class LMSPredictor(Predictor):
-    """The lecture notes' scalar-weight LMS: ``ŷ[n+h] = w_n · y[n]``, ``w_0 = 1``.
+    """Scalar-weight LMS (Schweikard & Ernst 2015): ``ŷ[n+h] = w_n · y[n]``, ``w_0 = 1``.
 
     Update (gradient descent on ``E = e²``, delayed by the horizon):
     ``e = y[n] - w · y[n-h]``, ``w ← w + μ e y[n-h] / (ε + y[n-h]²)`` with ``normalized=True``

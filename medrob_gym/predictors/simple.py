@@ -1,6 +1,6 @@
 """The reference predictor ``none`` and MULIN (multi-step linear prediction).
 
-MULIN (Ernst & Schweikard 2008, lecture notes "MULIN: Multi-step Linear Interpolation") is not
+MULIN (Ernst & Schweikard 2008, "multi-step linear interpolation") is not
 in any maintained library, so it is written here; it is a few lines of NumPy.
 """
 
