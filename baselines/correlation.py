@@ -46,20 +46,13 @@ ENV_ID = "MedRob/Correlation-v0"
 class CorrelationAgent(Agent):
     """Surrogate predictor + correlation model refitted at every X-ray.
 
-    Parameters
-    ----------
-    model:
-        ``"linear"``, ``"polynomial"`` or ``"svr"``.
-    predictor:
-        The surrogate predictor's name (default ``nlms``).
-    max_pairs:
-        The model is fitted on the last this many X-ray pairs.
-    min_pairs:
-        Pairs needed before the model is used.
-    match_window_s:
-        How far back the X-ray's surrogate sample is searched in the stream (s).
-    model_params, predictor_params:
-        Hyperparameters of the two.
+    Args:
+        model: ``"linear"``, ``"polynomial"`` or ``"svr"``.
+        predictor: The surrogate predictor's name (default ``nlms``).
+        max_pairs: The model is fitted on the last this many X-ray pairs.
+        min_pairs: Pairs needed before the model is used.
+        match_window_s: How far back the X-ray's surrogate sample is searched in the stream (s).
+        model_params, predictor_params: Hyperparameters of the two.
     """
 
     def __init__(

@@ -30,13 +30,10 @@ ENV_ID = "MedRob/Tracking-v0"
 class PredictorAgent(Agent):
     """Commands the prediction, one latency ahead, of an online predictor.
 
-    Parameters
-    ----------
-    predictor:
-        A name of :data:`medrob_gym.predictors.PREDICTORS`.
-    warm_start:
-        Feed the older measurements of the first observation to the predictor before the
-        first decision (they are measurements, so a real system has them too).
+    Args:
+        predictor: A name of :data:`medrob_gym.predictors.PREDICTORS`.
+        warm_start: Feed the older measurements of the first observation to the predictor before the
+            first decision (they are measurements, so a real system has them too).
     **params:
         Hyperparameters of the predictor.
     """

@@ -44,13 +44,11 @@ __all__ = ["FloatArray", "Predictor", "check_half_open", "check_sequence", "lagg
 class Predictor(BaseEstimator):  # type: ignore[misc]
     """Base class of the online predictors (see the module docstring).
 
-    Parameters
-    ----------
-    horizon:
-        Prediction horizon in samples (``>= 1``): ``update(y[n])`` returns ``ŷ[n + horizon]``.
-    sample_rate_hz:
-        Sample rate of the signal in Hz (used by predictors with a time-based model, e.g.
-        Kalman, or with windows given in seconds).
+    Args:
+        horizon: Prediction horizon in samples (``>= 1``): ``update(y[n])`` returns ``ŷ[n +
+            horizon]``.
+        sample_rate_hz: Sample rate of the signal in Hz (used by predictors with a time-based model,
+            e.g. Kalman, or with windows given in seconds).
     """
 
     #: registry name (set by subclasses)

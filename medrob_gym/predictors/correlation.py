@@ -142,15 +142,11 @@ class LinearCorrelation(Correlator):
 class PolynomialCorrelation(Correlator):
     """Polynomial model (CyberKnife Synchrony), optionally one per breathing direction.
 
-    Parameters
-    ----------
-    degree:
-        Polynomial degree (Synchrony: 2).
-    hysteresis:
-        With a velocity given: separate inhale (v ≥ 0) and exhale (v < 0) polynomials
-        (each branch needs enough samples, else one polynomial is used for both).
-    alpha:
-        Ridge regularisation on the standardised features (keeps sparse fits stable).
+    Args:
+        degree: Polynomial degree (Synchrony: 2).
+        hysteresis: With a velocity given: separate inhale (v ≥ 0) and exhale (v < 0) polynomials
+            (each branch needs enough samples, else one polynomial is used for both).
+        alpha: Ridge regularisation on the standardised features (keeps sparse fits stable).
     """
 
     name = "polynomial"

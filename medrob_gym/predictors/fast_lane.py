@@ -48,18 +48,12 @@ def _as_tuple(values: Any, name: str) -> tuple[float, ...]:
 class FastLanePredictor(Predictor):
     """Fast lane over nLMS (``mus`` × ``taps``), MULIN (``mulin_orders`` × ``mulin_mus``) and none.
 
-    Parameters
-    ----------
-    mus:
-        nLMS step sizes, each in (0, 2) (Ernst et al.: (0, 0.3]).
-    taps:
-        nLMS tap counts ``M`` (Ernst et al.: 1-15; 24 added for long horizons).
-    mulin_orders, mulin_mus:
-        MULIN lanes (empty tuples: no MULIN lanes).
-    window_s:
-        Time constant of the exponential forgetting of the lane errors, seconds.
-    eps:
-        nLMS normalisation regulariser, mm².
+    Args:
+        mus: nLMS step sizes, each in (0, 2) (Ernst et al.: (0, 0.3]).
+        taps: nLMS tap counts ``M`` (Ernst et al.: 1-15; 24 added for long horizons).
+        mulin_orders, mulin_mus: MULIN lanes (empty tuples: no MULIN lanes).
+        window_s: Time constant of the exponential forgetting of the lane errors, seconds.
+        eps: nLMS normalisation regulariser, mm².
     """
 
     name = "fast-lane"

@@ -74,21 +74,15 @@ KALMAN_MODELS = ("cv", "ca", "harmonic")
 class KalmanPredictor(Predictor):
     """Kalman predictor (constant velocity / acceleration or harmonic state model, filterpy).
 
-    Parameters
-    ----------
-    model:
-        ``"cv"``, ``"ca"`` or ``"harmonic"`` (see the module docstring).
-    q:
-        Process-noise variance: filterpy's ``var`` of ``Q_discrete_white_noise``, the variance of
-        the unmodelled acceleration (``cv``, mm²/s⁴) or jerk (``ca``); for ``harmonic`` the
-        random-walk intensity of the oscillator state (mm²/s). The default (300, ``cv``) was
-        chosen on synthetic breathing and warm-up data.
-    r:
-        Measurement-noise variance, mm².
-    frequency_hz:
-        Breathing frequency of the ``harmonic`` model.
-    p0:
-        Initial state variance (mm², mm²/s², ...).
+    Args:
+        model: ``"cv"``, ``"ca"`` or ``"harmonic"`` (see the module docstring).
+        q: Process-noise variance: filterpy's ``var`` of ``Q_discrete_white_noise``, the variance of
+            the unmodelled acceleration (``cv``, mm²/s⁴) or jerk (``ca``); for ``harmonic`` the
+            random-walk intensity of the oscillator state (mm²/s). The default (300, ``cv``) was
+            chosen on synthetic breathing and warm-up data.
+        r: Measurement-noise variance, mm².
+        frequency_hz: Breathing frequency of the ``harmonic`` model.
+        p0: Initial state variance (mm², mm²/s², ...).
     """
 
     name = "kalman"

@@ -115,14 +115,10 @@ class NLMSPredictor(Predictor):
     ``e = (y[n] - y[n-h]) - wᵀ u[n-h]``, ``w ← w + μ e u[n-h] / (ε + ‖u[n-h]‖²)``.
     One weight vector per axis, starting at 0 (the ``none`` prediction).
 
-    Parameters
-    ----------
-    mu:
-        Step size, in (0, 2) for stability; the respiratory literature uses (0, 0.3].
-    taps:
-        ``M``, the number of past increments (1-15 typical).
-    eps:
-        Regulariser of the normalisation, mm².
+    Args:
+        mu: Step size, in (0, 2) for stability; the respiratory literature uses (0, 0.3].
+        taps: ``M``, the number of past increments (1-15 typical).
+        eps: Regulariser of the normalisation, mm².
 
     The defaults (``mu=0.05``, ``taps=15``) were chosen on synthetic breathing and on the
     warm-up segments of the ExtMarker traces (never on their scored part).
@@ -174,16 +170,11 @@ class RLSPredictor(Predictor):
     regressor, is shared by the axes of a stream). Steps whose regressor is (numerically) zero
     are skipped, so ``P`` does not blow up on a constant signal.
 
-    Parameters
-    ----------
-    taps:
-        Number of past increments per axis.
-    forgetting:
-        ``λ`` in (0, 1]; the memory is about ``1 / (1 - λ)`` samples.
-    delta:
-        Initial regularisation ``δ`` (mm²).
-    cross_axis:
-        Use the increments of all axes for each axis (see above).
+    Args:
+        taps: Number of past increments per axis.
+        forgetting: ``λ`` in (0, 1]; the memory is about ``1 / (1 - λ)`` samples.
+        delta: Initial regularisation ``δ`` (mm²).
+        cross_axis: Use the increments of all axes for each axis (see above).
     """
 
     name = "rls"

@@ -46,20 +46,15 @@ class RidgePredictor(Predictor):
     with time constant ``window_s``; ties and the start: the first lane). Lanes are chosen per
     stream.
 
-    Parameters
-    ----------
-    taps:
-        Lag windows ``M`` of the lanes, in samples (each lane uses the last ``M`` increments of
-        every axis). At 10 Hz the default spans 1–4 s of history.
-    alphas:
-        Scale-free ridge regularisations ``α`` of the lanes (relative to the mean diagonal of
-        ``G``).
-    forgetting:
-        ``λ`` in (0, 1] of the sufficient statistics (memory about ``1 / (1 - λ)`` samples).
-    refit_every:
-        Samples between two solves of the lanes.
-    window_s:
-        Time constant in seconds of the lane errors that choose the output lane.
+    Args:
+        taps: Lag windows ``M`` of the lanes, in samples (each lane uses the last ``M`` increments
+            of every axis). At 10 Hz the default spans 1–4 s of history.
+        alphas: Scale-free ridge regularisations ``α`` of the lanes (relative to the mean diagonal
+            of ``G``).
+        forgetting: ``λ`` in (0, 1] of the sufficient statistics (memory about ``1 / (1 - λ)``
+            samples).
+        refit_every: Samples between two solves of the lanes.
+        window_s: Time constant in seconds of the lane errors that choose the output lane.
     """
 
     name = "ridge"

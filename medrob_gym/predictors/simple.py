@@ -56,12 +56,9 @@ class MulinPredictor(Predictor):
     smaller ``μ`` damps the noise that the higher orders amplify. Before ``(order+1)·h`` samples
     have been seen, the missing past repeats the first sample.
 
-    Parameters
-    ----------
-    order:
-        0 (linear extrapolation of the signal) to 3.
-    mu:
-        Exponential smoothing weight of the newest correction, in (0, 1].
+    Args:
+        order: 0 (linear extrapolation of the signal) to 3.
+        mu: Exponential smoothing weight of the newest correction, in (0, 1].
     """
 
     name = "mulin"

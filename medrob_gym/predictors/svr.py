@@ -34,24 +34,18 @@ __all__ = ["SVRPredictor"]
 class SVRPredictor(Predictor):
     """SVRpred (scikit-learn RBF SVR on lagged increments, sliding-window online retraining).
 
-    Parameters
-    ----------
-    taps:
-        Number of past increments in the input window.
-    window_s:
-        Length of the training window, seconds.
-    retrain_every:
-        Retrain at least every this many samples.
-    error_factor:
-        Retrain early when the error since the last fit grows beyond this factor (see above).
-    min_train:
-        Pairs needed before the first fit.
-    C, epsilon, gamma:
-        :class:`sklearn.svm.SVR` hyperparameters (on the scaled data; ``gamma`` as in sklearn).
-    cross_axis:
-        Give each axis's SVR the increments of all axes (the axes of a marker share the breath).
-    tol:
-        :class:`sklearn.svm.SVR` stopping tolerance (larger: faster refits).
+    Args:
+        taps: Number of past increments in the input window.
+        window_s: Length of the training window, seconds.
+        retrain_every: Retrain at least every this many samples.
+        error_factor: Retrain early when the error since the last fit grows beyond this factor (see
+            above).
+        min_train: Pairs needed before the first fit.
+        C, epsilon, gamma: :class:`sklearn.svm.SVR` hyperparameters (on the scaled data; ``gamma``
+            as in sklearn).
+        cross_axis: Give each axis's SVR the increments of all axes (the axes of a marker share the
+            breath).
+        tol: :class:`sklearn.svm.SVR` stopping tolerance (larger: faster refits).
 
     The defaults were chosen on synthetic breathing and on the warm-up segments of the
     ExtMarker traces.
