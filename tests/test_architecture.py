@@ -196,3 +196,13 @@ def test_array_aliases_are_defined_once() -> None:
         m for m, p in MODULES.items() if m != "medrob_gym.typing" and alias.search(p.read_text())
     ]
     assert not own, f"import the aliases from medrob_gym.typing instead: {own}"
+
+
+def test_one_docstring_style() -> None:
+    import re
+
+    # Google style (``Args:``, ``Returns:``, ``Raises:``); numpy-style sections and Sphinx
+    # ``:param x:`` fields are the other styles that creep in
+    other = re.compile(r"^\s*(Parameters|Returns|Raises|Attributes)\n\s*-{3,}$|:param \w+:", re.M)
+    mixed = [m for m, p in MODULES.items() if other.search(p.read_text(encoding="utf-8"))]
+    assert not mixed, f"use Google-style sections (Args:, Returns:) in {mixed}"
