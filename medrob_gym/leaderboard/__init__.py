@@ -46,7 +46,7 @@ class LeaderboardRun:
     results: dict[Cell, dict[str, Any]]
     #: failed cells -> traceback text
     errors: dict[Cell, str] = field(default_factory=dict)
-    #: written files ("json", "md")
+    #: written files ("json", "md", "html")
     files: dict[str, Path] = field(default_factory=dict)
 
 
@@ -63,6 +63,7 @@ def run_leaderboard(
     imports: Sequence[str] = (),
     cache: bool = True,
     plots: bool = True,
+    html: bool = True,
     progress: bool = True,
     timeout_s: float = 1800.0,
 ) -> LeaderboardRun:
@@ -90,5 +91,9 @@ def run_leaderboard(
     done = {c: r for c, r in results.items() if c.row_key not in failed}
     rows = aggregate_rows(done, cells)
     document = {"profile": profile.name, "versions": versions(), "rows": rows}
-    files = write_outputs(out, profile.name, rows, done, plots=plots) if out is not None else {}
+    files = (
+        write_outputs(out, profile.name, rows, done, plots=plots, html=html)
+        if out is not None
+        else {}
+    )
     return LeaderboardRun(document, cells, results, errors, files)

@@ -345,8 +345,12 @@ def write_outputs(
     results: Mapping[Cell, Mapping[str, Any]],
     *,
     plots: bool = True,
+    html: bool = True,
 ) -> dict[str, Path]:
-    """Write leaderboard.json, leaderboard.md and the plots into ``out``; return their paths."""
+    """Write leaderboard.json, leaderboard.md, the plots and index.html into ``out``.
+
+    Returns the written files by kind (``json``, ``md``, ``html``).
+    """
     out = Path(out)
     vers = versions()
     written: dict[str, Path] = {}
@@ -355,6 +359,7 @@ def write_outputs(
     )
     written["json"] = out / "leaderboard.json"
     plot_paths: list[str] = []
+    env_plots: dict[str, list[tuple[str, str]]] = {}
     if plots:
         for env in dict.fromkeys(r["env"] for r in rows):
             env_rows = [r for r in rows if r["env"] == env]
@@ -363,6 +368,17 @@ def write_outputs(
             _plot_bars(env, env_rows, out / bars)
             _plot_episode(env, env_rows, results, out / episode)
             plot_paths += [bars.as_posix(), episode.as_posix()]
+            env_plots[env] = [
+                (bars.as_posix(), f"{env}: return per agent (mean and std over the episodes)"),
+                (episode.as_posix(), f"{env}: reward per step in one episode of the top agents"),
+            ]
     atomic_write_text(out / "leaderboard.md", render_markdown(profile, rows, vers, plot_paths))
     written["md"] = out / "leaderboard.md"
+    if html:
+        from medrob_gym.leaderboard.html import render_html
+
+        doc = {"profile": profile, "versions": vers, "rows": list(rows)}
+        kinds = {env: _agent_kinds(env) for env in dict.fromkeys(r["env"] for r in rows)}
+        atomic_write_text(out / "index.html", render_html(doc, plots=env_plots, kinds=kinds))
+        written["html"] = out / "index.html"
     return written
