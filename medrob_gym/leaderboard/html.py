@@ -13,6 +13,8 @@ import json
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from medrob_gym.leaderboard.columns import METRICS, fmt
+
 __all__ = ["render_html"]
 
 _CSS = """
@@ -69,9 +71,7 @@ def _e(x: object) -> str:
 
 def _num(x: float | None) -> str:
     """Three significant digits, as the Markdown table (``–`` for a missing value)."""
-    from medrob_gym.leaderboard.report import _fmt
-
-    return _fmt(x)
+    return fmt(x)
 
 
 def _sort_value(x: float | None) -> str:
@@ -84,8 +84,6 @@ def _table(
     metric_keys: Sequence[str],
     kinds: Mapping[str, str],
 ) -> str:
-    from medrob_gym.leaderboard.report import METRICS
-
     primary = rows[0].get("primary_metric") if rows else None
     heads = ["rank", "agent"]
     if primary:
@@ -180,8 +178,6 @@ def render_html(
     Returns:
         The HTML text (UTF-8, no external resources).
     """
-    from medrob_gym.leaderboard.report import METRICS
-
     rows = list(document.get("rows", ()))
     plots = plots or {}
     replays = replays or {}

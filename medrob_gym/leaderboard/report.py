@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from medrob_gym.io import atomic_path, atomic_write_json, atomic_write_text
+from medrob_gym.leaderboard.columns import METRICS, fmt
 from medrob_gym.leaderboard.grid import Cell
 
 __all__ = [
@@ -33,16 +34,6 @@ __all__ = [
     "versions",
     "write_outputs",
 ]
-
-#: metric key -> (column title, True if higher is better); the order of the columns
-METRICS: dict[str, tuple[str, bool]] = {
-    "rmse_mm": ("RMSE (mm)", False),
-    "relative_rms": ("rel. RMS", False),
-    "tremor_reduction_pct": ("tremor red. (%)", True),
-    "itae": ("ITAE", False),
-    "overshoot_pct": ("overshoot (%)", False),
-    "unstable_fraction": ("unstable", False),
-}
 
 README_BEGIN = "<!-- leaderboard:begin -->"
 README_END = "<!-- leaderboard:end -->"
@@ -116,20 +107,6 @@ def strip_timing(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
     return [{k: v for k, v in row.items() if k != "us_per_step"} for row in rows]
 
 
-def _fmt(x: float | None) -> str:
-    """Three significant digits (one decimal from 100 up), ``–`` for a missing value."""
-    if x is None:
-        return "–"
-    ax = abs(x)
-    if ax == 0:
-        return "0"
-    if ax >= 1e5 or ax < 1e-4:
-        return f"{x:.3g}"
-    if ax >= 100:
-        return f"{x:.1f}"
-    return f"{x:#.3g}"
-
-
 def _tables(rows: Sequence[Mapping[str, Any]], *, timing: bool, level: str) -> list[str]:
     """Markdown: a heading per env, one table per dataset, best first."""
     lines: list[str] = []
@@ -161,11 +138,11 @@ def _tables(rows: Sequence[Mapping[str, Any]], *, timing: bool, level: str) -> l
                 cells = [
                     str(i),
                     f"`{r['agent']}`",
-                    f"{_fmt(r['return_mean'])} ± {_fmt(r['return_std'])}",
+                    f"{fmt(r['return_mean'])} ± {fmt(r['return_std'])}",
                 ]
-                cells += [_fmt(r["metrics"].get(k)) for k in keys]
+                cells += [fmt(r["metrics"].get(k)) for k in keys]
                 if timing:
-                    cells.append(_fmt(r["us_per_step"]))
+                    cells.append(fmt(r["us_per_step"]))
                 lines.append("| " + " | ".join(cells) + " |")
             lines.append("")
     return lines
@@ -323,7 +300,7 @@ def _plot_episode(
             np.arange(smooth.size) + (window - 1),
             smooth,
             lw=1.1,
-            label=f"{r['agent']} (return {_fmt(r['return_mean'])})",
+            label=f"{r['agent']} (return {fmt(r['return_mean'])})",
         )
     ax.set_xlabel("step")
     ax.set_ylabel("reward per step" + (f" (moving mean, {window} steps)" if window > 1 else ""))
