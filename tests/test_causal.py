@@ -59,3 +59,29 @@ def test_nothing_is_seen_before_the_first_sample() -> None:
         hold(np.array([1.0, 2.0]), np.zeros((2, 1)), np.array([0.5, 1.5]))
     with pytest.raises(InvalidArgumentError, match="strictly increasing"):
         newest_at_or_before(np.array([0.0, 0.2, 0.1]), np.array([0.0]))
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.floats(5.0, 40.0), st.integers(0, 2**31 - 1))
+def test_medrob_predict_inputs_and_predictions_never_use_a_later_sample(
+    tau: float, seed: int
+) -> None:
+    # the protocol of `medrob predict` on an irregular ~10 Hz recording: perturbing every
+    # recorded sample after tau changes no grid input and no prediction made at a grid time <= tau
+    from medrob_gym.predictors import make_predictor
+    from medrob_gym.predictors.protocol import uniform
+    from medrob_gym.signals import Trace
+
+    rng = np.random.default_rng(seed)
+    t = np.cumsum(rng.choice([0.1, 0.1167], size=500))
+    pos = np.stack([5 * np.sin(2 * np.pi * t / 4), np.cos(t), 0.1 * t], axis=1)
+    other = pos.copy()
+    other[t > tau] += rng.normal(0, 3, size=other[t > tau].shape)
+    a = uniform(Trace("a", t, pos, 10.0))
+    b = uniform(Trace("b", t, other, 10.0))
+    seen = a.t_s <= tau
+    np.testing.assert_array_equal(a.position_mm[seen], b.position_mm[seen])
+    p = make_predictor("nlms", horizon=4, sample_rate_hz=10.0)
+    np.testing.assert_array_equal(
+        p.predict_trace(a.position_mm)[seen], p.predict_trace(b.position_mm)[seen]
+    )

@@ -132,5 +132,6 @@ def test_uniform_grid_keeps_the_recorded_samples_of_the_majority_phase() -> None
     assert u.is_uniform and u.sample_rate_hz == 10.0
     np.testing.assert_allclose(u.t_s[5:], t[6:], atol=1e-9)
     np.testing.assert_allclose(u.position_mm[5:], pos[6:], atol=1e-9)  # not blended
-    # the first stretch (minority phase) is interpolated linearly between its neighbours
-    np.testing.assert_allclose(u.position_mm[0], pos[0] + 0.17 * (pos[1] - pos[0]), atol=1e-9)
+    # the first stretch (minority phase) holds the sample before each grid point, never blends in
+    # the next one (recorded 83 ms after the grid point)
+    np.testing.assert_array_equal(u.position_mm[:5], pos[:5])

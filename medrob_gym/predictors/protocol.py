@@ -1,8 +1,11 @@
 """The evaluation protocol of ``medrob predict`` (also usable from Python).
 
 - Each trace is put on a uniform grid at its own nominal rate (``Trace.sample_rate_hz``:
-  ~10 Hz for ExtMarker) by linear interpolation, the grid's phase chosen to hit the most
-  recorded samples (:func:`uniform`); a trace already uniform is used as is. The
+  ~10 Hz for ExtMarker), the grid's phase chosen to hit the most recorded samples
+  (:func:`uniform`); a trace already uniform is used as is. A grid point holds the newest
+  recorded sample at or before it (:func:`medrob_gym.signals.causal.hold`): no grid point ever
+  contains a sample recorded after it, so inputs and targets are what a real-time system has
+  seen at that time (interpolation would blend in the next sample, up to one period later). The
   predictors run at that native rate — no up-sampling that would invent samples.
 - A horizon in ms becomes ``h = round(horizon_ms · f_s / 1000)`` samples (half up, at least 1); when that
   is not exact, the horizon actually used (``h / f_s``) is reported.
@@ -29,6 +32,7 @@ from medrob_gym.errors import DataError, InvalidArgumentError
 from medrob_gym.predictors import PREDICTORS, make_predictor
 from medrob_gym.predictors.metrics import score_prediction
 from medrob_gym.signals import Trace, grid_phase_s, resample
+from medrob_gym.signals.causal import hold
 from medrob_gym.typing import FloatArray
 
 __all__ = [
@@ -45,7 +49,8 @@ DEFAULT_HORIZONS_MS: tuple[float, ...] = (200.0, 400.0, 1000.0)
 DEFAULT_WARMUP_S = 20.0
 
 PROTOCOL_TEXT = (
-    "Each trace is resampled (linear) to a uniform grid at its native rate; horizons are rounded "
+    "Each trace is put on a uniform grid at its native rate, each grid point holding the newest "
+    "recorded sample at or before it (causal sample-and-hold); horizons are rounded "
     "to whole samples; predictors run causally over the whole trace with fixed default "
     "hyperparameters; the first warmup_s seconds are warm-up (learning allowed, not scored); "
     "metrics use the predictions made after the warm-up whose target exists; relative_rms = "
@@ -57,13 +62,16 @@ def uniform(trace: Trace) -> Trace:
     """``trace`` on a uniform grid at its nominal rate (unchanged if already uniform).
 
     The grid's phase is :func:`medrob_gym.signals.grid_phase_s`: the one that keeps the most
-    recorded samples as they are (a grid anchored at ``t_s[0]`` would blend two neighbouring
-    samples into every grid point of a stretch offset from it: a hidden low-pass filter on the
-    scored data). Positions are linearly interpolated.
+    recorded samples as they are. Each grid point holds the newest recorded sample at or before
+    it (never a later one: an interpolated point would contain the next recorded sample, which a
+    real-time system has not seen yet at that time).
     """
     if trace.is_uniform:
         return trace
-    return resample(trace, trace.sample_rate_hz, phase_s=grid_phase_s(trace))
+    rate = trace.sample_rate_hz
+    grid = resample(trace, rate, phase_s=grid_phase_s(trace))  # the grid times (and validation)
+    held, _ = hold(trace.t_s, trace.position_mm, grid.t_s)
+    return Trace(trace.name, grid.t_s, held, rate, trace.source, trace.repairs)
 
 
 def horizon_samples(horizon_ms: float, sample_rate_hz: float) -> int:
@@ -209,8 +217,9 @@ def protocol_dict(
         "horizons_ms": [float(h) for h in horizons_ms],
         "predictors": list(predictors),
         "resampling": (
-            "linear interpolation to a uniform grid at each trace's native rate, its phase "
-            "chosen to hit the most recorded samples"
+            "causal sample-and-hold onto a uniform grid at each trace's native rate (each grid "
+            "point holds the newest recorded sample at or before it), its phase chosen to hit "
+            "the most recorded samples"
         ),
         "sample_rates_hz": {tr.name: tr.sample_rate_hz for tr in traces},
         "horizon_rounding": rounding,
