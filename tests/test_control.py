@@ -298,3 +298,28 @@ def test_integral_stays_bounded_under_saturation_property(kp, ki, kd, u_max, r, 
         y = plant(y, float(u))
     horizon = dt if mode == "clamping" else max(float(pid.tt), dt)
     assert worst <= u_max + sup_pd + ki * horizon * sup_e + 1e-9
+
+
+@pytest.mark.parametrize(
+    "tracking_time_s, integral",
+    [
+        (0.5, 1.0 - 0.9 / 0.5),  # I_1 = ki h e + (h / Tt)(u - v) = 1 + 0.2 * (1 - 10)
+        (2.0, 1.0 - 0.9 / 2.0),
+        (0.05, 1.0 - 9.0),  # h / Tt capped at 1: the whole excess (u - v) is bled at once
+        (None, 1.0 - 0.9 / 1.0),  # default Tt = Ti = kp / ki = 1 s (kd = 0)
+    ],
+)
+def test_back_calculation_bleeds_the_integrator_with_the_tracking_time(
+    tracking_time_s: float | None, integral: float
+) -> None:
+    pid = PID(
+        1.0,
+        1.0,
+        0.0,
+        dt=0.1,
+        output_limits=(-1.0, 1.0),
+        anti_windup="back_calculation",
+        tracking_time_s=tracking_time_s,
+    )
+    assert float(pid.update(setpoint=10.0, measurement=0.0)) == 1.0  # v = 10 saturates at 1
+    assert float(pid.integral_) == pytest.approx(integral, rel=1e-12)

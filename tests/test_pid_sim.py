@@ -306,6 +306,30 @@ def test_metrics_of_a_first_order_response_match_closed_forms() -> None:
     assert response_cost(ms, sc)[0] == unstable_cost(sc)
 
 
+def test_itae_weights_the_load_segment_from_the_load_step() -> None:
+    # a constant error c only after the load step: ITAE = c dt² Σ_{j<m} j = c dt² m (m - 1) / 2
+    # with j counted from the load step (weighting from t = 0 would add c dt² m kd, 4x more here)
+    sc = StepScenario(setpoint_rad=0.5, duration_s=2.0, disturbance_time_s=1.0)
+    t = sc.time_s()
+    kd, n, dt, c = sc.disturbance_step, len(t), sc.dt_s, 0.01
+    theta = sc.reference_rad() - np.where(np.arange(n) >= kd, c, 0.0)
+    resp = Response(
+        t, theta[None], np.zeros((1, n)), sc.reference_rad(), np.zeros(1), np.zeros(1, bool)
+    )
+    m = n - kd
+    assert response_metrics(resp, sc)["itae"][0] == pytest.approx(
+        c * dt**2 * m * (m - 1) / 2, rel=1e-12
+    )
+    # and the same error in the step segment is weighted from t = 0
+    theta2 = sc.reference_rad() - np.where(np.arange(n) < kd, c, 0.0)
+    resp2 = Response(
+        t, theta2[None], np.zeros((1, n)), sc.reference_rad(), np.zeros(1), np.zeros(1, bool)
+    )
+    assert response_metrics(resp2, sc)["itae"][0] == pytest.approx(
+        c * dt**2 * kd * (kd - 1) / 2, rel=1e-12
+    )
+
+
 # ------------------------------------------------------------------------- experiments
 
 
