@@ -40,7 +40,9 @@ def test_every_agent_is_registered_and_runs() -> None:
     for name, _, _ in AGENTS:
         assert name in specs
         m = _episode(make_agent(ENV_ID, name), steps=300)
-        assert np.isfinite(m["rmse_mm"]), name
+        # 0.06-0.35 mm on these 300 steps (passthrough 0.24); a 0.5 mm setpoint bias, a sign
+        # error or a swapped axis is an error of the size of the motion, several mm
+        assert m["rmse_mm"] < 0.5, name
 
 
 @pytest.fixture(scope="module")

@@ -34,7 +34,10 @@ def test_every_predictor_is_registered_on_tracking() -> None:
 def test_predictor_agents_run_and_none_is_the_reference(name: str) -> None:
     env = gym.make(TRACKING, episode_s=20.0, latency_ms=200.0, max_speed_mm_s=None)
     m = run_episode(env, make_agent(TRACKING, name), seed=3)
-    assert np.isfinite(m["rmse_mm"])
+    # every predictor is at most 10 % worse than holding the newest measurement (lms is ~1.05
+    # by design, the others 0.26-0.64 here); a predictor with a 1 mm bias or a sign error is
+    # 1.5-3x worse than none on this 2.5 mm-RMSE episode
+    assert m["relative_rms"] < 1.1
     if name == "none":
         assert m["relative_rms"] == pytest.approx(1.0, abs=1e-12)
     again = run_episode(env, make_agent(TRACKING, name), seed=3)
@@ -142,5 +145,4 @@ def test_correlation_agents_follow_the_target_and_svr_handles_hysteresis() -> No
 def test_correlation_agents_on_the_real_env_beat_holding_the_xray(name: str) -> None:
     env = gym.make(CORRELATION, episode_s=40.0)
     m = run_episode(env, make_agent(CORRELATION, name), seed=0)
-    assert np.isfinite(m["rmse_mm"])
     assert m["relative_rms"] < 0.8  # vs holding the newest X-ray position
