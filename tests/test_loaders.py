@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import threading
 import warnings
 from pathlib import Path
 
@@ -14,9 +16,12 @@ from medrob_gym.signals import (
     load_dataset,
     load_trace,
     load_traces,
+    loaders,
     principal_axis,
     recording_of,
 )
+from medrob_gym.signals.datasets import load_data
+from medrob_gym.signals.loaders import MAX_ABS_POSITION_MM, MAX_GAP_PERIODS, MAX_TRACE_BYTES
 
 BUNDLED = sorted(dataset_path("extmarker").glob("*.csv"))
 HEADER = '"Frame";"Timestamp";"x";"y";"z"'
@@ -166,3 +171,194 @@ def test_plain_csv_sentinel_is_removed_and_reported(tmp_path: Path) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert load_trace(p, warn=False).repairs  # recorded even without the warning
+
+
+# --- checks that keep a broken recording from becoming plausible numbers -----------------
+
+
+def _csv(path: Path, t_s: np.ndarray, pos: np.ndarray) -> Path:
+    rows = np.column_stack([t_s, pos])
+    path.write_text("time,x,y,z\n" + "\n".join(",".join(repr(float(v)) for v in r) for r in rows))
+    return path
+
+
+def _breathing(n: int, period_s: float = 0.125) -> tuple[np.ndarray, np.ndarray]:
+    """n samples at 8 Hz (0.125 s is exact in binary, so gap boundaries are exact)."""
+    t = np.arange(n) * period_s
+    z = 10.0 * np.sin(2 * np.pi * t / 4.0)
+    return t, np.column_stack([np.full(n, -490.0), np.cos(t), z])
+
+
+def test_bundled_gaps_lie_well_inside_the_gap_limit() -> None:
+    # bug caught: a limit set below the bundled data's dropped frames (1.17 periods), which
+    # would reject the shipped dataset, or no margin above it
+    worst = max(float(np.max(np.diff(t.t_s)) * t.sample_rate_hz) for t in load_dataset("extmarker"))
+    assert worst == pytest.approx(7 / 6, abs=0.005)  # 7 frames among 6-frame steps
+    assert MAX_GAP_PERIODS >= 4 * worst
+
+
+def test_one_time_jump_is_an_error_not_a_million_interpolated_samples(tmp_path: Path) -> None:
+    # the original bug: last timestamp 100000 s in a 60 s trace was filled by interpolation;
+    # a mean (not median) period would also let it through (the jump inflates the mean)
+    t, pos = _breathing(480)
+    t[-1] = 100_000.0
+    p = _csv(tmp_path / "jump.csv", t, pos)
+    with pytest.raises(DataError, match=r"line 481: the time jumps from 59\.75 s") as exc:
+        load_trace(p)
+    assert str(p) in str(exc.value) and "line 480" in str(exc.value)
+
+
+@pytest.mark.parametrize(
+    ("gap_periods", "limit", "ok"),
+    [(5.0, None, True), (5.008, None, False), (8.0, 10.0, True), (8.0, 7.5, False)],
+)
+def test_gap_limit_boundary(
+    tmp_path: Path, gap_periods: float, limit: float | None, ok: bool
+) -> None:
+    # bugs caught: >= instead of > at the documented limit, max_gap_periods ignored, the
+    # limit counted in seconds instead of sample periods
+    t, pos = _breathing(200)
+    t[100:] += (gap_periods - 1.0) * 0.125
+    p = _csv(tmp_path / "gap.csv", t, pos)
+    kwargs = {} if limit is None else {"max_gap_periods": limit}
+    if ok:
+        assert load_trace(p, **kwargs).n_samples == 200
+        assert load_traces([p], **kwargs)[0].n_samples == 200
+    else:
+        with pytest.raises(DataError, match="line 102: the time jumps"):
+            load_trace(p, **kwargs)
+        with pytest.raises(DataError, match="line 102"):
+            load_traces([p], **kwargs)
+
+
+def test_extmarker_frame_jump_is_an_error(tmp_path: Path) -> None:
+    # the timestamp repair must not hide a jump: Frame and Timestamp agree, 10 min apart
+    rows = [f"{6 * k};{100 * k};-490,7;4,{k % 10};{60 + k % 7},5" for k in range(30)]
+    rows.append("36000;600000;-490,7;4,3;64,2")
+    p = _write(tmp_path, HEADER + "\n" + "\n".join(rows) + "\n", "rec.csv")
+    with pytest.raises(DataError, match=r"rec\.csv: line 32: the time jumps from 2\.9 s"):
+        load_trace(p)
+
+
+@pytest.mark.parametrize(
+    ("value", "column", "ok"),
+    [(10_000.0, 1, True), (10_000.5, 1, False), (-2.0e4, 3, False), (-10_000.0, 3, True)],
+)
+def test_absurd_positions_are_errors(tmp_path: Path, value: float, column: int, ok: bool) -> None:
+    # bugs caught: no bound, the bound applied without abs() (negative values pass), only the
+    # first axis checked, a bound in other units than mm
+    t, pos = _breathing(50)
+    pos[20, column - 1] = value
+    p = _csv(tmp_path / "far.csv", t, pos)
+    if ok:
+        assert load_trace(p).position_mm[20, column - 1] == value
+    else:
+        name = "xyz"[column - 1]
+        with pytest.raises(DataError, match=f"line 22: column '{name}' is .* beyond ±10000 mm"):
+            load_trace(p)
+    assert MAX_ABS_POSITION_MM == 10_000.0
+
+
+def test_constant_trace_error_names_the_file(tmp_path: Path) -> None:
+    t, _ = _breathing(50)
+    p = _csv(tmp_path / "stuck.csv", t, np.tile([1.0, 2.0, 3.0], (50, 1)))
+    with pytest.raises(DataError, match="lines 2-51: every sample is at the same position") as e:
+        load_trace(p)
+    assert str(p) in str(e.value)
+    # one constant axis is fine (a 1-D motion written as x,y,z): the check is on all axes
+    t, pos = _breathing(50)
+    pos[:, 1] = 7.0
+    assert load_trace(_csv(tmp_path / "flat_y.csv", t, pos)).n_axes == 3
+
+
+def test_fifo_is_refused_without_blocking(tmp_path: Path) -> None:
+    # bug caught: open() on a FIFO waits for a writer forever (the thread keeps a regression
+    # from hanging the suite); read_bytes() of /dev/zero fills the memory (/dev/null stands
+    # in for it: the same device check, but a regression only reads an empty file)
+    fifo = tmp_path / "pipe.csv"
+    os.mkfifo(fifo)
+    outcome: list[BaseException] = []
+
+    def read() -> None:
+        try:
+            load_traces([fifo])
+        except DataError as exc:
+            outcome.append(exc)
+
+    worker = threading.Thread(target=read, daemon=True)
+    worker.start()
+    worker.join(10.0)
+    assert not worker.is_alive(), "load_trace blocked on a FIFO"
+    assert len(outcome) == 1 and "not a regular file" in str(outcome[0])
+    assert str(fifo) in str(outcome[0])
+    with pytest.raises(DataError, match="/dev/null: not a regular file"):
+        load_trace("/dev/null")
+
+
+def test_size_limit_is_documented_and_exact(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # bugs caught: no limit, an off-by-one at the limit (the file may have exactly the limit)
+    assert MAX_TRACE_BYTES == 64 * 2**20
+    big = tmp_path / "big.csv"
+    with open(big, "wb") as fh:  # sparse: no 64 MiB written to the disk
+        fh.truncate(MAX_TRACE_BYTES + 1)
+    with pytest.raises(DataError, match=r"big\.csv: larger than 64 MiB"):
+        load_trace(big)
+    text = "time,x\n0,1\n0.1,2\n"
+    monkeypatch.setattr(loaders, "MAX_TRACE_BYTES", len(text))
+    p = _write(tmp_path, text, "exact.csv")
+    assert load_trace(p).n_samples == 2
+    p.write_text(text + "\n")
+    with pytest.raises(DataError, match="larger than"):
+        load_trace(p)
+
+
+def test_same_file_name_in_two_folders_gets_two_names(tmp_path: Path) -> None:
+    # bug caught: both traces called "rec", so results and plots of one overwrite the other
+    t, pos = _breathing(50)
+    for folder in ("A", "B", "x/C", "y/C"):
+        (tmp_path / folder).mkdir(parents=True)
+        _csv(tmp_path / folder / "rec.csv", t, pos)
+    _csv(tmp_path / "A" / "solo.csv", t, pos)
+    names = [tr.name for tr in load_traces([tmp_path / "A", tmp_path / "B"])]
+    assert names == ["A/rec", "solo", "B/rec"]  # only shared names get folders
+    names = [tr.name for tr in load_traces([tmp_path / "x/C", tmp_path / "y/C", tmp_path / "B"])]
+    assert names == ["x/C/rec", "y/C/rec", "B/rec"]
+    # same folder, names differing only in the suffix's case: only the full paths differ
+    _csv(tmp_path / "A" / "rec.CSV", t, pos)
+    names = [tr.name for tr in load_traces([tmp_path / "A"])]
+    assert len(set(names)) == 3 and str(tmp_path / "A" / "rec.CSV") in names
+
+
+def test_a_file_given_twice_is_an_error(tmp_path: Path) -> None:
+    t, pos = _breathing(50)
+    p = _csv(tmp_path / "rec.csv", t, pos)
+    with pytest.raises(DataError, match=r"rec\.csv: given twice \(as .* and in folder"):
+        load_traces([p, tmp_path])
+
+
+def test_load_data_takes_dataset_names_and_paths(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # bug caught: "extmarker" read as a path (the `medrob predict --data extmarker` bug)
+    t, pos = _breathing(50)
+    own = _csv(tmp_path / "own.csv", t, pos)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the bundled repairs are not re-announced
+        traces = load_data(["extmarker", own])
+    bundled = load_dataset("extmarker")
+    assert [tr.name for tr in traces] == [tr.name for tr in bundled] + ["own"]
+    for a, b in zip(traces, bundled, strict=False):
+        np.testing.assert_array_equal(a.position_mm, b.position_mm)
+        assert a.repairs == b.repairs
+    with pytest.raises(DataError, match="given twice"):
+        load_data(["extmarker", dataset_path("extmarker") / BUNDLED[0].name])
+    with pytest.raises(DataError, match="synthetic: no such file or folder, nor a built-in"):
+        load_data("synthetic")
+    # a folder spelled like a dataset name: ./extmarker
+    (tmp_path / "extmarker").mkdir()
+    _csv(tmp_path / "extmarker" / "mine.csv", t, pos)
+    monkeypatch.chdir(tmp_path)
+    assert [tr.name for tr in load_data("./extmarker")] == ["mine"]
+    assert len(load_data("extmarker")) == 18

@@ -18,24 +18,56 @@ an optional header line. Time is in seconds, or in milliseconds if the first hea
 positive times (a sentinel) is removed and reported like above. Nothing else is repaired: times
 must increase strictly.
 
+**Checks on every trace** (each failure is one :class:`~medrob_gym.errors.DataError` naming the
+file and the line or lines). They reject recordings that would otherwise turn into plausible-looking
+numbers: resampling fills every gap by interpolation, so one stray timestamp would invent
+thousands of samples.
+
+* Only regular files are read (not folders, FIFOs, devices such as ``/dev/zero``), of at most
+  :data:`MAX_TRACE_BYTES` (64 MiB, ~1.5 million rows; split longer recordings). This check
+  names the file only.
+* No gap between two samples may exceed :data:`MAX_GAP_PERIODS` (5) nominal sample periods
+  (``1 / sample_rate_hz``, the median step). The bundled ExtMarker files' largest step is
+  116.7 ms = 1.17 periods of 100 ms (a dropped camera frame), well inside. A longer gap is an
+  error, not a split or a fill: split the file there into two traces yourself, or pass a larger
+  ``max_gap_periods`` if interpolating across it is what you want.
+* No position may lie beyond :data:`MAX_ABS_POSITION_MM` (10 m) from the origin on any axis:
+  no tracker measures there, so it is a unit mistake (µm) or a stray value (a frame number in
+  a position column). The bundled files stay within 500 mm.
+* A trace whose position never changes (a lost marker, a stuck recorder) holds no motion.
+
 Anything that cannot be read raises one :class:`~medrob_gym.errors.DataError` that names the
 file, the line (1-based) and what is wrong. Nothing is dropped or invented silently.
+:func:`load_traces` names each trace after its file (without extension); two files with the
+same name in different folders are told apart by their folders (``A/rec`` and ``B/rec``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import os
+import stat
 import warnings
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
+from medrob_gym._validation import check_positive
 from medrob_gym.errors import DataError, DataRepairWarning
 from medrob_gym.signals.trace import Trace
 from medrob_gym.typing import FloatArray
 
-__all__ = ["TRACE_SUFFIXES", "load_trace", "load_traces"]
+__all__ = [
+    "MAX_ABS_POSITION_MM",
+    "MAX_GAP_PERIODS",
+    "MAX_TRACE_BYTES",
+    "TRACE_SUFFIXES",
+    "load_trace",
+    "load_traces",
+]
 
 #: file suffixes :func:`load_traces` picks up in a folder
 TRACE_SUFFIXES: tuple[str, ...] = (".csv",)
@@ -44,6 +76,12 @@ _EXT_FRAME_RATE_HZ = 60.0
 #: a timestamp further than this from Frame/60 s is "in another unit" and is repaired
 _EXT_TIMESTAMP_TOL_MS = 20.0
 _MS_HEADERS = ("time_ms", "t_ms", "timestamp_ms")
+#: the largest file load_trace reads, bytes (a 3-D trace at 10 Hz for a day is ~35 MB)
+MAX_TRACE_BYTES = 64 * 2**20
+#: the longest step between two samples, in nominal sample periods (ExtMarker: 1.17)
+MAX_GAP_PERIODS = 5.0
+#: the largest |position| on any axis, mm (10 m; the bundled files stay within 500 mm)
+MAX_ABS_POSITION_MM = 10_000.0
 
 
 def _rows_text(lines: list[str]) -> str:
@@ -51,14 +89,39 @@ def _rows_text(lines: list[str]) -> str:
     return shown + (f", ... ({len(lines)} rows)" if len(lines) > 12 else "")
 
 
-def _read_lines(path: Path) -> list[tuple[int, str]]:
-    """Non-blank lines with their 1-based line numbers; DataError if unreadable or empty."""
+def _read_bytes(path: Path) -> bytes:
+    """The bytes of a regular file of at most MAX_TRACE_BYTES; DataError otherwise."""
     try:
-        text = path.read_bytes().decode("utf-8-sig")
+        # O_NONBLOCK: opening a FIFO must not wait for a writer; it is then refused by fstat
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
     except FileNotFoundError:
         raise DataError(f"{path}: no such file") from None
     except IsADirectoryError:
         raise DataError(f"{path}: is a folder; use load_traces() for folders") from None
+    except OSError as exc:
+        raise DataError(f"{path}: cannot read ({exc.strerror})") from None
+    with os.fdopen(fd, "rb") as fh:
+        mode = os.fstat(fd).st_mode
+        if stat.S_ISDIR(mode):
+            raise DataError(f"{path}: is a folder; use load_traces() for folders")
+        if not stat.S_ISREG(mode):
+            raise DataError(
+                f"{path}: not a regular file (a pipe, socket or device); copy the trace into a "
+                "file and give that"
+            )
+        data = fh.read(MAX_TRACE_BYTES + 1)  # bounded: the file may grow while it is read
+    if len(data) > MAX_TRACE_BYTES:
+        raise DataError(
+            f"{path}: larger than {MAX_TRACE_BYTES // 2**20} MiB (MAX_TRACE_BYTES); split the "
+            "recording into several trace files"
+        )
+    return data
+
+
+def _read_lines(path: Path) -> list[tuple[int, str]]:
+    """Non-blank lines with their 1-based line numbers; DataError if unreadable or empty."""
+    try:
+        text = _read_bytes(path).decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise DataError(
             f"{path}: not a text file (byte {exc.start} is not UTF-8); expected a CSV trace"
@@ -87,12 +150,23 @@ def _number(path: Path, line_no: int, column: str, text: str, *, comma: bool) ->
     return x
 
 
+class _Parsed(NamedTuple):
+    """What a format reader found: times (s), positions (mm), their column names, the line of
+    each sample and the repairs made."""
+
+    t_s: FloatArray
+    position_mm: FloatArray
+    columns: tuple[str, ...]
+    line_nos: list[int]
+    repairs: list[str]
+
+
 def _is_extmarker_header(first: str) -> bool:
     low = first.lower().replace('"', "")
     return "frame" in low and "timestamp" in low
 
 
-def _load_extmarker(path: Path, lines: list[tuple[int, str]]) -> Trace:
+def _load_extmarker(path: Path, lines: list[tuple[int, str]]) -> _Parsed:
     header_no, header = lines[0]
     if ";" not in header:
         raise DataError(
@@ -150,10 +224,10 @@ def _load_extmarker(path: Path, lines: list[tuple[int, str]]) -> Trace:
             msg += f"; coordinates of lines {', '.join(interp)} look interpolated (kept)"
         repairs.append(msg)
         t_ms[bad] = t_frame_ms[bad]
-    return _make_trace(path, t_ms / 1000.0, values[:, 2:5], repairs)
+    return _Parsed(t_ms / 1000.0, values[:, 2:5], tuple(names[2:5]), line_nos, repairs)
 
 
-def _load_plain_csv(path: Path, lines: list[tuple[int, str]]) -> Trace:
+def _load_plain_csv(path: Path, lines: list[tuple[int, str]]) -> _Parsed:
     first_no, first = lines[0]
     first_fields = [f.strip().strip('"') for f in first.split(",")]
     has_header = False
@@ -178,6 +252,7 @@ def _load_plain_csv(path: Path, lines: list[tuple[int, str]]) -> Trace:
     else:
         body = lines
     n_cols = None
+    cols = ("time", "x", "y", "z")
     values: list[list[float]] = []
     for no, ln in body:
         fields = ln.split(",")
@@ -197,7 +272,6 @@ def _load_plain_csv(path: Path, lines: list[tuple[int, str]]) -> Trace:
             raise DataError(
                 f"{path}: line {no}: {len(fields)} fields, but the first sample has {n_cols}"
             )
-        cols = ("time", "x", "y", "z")
         values.append([_number(path, no, cols[c], f, comma=False) for c, f in enumerate(fields)])
     arr = np.asarray(values, dtype=np.float64)
     line_nos = [no for no, _ in body]
@@ -215,50 +289,78 @@ def _load_plain_csv(path: Path, lines: list[tuple[int, str]]) -> Trace:
             f"{path}: line {line_nos[i]}: time {arr[i, 0]:g} does not increase (previous "
             f"{arr[i - 1, 0]:g}); times must increase strictly"
         )
-    return _make_trace(path, arr[:, 0] * scale_to_s, arr[:, 1:], repairs)
+    axes = cols[1 : arr.shape[1]]
+    return _Parsed(arr[:, 0] * scale_to_s, arr[:, 1:], axes, line_nos, repairs)
 
 
-def _make_trace(path: Path, t_s: FloatArray, pos: FloatArray, repairs: list[str]) -> Trace:
-    rate = 1.0 / float(np.median(np.diff(t_s)))
-    return Trace(
-        name=path.stem,
-        t_s=t_s,
-        position_mm=pos,
-        sample_rate_hz=rate,
-        source=str(path),
-        repairs=tuple(repairs),
-    )
+def _check_samples(path: Path, parsed: _Parsed, max_gap_periods: float) -> float:
+    """The nominal sample rate (Hz) of ``parsed``, after the checks of the module docstring."""
+    t, pos, lines = parsed.t_s, parsed.position_mm, parsed.line_nos
+    far = np.abs(pos) > MAX_ABS_POSITION_MM
+    if far.any():
+        r, c = (int(i) for i in np.argwhere(far)[0])
+        raise DataError(
+            f"{path}: line {lines[r]}: column {parsed.columns[c]!r} is {pos[r, c]:g} mm, beyond "
+            f"±{MAX_ABS_POSITION_MM:g} mm (10 m); positions must be in mm (a unit mistake, or "
+            "a stray value in the row?)"
+        )
+    if np.all(pos == pos[0]):
+        raise DataError(
+            f"{path}: lines {lines[0]}-{lines[-1]}: every sample is at the same position "
+            f"{np.array2string(pos[0], separator=', ')} mm; a constant trace holds no motion "
+            "(a lost marker or a stuck recorder?)"
+        )
+    dt = np.diff(t)
+    period = float(np.median(dt))
+    gaps = np.flatnonzero(dt > max_gap_periods * period)
+    if gaps.size:
+        i = int(gaps[0])
+        raise DataError(
+            f"{path}: line {lines[i + 1]}: the time jumps from {t[i]:g} s (line {lines[i]}) to "
+            f"{t[i + 1]:g} s, {dt[i] / period:.3g} sample periods of {period * 1000:.4g} ms; at "
+            f"most {max_gap_periods:g} are bridged by interpolation (max_gap_periods). Split "
+            "the file there into two traces, or fix the time"
+            + (f" ({gaps.size} such gaps)" if gaps.size > 1 else "")
+        )
+    return 1.0 / period
 
 
-def load_trace(path: str | Path, *, warn: bool = True) -> Trace:
+def load_trace(
+    path: str | Path, *, warn: bool = True, max_gap_periods: float = MAX_GAP_PERIODS
+) -> Trace:
     """Read one trace file (ExtMarker or plain CSV, detected from its first line).
 
     Repairs are reported by one :class:`~medrob_gym.errors.DataRepairWarning` naming the file
     and the rows (``warn=False`` skips the warning; ``Trace.repairs`` lists them either way).
-    Raises :class:`~medrob_gym.errors.DataError` (file, line, problem) if it cannot be read.
+    Raises :class:`~medrob_gym.errors.DataError` (file, line, problem) if it cannot be read or
+    fails a check of the module docstring; ``max_gap_periods`` (> 0) is the longest step
+    between two samples, in nominal sample periods, that resampling may bridge.
     """
+    max_gap = check_positive(max_gap_periods, "max_gap_periods")
     p = Path(path)
     lines = _read_lines(p)
     if _is_extmarker_header(lines[0][1]):
-        trace = _load_extmarker(p, lines)
+        parsed = _load_extmarker(p, lines)
     else:
-        trace = _load_plain_csv(p, lines)
+        parsed = _load_plain_csv(p, lines)
+    rate = _check_samples(p, parsed, max_gap)
+    trace = Trace(
+        name=p.stem,
+        t_s=parsed.t_s,
+        position_mm=parsed.position_mm,
+        sample_rate_hz=rate,
+        source=str(p),
+        repairs=tuple(parsed.repairs),
+    )
     if warn and trace.repairs:
         warnings.warn(DataRepairWarning(f"{p}: " + "; ".join(trace.repairs)), stacklevel=2)
     return trace
 
 
-def load_traces(paths: str | Path | Iterable[str | Path], *, warn: bool = True) -> list[Trace]:
-    """Read trace files; a folder contributes its ``*.csv`` files in sorted order.
-
-    ``paths`` is one path or several (files and folders mixed, kept in the given order).
-    Raises :class:`~medrob_gym.errors.DataError` if a folder holds no trace file or a path
-    does not exist.
-    """
-    items = [paths] if isinstance(paths, str | Path) else list(paths)
-    if not items:
-        raise DataError("paths: no trace file given")
+def _trace_files(items: list[str | Path]) -> list[Path]:
+    """The files ``items`` name (a folder: its trace files, sorted); each file at most once."""
     files: list[Path] = []
+    seen: dict[Path, str] = {}  # resolved file -> how it was given
     for item in items:
         p = Path(item)
         if p.is_dir():
@@ -270,9 +372,76 @@ def load_traces(paths: str | Path | Iterable[str | Path], *, warn: bool = True) 
                     f"{p}: folder holds no trace file (*{', *'.join(TRACE_SUFFIXES)}); "
                     "put time,x[,y,z] CSV or ExtMarker files there"
                 )
-            files.extend(found)
         elif p.exists():
-            files.append(p)
+            found = [p]
         else:
             raise DataError(f"{p}: no such file or folder")
-    return [load_trace(f, warn=warn) for f in files]
+        for f in found:
+            key, given = f.resolve(), (f"as {p}" if f is p else f"in folder {p}")
+            if key in seen:
+                raise DataError(
+                    f"{f}: given twice ({seen[key]} and {given}); give each trace file once"
+                )
+            seen[key] = given
+            files.append(f)
+    return files
+
+
+def _label_candidates(file: Path) -> list[str]:
+    """``rec``, ``B/rec``, ``A/B/rec``, ... (the root left out), then the full path."""
+    path = file.resolve()
+    folders = path.parent.parts
+    deeper = ["/".join((*folders[-d:], file.stem)) for d in range(1, len(folders))]
+    return [file.stem, *deeper, str(path)]
+
+
+def _labels(files: list[Path]) -> list[str]:
+    """Each file's name without extension; a name shared by several files gets as few of its
+    folders in front as tell it apart (``A/rec``, ``B/rec``), or else its full path (the
+    folders of ``rec.csv`` and ``rec.CSV`` are the same). Labels with different numbers of
+    folders never collide, so the labels are distinct."""
+    candidates = [_label_candidates(f) for f in files]
+    labels = []
+    for i, mine in enumerate(candidates):
+        rivals = [c for j, c in enumerate(candidates) if j != i and c[0] == mine[0]]
+        labels.append(
+            next(
+                label
+                for k, label in enumerate(mine)
+                if all(k >= len(c) or c[k] != label for c in rivals)
+            )
+        )
+    return labels
+
+
+def load_traces(
+    paths: str | Path | Iterable[str | Path],
+    *,
+    warn: bool = True,
+    max_gap_periods: float = MAX_GAP_PERIODS,
+) -> list[Trace]:
+    """Read trace files; a folder contributes its ``*.csv`` files in sorted order.
+
+    ``paths`` is one path or several (files and folders mixed, kept in the given order).
+    Each trace is named after its file without extension; files of the same name from
+    different folders get their folders in front (``A/rec``, ``B/rec``), so every name is
+    distinct. Raises :class:`~medrob_gym.errors.DataError` if a folder holds no trace file, a
+    path does not exist, a file is given twice or a file cannot be read (see
+    :func:`load_trace`).
+    """
+    items = [paths] if isinstance(paths, str | Path) else list(paths)
+    return _load_files(items, lambda _: warn, max_gap_periods)
+
+
+def _load_files(
+    items: list[str | Path], warn: Callable[[Path], bool], max_gap_periods: float
+) -> list[Trace]:
+    """:func:`load_traces`, with ``warn(file)`` deciding per file whether repairs are announced."""
+    if not items:
+        raise DataError("paths: no trace file given")
+    files = _trace_files(items)
+    traces = [load_trace(f, warn=warn(f), max_gap_periods=max_gap_periods) for f in files]
+    return [
+        tr if tr.name == label else dataclasses.replace(tr, name=label)
+        for tr, label in zip(traces, _labels(files), strict=True)
+    ]
