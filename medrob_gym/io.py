@@ -2,21 +2,35 @@
 
 Each function writes to a temporary file in the target's folder, flushes it to disk and then
 renames it over the target (``os.replace`` is atomic on POSIX and Windows).
+
+:func:`check_output_paths` checks, before a long run, that its outputs can be written (every
+``medrob`` command calls it first), so a bad path fails at once instead of after the work.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
+import stat
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from medrob_gym.errors import InvalidArgumentError
 
-__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_json", "atomic_write_text"]
+__all__ = [
+    "atomic_path",
+    "atomic_write_bytes",
+    "atomic_write_json",
+    "atomic_write_text",
+    "check_output_path",
+    "check_output_paths",
+]
 
 
 def _file_mode() -> int:
@@ -81,6 +95,105 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
     _write(path, data)
 
 
+def _finite_or_null(obj: Any) -> Any:
+    """``obj`` with every NaN or ±inf float (Python or NumPy) replaced by None."""
+    if isinstance(obj, float | np.floating):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, Mapping):
+        return {k: _finite_or_null(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_finite_or_null(v) for v in obj]
+    return obj
+
+
 def atomic_write_json(path: str | os.PathLike[str], obj: Any, *, indent: int = 2) -> None:
-    """Write ``obj`` as JSON (sorted keys, trailing newline) to ``path`` atomically."""
-    atomic_write_text(path, json.dumps(obj, indent=indent, sort_keys=True, allow_nan=False) + "\n")
+    """Write ``obj`` as JSON (sorted keys, trailing newline) to ``path`` atomically.
+
+    JSON has no NaN or infinity: such a float (a metric of a diverged run, a ratio to a zero
+    reference) is written as ``null``, so the file stays strict JSON that every reader parses,
+    and the missing number is visible instead of crashing the write after the work is done.
+    NumPy floats are written as numbers; other objects JSON cannot hold raise ``TypeError``.
+    """
+    text = json.dumps(_finite_or_null(obj), indent=indent, sort_keys=True, allow_nan=False)
+    atomic_write_text(path, text + "\n")
+
+
+def _nearest_existing(path: Path) -> Path:
+    """``path`` or its nearest ancestor that exists (as anything: a file stops the walk too)."""
+    p = path
+    while not os.path.lexists(p) and p != p.parent:
+        p = p.parent
+    return p
+
+
+def _probe_writable(folder: Path, name: str, target: Path) -> None:
+    """InvalidArgumentError unless a file can be created in ``folder``.
+
+    Creating one is the only reliable test: ``os.access`` says yes to root everywhere and
+    knows nothing of read-only mounts or /proc.
+    """
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".medrob-write-check.", dir=folder)
+    except OSError as exc:
+        raise InvalidArgumentError(
+            f"{name}: cannot write {target}: no new file can be created in {folder} "
+            f"({exc.strerror}); choose another path"
+        ) from None
+    os.close(fd)
+    os.unlink(tmp)
+
+
+def check_output_path(path: str | os.PathLike[str], name: str, *, folder: bool = False) -> Path:
+    """Check that ``path`` can be written (a file, or with ``folder=True`` a folder); return it.
+
+    Call it before the work whose result goes there. Raises
+    :class:`~medrob_gym.errors.InvalidArgumentError` (message starting with ``name``, e.g.
+    ``"--json"``) if ``path``
+
+    * is a folder where a file is wanted, or exists and is no folder where a folder is wanted;
+    * exists and is not a regular file (``/dev/null``, a FIFO: the atomic rename would
+      replace the device node, not write into it);
+    * lies under a regular file (``results.json/out.png``);
+    * is in a place where this process cannot create files (no permission, a read-only
+      file system), tested by creating and deleting one empty temporary file there.
+
+    Missing folders on the way are fine (the writers create them); nothing is left behind.
+    """
+    target = Path(path)
+    if os.path.lexists(target):
+        mode = os.stat(target).st_mode if target.exists() else 0
+        if folder:
+            if not stat.S_ISDIR(mode):
+                raise InvalidArgumentError(f"{name}: {target} exists and is not a folder")
+            _probe_writable(target, name, target)
+            return target
+        if stat.S_ISDIR(mode):
+            raise InvalidArgumentError(f"{name}: {target} is a folder; give a file name")
+        if not stat.S_ISREG(mode):
+            raise InvalidArgumentError(
+                f"{name}: {target} is not a regular file (a device, pipe or broken link); "
+                "give a file name, or leave the option out to write nothing"
+            )
+    base = _nearest_existing(target.parent if not folder else target)
+    if not base.is_dir():
+        raise InvalidArgumentError(f"{name}: cannot write {target}: {base} is a file, not a folder")
+    _probe_writable(base, name, target)
+    return target
+
+
+def check_output_paths(
+    outputs: Mapping[str, str | os.PathLike[str] | None], *, folders: tuple[str, ...] = ()
+) -> None:
+    """:func:`check_output_path` for each ``{option name: path}`` (None: not given; names in
+    ``folders`` are folders), and no two options naming the same file."""
+    seen: dict[Path, str] = {}
+    for name, path in outputs.items():
+        if path is None:
+            continue
+        target = check_output_path(path, name, folder=name in folders)
+        key = target.resolve()
+        if key in seen:
+            raise InvalidArgumentError(
+                f"{name}: {target} is also the {seen[key]} path; one would overwrite the other"
+            )
+        seen[key] = name

@@ -51,8 +51,8 @@ def test_atomic_write_json_leaves_no_temporary(tmp_path) -> None:  # type: ignor
 def test_atomic_write_keeps_old_file_on_failure(tmp_path) -> None:  # type: ignore[no-untyped-def]
     target = tmp_path / "x.json"
     atomic_write_json(target, {"ok": True})
-    with pytest.raises(ValueError):
-        atomic_write_json(target, {"bad": float("nan")})
+    with pytest.raises(TypeError):  # NaN is written as null (tests/test_output_paths.py)
+        atomic_write_json(target, {"bad": object()})
     assert json.loads(target.read_text()) == {"ok": True}
     assert [p.name for p in tmp_path.iterdir()] == ["x.json"]
 

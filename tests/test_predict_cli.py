@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +11,7 @@ import pytest
 
 from medrob_gym.cli import main
 from medrob_gym.signals import synthetic_trace
+from medrob_gym.typing import FloatArray
 
 KEYS = {
     "trace",
@@ -26,11 +28,43 @@ KEYS = {
 }
 
 
-def write_csv(path: Path, seconds: float = 40.0, rate: float = 10.0, seed: int = 0) -> Path:
+def write_csv(
+    path: Path,
+    seconds: float = 40.0,
+    rate: float = 10.0,
+    seed: int = 0,
+    edit: Callable[[FloatArray], None] | None = None,
+) -> Path:
+    """A synthetic 3-D trace as time,x,y,z CSV; ``edit(rows)`` may break it first."""
     tr = synthetic_trace(seconds, rate, axes=3, seed=seed, noise_mm=0.05)
     rows = np.column_stack([tr.t_s, tr.position_mm])
+    if edit is not None:
+        edit(rows)
     path.write_text("time,x,y,z\n" + "\n".join(",".join(f"{v:.5f}" for v in r) for r in rows))
     return path
+
+
+def _last_time(t_s: float) -> Callable[[FloatArray], None]:
+    def edit(rows: FloatArray) -> None:
+        rows[-1, 0] = t_s
+
+    return edit
+
+
+def _far(row: int) -> Callable[[FloatArray], None]:
+    def edit(rows: FloatArray) -> None:
+        rows[row, 1] = 5e7  # 50 km
+
+    return edit
+
+
+def _constant(start: int) -> Callable[[FloatArray], None]:
+    """Positions frozen from row ``start`` on (0: the whole trace; 150: after the warm-up)."""
+
+    def edit(rows: FloatArray) -> None:
+        rows[start:, 1:] = rows[start, 1:]
+
+    return edit
 
 
 def test_json_schema_protocol_and_rounding(
@@ -96,6 +130,15 @@ def test_json_schema_protocol_and_rounding(
         (["--data", "{good}", "--horizon-ms", "-5"], "--horizon-ms"),
         (["--data", "{good}", "--warmup-s", "-1"], "--warmup-s"),
         (["--data", "{empty_dir}"], "no trace file"),
+        # the checks of the loaders (each one a silent-garbage bug before): a time jump was
+        # interpolated into ~1e6 samples, a position of 50 km was scored, a constant trace
+        # failed without naming its file (a FIFO: tests/test_loaders.py, guarded by a timeout)
+        (["--data", "{jump}"], "jump.csv: line 402: the time jumps"),
+        (["--data", "{far}"], "far.csv: line 12: column 'x' is 5e+07 mm"),
+        (["--data", "{constant}"], "constant.csv: lines 2-402: every sample is at the same"),
+        (["--data", "{good}", "{good}"], "good.csv: given twice"),
+        (["--data", "{still}"], "still.csv: the position does not change 2 samples ahead"),
+        (["--data", "synthetic"], "synthetic: no such file or folder, nor a built-in dataset"),
     ],
 )
 def test_bad_input_is_one_line_without_traceback(
@@ -110,6 +153,10 @@ def test_bad_input_is_one_line_without_traceback(
         "short": str(write_csv(tmp_path / "short.csv", seconds=15.0)),
         "good": str(write_csv(tmp_path / "good.csv")),
         "empty_dir": str(tmp_path / "empty"),
+        "jump": str(write_csv(tmp_path / "jump.csv", edit=_last_time(100_000.0))),
+        "far": str(write_csv(tmp_path / "far.csv", edit=_far(10))),
+        "constant": str(write_csv(tmp_path / "constant.csv", edit=_constant(0))),
+        "still": str(write_csv(tmp_path / "still.csv", edit=_constant(150))),
     }
     rc = main(["predict", *[a.format(**paths) for a in args], "--no-progress"])
     err = capsys.readouterr().err.strip().splitlines()

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from medrob_gym.bench import Bench
 from medrob_gym.errors import InvalidArgumentError
-from medrob_gym.io import atomic_write_json, atomic_write_text
+from medrob_gym.io import atomic_write_json, atomic_write_text, check_output_paths
 
 HELP = "run the benchmarks (each figure beside an anchor measured in the same run)"
 
@@ -35,6 +35,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_output_paths({"--out": args.out}, folders=("--out",))  # before the benchmarks
     bench = Bench(quick=args.quick)
     names = args.only or BENCH_MODULES
     for name in names:

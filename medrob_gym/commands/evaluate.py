@@ -41,6 +41,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from medrob_gym.io import check_output_paths
     from medrob_gym.rl.evaluate import evaluate_agent, rescore_agent, same_score, write_video
 
     if args.rescore:
@@ -51,6 +52,7 @@ def run(args: argparse.Namespace) -> int:
             raise InvalidArgumentError(
                 f"--rescore: uses the stored env, episodes and seed; drop {', '.join(given)}"
             )
+        check_output_paths({"--agent": args.agent})  # rewritten with the new score
         result, meta = rescore_agent(args.agent)
         old = meta["evaluation_history"][-1]["mean_return"]
         print(f"{meta['algo']} on {result.env_id}: {result.summary()}")
@@ -59,6 +61,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.episodes is not None and args.episodes < 1:
         raise InvalidArgumentError(f"--episodes: must be >= 1, got {args.episodes}")
+    check_output_paths({"--video": args.video})  # before the episodes, not after them
     if args.video is not None and args.video.suffix.lower() not in (".gif", ".mp4"):
         raise InvalidArgumentError(f"--video: use a .gif or .mp4 file name, got {args.video}")
     frames: list | None = [] if args.video is not None else None

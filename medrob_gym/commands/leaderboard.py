@@ -1,13 +1,24 @@
-"""``medrob leaderboard``: every agent on every environment, one table, guarded by CI."""
+"""``medrob leaderboard``: every agent on every environment, one table, guarded by CI.
+
+``--data`` takes the profile's built-in dataset names (``--data extmarker``: only those rows)
+or folders of your own traces (instead of the built-in datasets), not both. ``--out``,
+``--readme`` and the ``--check`` file of ``--update-expected`` are checked before the run
+(:func:`medrob_gym.io.check_output_paths`).
+"""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from medrob_gym.errors import ConfigError, InvalidArgumentError
+
+if TYPE_CHECKING:
+    from medrob_gym.leaderboard.grid import Profile
 
 HELP = "run the leaderboard (env x agent x dataset x seed), write tables, JSON and plots"
 
@@ -41,10 +52,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--data",
         nargs="+",
-        type=Path,
         metavar="DIR",
-        help="folders of your own trace files: the tracking envs run on these instead of the "
-        "built-in datasets (one dataset per folder, named after it)",
+        help="built-in dataset names (synthetic, extmarker: only these), or folders of your own "
+        "trace files: the tracking envs run on these instead of the built-in datasets (one "
+        "dataset per folder, named after it; write ./extmarker for a folder of that name)",
     )
     parser.add_argument("--envs", nargs="+", metavar="ID", help="only these env ids")
     parser.add_argument("--agents", nargs="+", metavar="NAME", help="only these agents")
@@ -115,8 +126,44 @@ def _load_json(path: Path) -> dict:  # type: ignore[type-arg]
     return doc
 
 
+def _profile_and_data(args: argparse.Namespace) -> tuple[str | Profile, list[str] | None]:
+    """The profile to run and the --data folders: built-in dataset names in --data restrict
+    the profile's datasets to them; folders replace the built-in datasets (build_cells)."""
+    from medrob_gym.leaderboard.grid import PROFILES, import_plugins
+
+    if not args.data:
+        return args.profile, None
+    import_plugins(args.imports)  # a plugin may add the profile
+    if args.profile not in PROFILES:
+        return args.profile, args.data  # run_leaderboard reports the unknown profile
+    profile = PROFILES[args.profile]
+    builtin = {d for plan in profile.envs for d in plan.datasets}
+    names = [d for d in args.data if d in builtin]
+    if not names:
+        return profile, args.data
+    folders = [d for d in args.data if d not in builtin]
+    if folders:
+        raise InvalidArgumentError(
+            f"--data: give built-in dataset names ({', '.join(sorted(builtin))}) or folders of "
+            f"your traces, not both (got {names[0]!r} and {folders[0]!r}); write "
+            f"./{names[0]} for a folder called {names[0]!r}"
+        )
+    plans = []
+    for plan in profile.envs:
+        if plan.datasets:
+            kept = tuple(d for d in plan.datasets if d in names)
+            if not kept:
+                raise InvalidArgumentError(
+                    f"--data: profile {profile.name!r} runs {plan.env_id} on "
+                    f"{', '.join(plan.datasets)} only, none of {', '.join(names)}"
+                )
+            plan = dataclasses.replace(plan, datasets=kept)
+        plans.append(plan)
+    return dataclasses.replace(profile, envs=tuple(plans)), None
+
+
 def run(args: argparse.Namespace) -> int:
-    from medrob_gym.io import atomic_write_text
+    from medrob_gym.io import atomic_write_text, check_output_paths
     from medrob_gym.leaderboard import run_leaderboard
     from medrob_gym.leaderboard.gate import check, dumps_expected, make_expected, sanity_failures
     from medrob_gym.leaderboard.grid import resolve_env_ids
@@ -124,19 +171,25 @@ def run(args: argparse.Namespace) -> int:
 
     if args.update_expected and args.check is None:
         raise InvalidArgumentError("--update-expected: give the file with --check FILE")
+    written_check = args.check if args.update_expected else None
+    check_output_paths(
+        {"--out": args.out, "--readme": args.readme, "--check": written_check},
+        folders=("--out",),
+    )
+    profile, data = _profile_and_data(args)
     if args.readme is not None:
         check_readme(args.readme)  # before the run, not after it
     if args.check is not None and not args.update_expected:
         _load_json(args.check)  # likewise (--update-expected may create the file)
     lb = run_leaderboard(
-        args.profile,
+        profile,
         out=args.out,
         backend=args.backend,
         address=args.address,
         workers=args.workers,
         envs=args.envs,
         agents=args.agents,
-        data=args.data,
+        data=data,
         imports=args.imports,
         cache=not args.no_cache,
         plots=not args.no_plots,

@@ -2,8 +2,11 @@
 
 Example::
 
-    medrob predict --data medrob_gym/signals/data/extmarker --json results/predict.json \\
-        --plot results/predict.png
+    medrob predict --data extmarker --json results/predict.json --plot results/predict.png
+
+``--data`` takes built-in dataset names (``extmarker``) and trace files or folders, mixed
+(:func:`medrob_gym.signals.datasets.load_data`). ``--json`` and ``--plot`` are checked before
+any trace is read (:func:`medrob_gym.io.check_output_paths`).
 
 The protocol (warm-up, resampling, horizon rounding) is in
 :mod:`medrob_gym.predictors.protocol` and written into the JSON.
@@ -22,8 +25,8 @@ import numpy as np
 from tqdm import tqdm
 
 from medrob_gym._validation import check_positive
-from medrob_gym.errors import InvalidArgumentError
-from medrob_gym.io import atomic_path, atomic_write_json
+from medrob_gym.errors import DataError, InvalidArgumentError
+from medrob_gym.io import atomic_path, atomic_write_json, check_output_paths
 
 HELP = "run the online motion predictors on breathing traces (files or folders)"
 
@@ -37,7 +40,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         nargs="+",
         required=True,
         metavar="PATH",
-        help="trace files or folders of them (ExtMarker format or time,x[,y,z] CSV)",
+        help="built-in dataset names (extmarker) or trace files or folders of them (ExtMarker "
+        "format or time,x[,y,z] CSV)",
     )
     parser.add_argument(
         "--horizon-ms",
@@ -68,11 +72,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def _load(paths: list[str]) -> list[Any]:
     from medrob_gym.errors import DataRepairWarning
-    from medrob_gym.signals import load_traces
+    from medrob_gym.signals.datasets import load_data
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DataRepairWarning)
-        traces = load_traces(paths)
+        traces = load_data(paths)
     for w in caught:
         if issubclass(w.category, DataRepairWarning):
             print(f"medrob predict: note: {w.message}", file=sys.stderr)
@@ -184,6 +188,18 @@ def plot(results: list[Any], traces: list[Any], path: Path, warmup_s: float) -> 
     plt.close(fig)
 
 
+def _check_scorable(trace: Any, start: int, h: int, warmup_s: float) -> None:
+    """DataError naming the file if ``none``'s error is 0 on the scored samples (the relative
+    RMS divides by it): the position ``h`` samples ahead always equals the current one."""
+    y = np.asarray(trace.position_mm)
+    if np.all(y[start + h :] == y[start:-h]):
+        raise DataError(
+            f"{trace.source or trace.name}: the position does not change {h} samples ahead "
+            f"anywhere after the {warmup_s:g} s warm-up (a constant stretch?); nothing to "
+            "predict, the relative RMS would be 0/0"
+        )
+
+
 def run(args: argparse.Namespace) -> int:
     from medrob_gym.predictors import PREDICTORS
     from medrob_gym.predictors.protocol import (
@@ -202,11 +218,13 @@ def run(args: argparse.Namespace) -> int:
     for h in args.horizon_ms:
         check_positive(h, "--horizon-ms")
     check_positive(args.warmup_s, "--warmup-s", allow_zero=True)
+    check_output_paths({"--json": args.json, "--plot": args.plot})
     traces = _load(args.data)
     for tr in traces:  # fail fast, before any long run
         u = uniform(tr)
         for hms in args.horizon_ms:
-            check_trace(u, args.warmup_s, horizon_samples(hms, u.sample_rate_hz))
+            h = horizon_samples(hms, u.sample_rate_hz)
+            _check_scorable(u, check_trace(u, args.warmup_s, h), h, args.warmup_s)
     protocol = protocol_dict(traces, args.horizon_ms, args.warmup_s, args.predictor)
     for item in protocol["horizon_rounding"]:
         print(

@@ -92,12 +92,15 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from medrob_gym.io import check_output_paths
     from medrob_gym.rl.train import Args, train
 
     for name in ("timesteps", "n_envs", "eval_freq", "eval_episodes", "checkpoint_freq"):
         value = getattr(args, name)
         if value is not None and value < 1:
             raise InvalidArgumentError(f"--{name.replace('_', '-')}: must be >= 1, got {value}")
+    # before the training, not after it (--export is written last)
+    check_output_paths({"--out": args.out, "--export": args.export}, folders=("--out", "--export"))
     result = train(
         Args(
             algo=args.algo,
