@@ -132,3 +132,13 @@ def test_a_screenshot_is_not_blank(page: Path, browser, tmp_path: Path) -> None:
     pixels = np.asarray(Image.open(shot).convert("L"), dtype=float)
     assert pixels.std() > 10  # text and tables on a white page, not an empty or error page
     assert (pixels < 128).mean() > 0.01
+
+
+def test_no_html_writes_no_page(tmp_path: Path) -> None:
+    from medrob_gym import cli
+
+    args = ["leaderboard", "--envs", "MedRob/PIDTuning-v0", "--agents", "random", "--no-plots"]
+    assert cli.main([*args, "--out", str(tmp_path / "a"), "--no-html"]) == 0
+    assert not (tmp_path / "a" / "index.html").exists()
+    assert cli.main([*args, "--out", str(tmp_path / "b")]) == 0
+    assert (tmp_path / "b" / "index.html").is_file()

@@ -80,6 +80,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     parser.add_argument(
+        "--html",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="write index.html, the leaderboard as a self-contained web page (default: on)",
+    )
+    parser.add_argument(
         "--check",
         type=Path,
         nargs="?",
@@ -193,6 +199,7 @@ def run(args: argparse.Namespace) -> int:
         imports=args.imports,
         cache=not args.no_cache,
         plots=not args.no_plots,
+        html=args.html,
         timeout_s=args.cell_timeout,
     )
     doc = lb.document
@@ -210,6 +217,8 @@ def run(args: argparse.Namespace) -> int:
         update_readme(args.readme, doc["profile"], doc["rows"])
         print(f"updated the leaderboard table in {args.readme}")
     print(f"leaderboard table: {lb.files['md']}  (data: {lb.files['json']})")
+    if "html" in lb.files:
+        print(f"leaderboard page: {lb.files['html']}  (open it in a browser; works offline)")
 
     if args.check is not None:
         from medrob_gym.leaderboard import PROFILES
