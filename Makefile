@@ -12,7 +12,7 @@ TORCH_PIN := torch==2.13.0
 export MUJOCO_GL ?= egl
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 
-.PHONY: venv test test-slow lint typecheck bench leaderboard clean
+.PHONY: venv test test-slow lint typecheck bench leaderboard mutation clean
 
 venv: $(STAMP)
 
@@ -47,6 +47,18 @@ test-slow: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/medrob bench
+
+# Mutation testing of the core modules ([tool.mutmut] in pyproject.toml lists them). A whole run
+# takes hours on 2 cores; MUTANTS narrows it to mutant names, e.g.
+#   make mutation MUTANTS='medrob_gym.models.control*'
+MUTANTS ?=
+mutation: $(STAMP)
+	@mkdir -p build
+	$(BIN)/mutmut run $(MUTANTS) > build/mutmut.log 2>&1 || (tail -20 build/mutmut.log; exit 1)
+	@$(BIN)/python -c "import collections, subprocess; \
+	  out = subprocess.run(['$(BIN)/mutmut', 'results', '--all', 'true'], capture_output=True, text=True).stdout; \
+	  c = collections.Counter(l.rsplit(': ', 1)[1] for l in out.splitlines() if ': ' in l); \
+	  n = sum(c.values()); print(dict(c)); print(f'mutation score: {c[\"killed\"]} of {n} killed ({100 * c[\"killed\"] / max(n, 1):.1f} %)')"
 
 leaderboard: $(STAMP)
 	$(BIN)/medrob leaderboard --profile quick --out results/leaderboard
