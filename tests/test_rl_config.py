@@ -5,16 +5,19 @@ from __future__ import annotations
 import inspect
 import re
 from pathlib import Path
+from typing import Any
 
 import pytest
 import stable_baselines3
 import yaml
+from medrob_gym.baselines.sb3 import algo_class
 from torch import nn
 
 from medrob_gym.errors import ConfigError
 from medrob_gym.rl.config import (
     ALGOS,
     CONFIG_DIR,
+    NOT_IN_FILE,
     ZOO_KEYS,
     known_keys,
     load_config,
@@ -22,6 +25,8 @@ from medrob_gym.rl.config import (
     parse_safe_expression,
     read_config_file,
 )
+from medrob_gym.rl.train import Args as TrainArgs
+from medrob_gym.rl.train import build_model
 
 
 def write(tmp_path: Path, text: str) -> Path:
@@ -222,3 +227,260 @@ def test_shipped_files_are_plain_yaml_mappings() -> None:
     for algo in ALGOS:
         data = yaml.safe_load((CONFIG_DIR / f"{algo}.yml").read_text(encoding="utf-8"))
         assert all(isinstance(block, dict) and "n_timesteps" in block for block in data.values())
+
+
+# -- the schema comes from the SB3 constructor's signature -----------------------------------
+
+#: a file value for each constructor argument whose default a file cannot hold or that needs a
+#: non-None example (the rest are tried with their SB3 default)
+SAMPLES: dict[str, Any] = {
+    "policy_kwargs": {"net_arch": [8]},
+    "rollout_buffer_kwargs": {},
+    "replay_buffer_kwargs": {"handle_timeout_termination": True},
+    "clip_range_vf": 0.2,
+    "target_kl": 0.05,
+    "device": "cpu",
+    "buffer_size": 1000,
+}
+
+
+def _constructor_args(algo: str) -> dict[str, Any]:
+    params = inspect.signature(algo_class(algo)).parameters
+    return {k: p.default for k, p in params.items() if p.kind is not p.VAR_KEYWORD}
+
+
+@pytest.mark.parametrize("algo", ALGOS)
+def test_every_constructor_argument_is_accepted_and_reaches_sb3(tmp_path: Path, algo: str) -> None:
+    """Catches a stale hand-written key list (SB3's new ``stats_window_size`` was rejected) and
+    a key that is accepted but dropped or mangled on its way to the constructor.
+
+    Not in a file (NOT_IN_FILE): ``env`` (made from the env id), ``seed``/``verbose``/
+    ``tensorboard_log`` (command-line options: a file value would clash with them, in rl_zoo3
+    too), ``_init_setup_model`` (private), ``action_noise`` (an object: the zoo's noise_type /
+    noise_std), ``replay_buffer_class``/``rollout_buffer_class`` (classes: a file imports no code).
+    ``policy`` is the zoo's policy *name* (a class cannot be written in YAML).
+    """
+    args = _constructor_args(algo)
+    assert set(NOT_IN_FILE) - {
+        "replay_buffer_class",
+        "rollout_buffer_class",
+        "action_noise",
+    } <= set(args)
+    values = {
+        k: SAMPLES.get(k, d) for k, d in args.items() if k not in NOT_IN_FILE and k != "policy"
+    }
+    assert "stats_window_size" in values and len(values) >= 15
+    block = {"n_timesteps": 64, "policy": "MlpPolicy", **values}
+    path = tmp_path / f"{algo}.yml"
+    path.write_text(yaml.safe_dump({"default": block}), encoding="utf-8")
+    assert set(values) <= set(known_keys(algo))
+    cfg = load_config(algo, "Pendulum-v1", path)
+    assert cfg.algo_kwargs == values  # nothing dropped, renamed or converted away
+    model = build_model(
+        TrainArgs(algo=algo, env_id="Pendulum-v1", config=path, n_envs=1, progress_bar=False)
+    )
+    for key in ("gamma", "learning_rate", "stats_window_size"):
+        assert (
+            getattr(model, key if key != "stats_window_size" else "_stats_window_size")
+            == (values[key])
+        )
+
+
+@pytest.mark.parametrize("key", sorted(NOT_IN_FILE))
+def test_arguments_a_file_cannot_set_are_rejected_with_the_reason(tmp_path: Path, key: str) -> None:
+    """Catches ``seed: 3`` in a file silently overriding --seed (a different run than asked)."""
+    path = write(tmp_path, f"default:\n  n_timesteps: 1\n  {key}: 1\n")
+    with pytest.raises(ConfigError, match=rf"key '{key}' cannot be set in a config file: "):
+        load_config("sac", "X-v0", path)
+
+
+def test_unsupported_zoo_key_says_so(tmp_path: Path) -> None:
+    path = write(tmp_path, "default:\n  n_timesteps: 1\n  frame_stack: 4\n")
+    with pytest.raises(ConfigError, match="rl_zoo3 key 'frame_stack' is not supported"):
+        load_config("ppo", "X-v0", path)
+
+
+class FuturePPO(stable_baselines3.PPO):
+    """PPO with an argument a future stable-baselines3 might add."""
+
+    def __init__(self, *args: Any, future_window: int = 7, future_flag: bool = False, **kw: Any):
+        self.future_window = future_window
+        super().__init__(*args, **kw)
+
+
+_ppo_params = list(inspect.signature(stable_baselines3.PPO).parameters.values())
+FuturePPO.__signature__ = inspect.Signature(  # type: ignore[attr-defined]
+    [
+        *_ppo_params,
+        inspect.Parameter("future_window", inspect.Parameter.KEYWORD_ONLY, default=7),
+        inspect.Parameter("future_flag", inspect.Parameter.KEYWORD_ONLY, default=False),
+    ]
+)
+
+
+def test_a_new_sb3_argument_needs_no_change_and_is_typed_by_its_default(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Catches the key list being hand-kept again, and an unknown argument taking any value."""
+    monkeypatch.setitem(ALGOS, "ppo", "test_rl_config:FuturePPO")
+    ok = write(tmp_path, "default:\n  n_timesteps: 1\n  future_window: 12\n  future_flag: true\n")
+    assert load_config("ppo", "X-v0", ok).algo_kwargs == {"future_window": 12, "future_flag": True}
+    for line, pattern in (
+        ("future_window: abc", "must be int"),
+        ("future_flag: 1", "must be bool"),
+    ):
+        bad = write(tmp_path, f"default:\n  n_timesteps: 1\n  {line}\n")
+        with pytest.raises(ConfigError, match=rf"'{line.split(':')[0]}' {pattern}"):
+            load_config("ppo", "X-v0", bad)
+
+
+# -- duplicates, encodings, --hyperparams, ranges --------------------------------------------
+
+
+def test_a_key_twice_in_a_block_is_an_error_not_last_wins(tmp_path: Path) -> None:
+    path = write(tmp_path, "default:\n  n_timesteps: 1\n  gamma: 0.9\n  gamma: 0.5\n")
+    with pytest.raises(ConfigError, match=r"line 4: duplicate key 'gamma' \(also on line 3\)"):
+        load_config("ppo", "X-v0", path)
+
+
+def test_an_env_block_twice_is_an_error(tmp_path: Path) -> None:
+    text = "Pendulum-v1:\n  n_timesteps: 1\ndefault:\n  n_timesteps: 2\n"
+    text += "Pendulum-v1:\n  n_timesteps: 3\n"
+    with pytest.raises(
+        ConfigError, match=r"line 5: duplicate key 'Pendulum-v1' \(also on line 1\)"
+    ):
+        read_config_file("ppo", write(tmp_path, text))
+
+
+def test_yaml_merge_keys_may_still_be_overridden(tmp_path: Path) -> None:
+    """A merge (``<<: *base``) then an own value is YAML's override, not a duplicate."""
+    text = "base: &base\n  n_timesteps: 1\n  gamma: 0.9\ndefault:\n  <<: *base\n  gamma: 0.5\n"
+    assert load_config("ppo", "X-v0", write(tmp_path, text)).algo_kwargs == {"gamma": 0.5}
+
+
+def test_a_non_utf8_file_is_a_config_error(tmp_path: Path) -> None:
+    path = tmp_path / "latin1.yml"
+    path.write_bytes("default:\n  n_timesteps: 1\n# caf\xe9\n".encode("latin-1"))
+    with pytest.raises(ConfigError, match=r"latin1.yml: line 3: not UTF-8 text \(byte 0xe9\)"):
+        load_config("ppo", "X-v0", path)
+
+
+@pytest.mark.parametrize("value", ["[64, 64", "{net_arch: [8]", "a: b: c"])
+def test_a_malformed_hyperparams_value_is_a_config_error(value: str) -> None:
+    cfg = load_config("ppo", "Pendulum-v1")
+    with pytest.raises(ConfigError, match=r"^--hyperparams: policy_kwargs='.*' is not a YAML"):
+        parse_override(cfg, {"policy_kwargs": value})
+
+
+@pytest.mark.parametrize(
+    ("algo", "line", "pattern"),
+    [
+        # NaN/inf and the probability bounds (a NaN gamma trains to NaN weights silently)
+        ("ppo", "gamma: .nan", r"'gamma' must be float in \[0, 1\].*not a finite number"),
+        ("ppo", "gamma: 1.01", r"'gamma' must be float in \[0, 1\]"),
+        ("ppo", "gamma: -0.1", r"'gamma' must be float in \[0, 1\]"),
+        ("ppo", "gae_lambda: 1.5", r"'gae_lambda' must be float in \[0, 1\]"),
+        ("sac", "tau: 0.0", r"'tau' must be float in \(0, 1\]"),
+        # counts (0 crashes SB3 deep inside: a ZeroDivisionError or an empty buffer)
+        ("ppo", "batch_size: 0", r"'batch_size' must be int >= 1"),
+        ("ppo", "batch_size: 1", r"'batch_size' must be >= 2 when normalize_advantage"),
+        ("ppo", "n_steps: 0", r"'n_steps' must be int >= 1"),
+        ("ppo", "n_epochs: 0", r"'n_epochs' must be int >= 1"),
+        ("ppo", "n_timesteps: 0", r"'n_timesteps' must be int >= 1"),
+        ("ppo", "n_envs: 0", r"'n_envs' must be int >= 1"),
+        ("ppo", "stats_window_size: 0", r"'stats_window_size' must be int >= 1"),
+        ("sac", "buffer_size: 0", r"'buffer_size' must be int >= 1"),
+        ("sac", "learning_starts: -1", r"'learning_starts' must be int >= 0"),
+        ("sac", "train_freq: [0, step]", r"'train_freq' must be int >= 1"),
+        ("td3", "policy_delay: 0", r"'policy_delay' must be int >= 1"),
+        # rates and coefficients
+        ("ppo", "learning_rate: -1.0e-3", r"'learning_rate' must be float \| 'lin_<float>', >= 0"),
+        ("ppo", "learning_rate: lin_-1.0e-3", r"'learning_rate' must be"),
+        ("ppo", "learning_rate: .inf", r"'learning_rate' must be.*not a finite number"),
+        ("ppo", "clip_range: -0.1", r"'clip_range' must be"),
+        ("ppo", "ent_coef: -0.01", r"'ent_coef' must be float >= 0"),
+        ("ppo", "ent_coef: auto", r"'ent_coef' must be float >= 0"),  # 'auto' is SAC-only
+        ("sac", "ent_coef: auto_-1.0", r"'ent_coef' must be float >= 0 \| 'auto'"),
+        ("ppo", "max_grad_norm: 0.0", r"'max_grad_norm' must be float > 0"),
+        ("td3", "noise_std: -0.1", r"'noise_std' must be float >= 0"),
+        ("sac", "normalize: {clip_obs: -1.0}", r"VecNormalize argument 'clip_obs' must be float"),
+        # policy_kwargs: checked against the policy's signature, net_arch's shape
+        ("ppo", "policy_kwargs: {net_arch: big}", r"'net_arch' must be list of ints >= 1"),
+        ("ppo", "policy_kwargs: {net_arch: [64, 0]}", r"'net_arch' must be list of ints"),
+        ("ppo", "policy_kwargs: {net_arch: [64.0]}", r"'net_arch' must be list of ints"),
+        ("ppo", "policy_kwargs: {net_arch: [true]}", r"'net_arch' must be list of ints"),
+        ("ppo", "policy_kwargs: {net_arch: {pi: [8], qf: [8]}}", r"mapping \{pi, vf\}"),
+        ("sac", "policy_kwargs: {net_arch: {pi: [8]}}", r"mapping \{pi, qf\}"),
+        ("ppo", "policy_kwargs: {net_arc: [8]}", r"unknown argument 'net_arc'; known: activ"),
+        ("ppo", "policy_kwargs: {use_sde: true}", r"unknown argument 'use_sde'"),
+        ("ppo", "policy_kwargs: {optimizer_class: Adam}", r"unknown argument 'optimizer_class'"),
+        ("ppo", "policy_kwargs: {log_std_init: .nan}", r"'log_std_init' must be float"),
+        ("ppo", "policy_kwargs: {ortho_init: 0}", r"'ortho_init' must be bool"),
+        ("ppo", "policy_kwargs: {activation_fn: nn.Tanh}", r"needs the zoo-style string form"),
+        ("sac", "policy_kwargs: {n_critics: 0}", r"'n_critics' must be int >= 1"),
+        ("sac", "replay_buffer_kwargs: {bogus: 1}", r"unknown argument 'bogus'"),
+        ("sac", "replay_buffer_kwargs: {n_envs: 2}", r"unknown argument 'n_envs'"),
+        ("ppo", "rollout_buffer_kwargs: {gamma: 0.5}", r"unknown argument 'gamma'"),
+    ],
+)
+def test_out_of_range_values_fail_at_load_time(
+    tmp_path: Path, algo: str, line: str, pattern: str
+) -> None:
+    """Each would be a traceback (or silently wrong training) at train time: catches a dropped
+    range check, an open/closed interval bound swapped, a rule applied to the wrong algorithm."""
+    steps = "" if line.startswith("n_timesteps") else "\n  n_timesteps: 100"
+    path = write(tmp_path, f"default:{steps}\n  {line}\n")
+    with pytest.raises(ConfigError, match=pattern) as exc:
+        load_config(algo, "X-v0", path)
+    assert str(exc.value).startswith(f"{path}: default: ")
+
+
+@pytest.mark.parametrize(
+    ("algo", "line"),
+    [
+        ("ppo", "gamma: 1.0"),  # the closed bounds are allowed
+        ("ppo", "learning_rate: 0.0"),  # a frozen policy (tests/test_rl_train.py uses it)
+        ("ppo", "gamma: 0"),
+        ("ppo", "ent_coef: 0"),
+        ("sac", "tau: 1.0"),
+        ("sac", "ent_coef: auto_0.1"),
+        ("sac", "gradient_steps: -1"),  # SB3: as many gradient steps as env steps
+        ("sac", "learning_starts: 0"),
+        ("ppo", "batch_size: 1\n  normalize_advantage: false"),
+        ("ppo", "sde_sample_freq: -1"),
+        ("ppo", "policy_kwargs: {net_arch: {pi: [8], vf: [16, 16]}}"),
+        ("ppo", "policy_kwargs: {net_arch: []}"),  # a linear policy
+        ("sac", "policy_kwargs: {net_arch: {pi: [8], qf: [8]}, n_critics: 1}"),
+        ("ppo", 'policy_kwargs: "dict(net_arch=[8], activation_fn=nn.ReLU)"'),
+        ("td3", "replay_buffer_kwargs: {handle_timeout_termination: false}"),
+    ],
+)
+def test_values_on_the_edge_of_the_ranges_are_accepted(
+    tmp_path: Path, algo: str, line: str
+) -> None:
+    """Catches an interval made open where SB3 allows the bound (gamma 1, tau 1, ...)."""
+    load_config(algo, "X-v0", write(tmp_path, f"default:\n  n_timesteps: 100\n  {line}\n"))
+
+
+@pytest.mark.parametrize(
+    ("spec", "pattern"),
+    [
+        ("medrob_gym.errors.ConfigError", "is not a gymnasium.Wrapper subclass"),
+        ("gymnasium.wrappers.NoSuchWrapper", "cannot import 'gymnasium.wrappers.NoSuchWrapper'"),
+        ("{gymnasium.wrappers.TimeLimit: {max_steps: 5}}", "does not take these arguments"),
+        ("[gymnasium.wrappers.ClipAction, gymnasium.wrappers]", "is not from an allowed module"),
+    ],
+)
+def test_env_wrapper_must_name_a_gymnasium_wrapper(tmp_path: Path, spec: str, pattern: str) -> None:
+    """Catches a non-wrapper class (or a typo'd kwarg) failing only when the env is built."""
+    path = write(tmp_path, f"default:\n  n_timesteps: 1\n  env_wrapper: {spec}\n")
+    with pytest.raises(ConfigError, match=rf"'env_wrapper' must be .*{pattern}"):
+        load_config("ppo", "X-v0", path)
+    ok = write(
+        tmp_path,
+        "default:\n  n_timesteps: 1\n  env_wrapper:\n"
+        "    - gymnasium.wrappers.TimeLimit: {max_episode_steps: 5}\n",
+    )
+    assert load_config("ppo", "X-v0", ok).env_wrapper == [
+        {"gymnasium.wrappers.TimeLimit": {"max_episode_steps": 5}}
+    ]

@@ -18,9 +18,9 @@ The same files work unchanged with ``python -m rl_zoo3.train --conf-file configs
 
 Safety policy (no ``eval``)
 ---------------------------
-Files are read with ``yaml.safe_load``. rl_zoo3 accepts Python expressions as strings for
-``policy_kwargs``, ``normalize`` and ``replay_buffer_kwargs`` and ``eval``-s them; we never
-``eval``. Such a value may be written either
+Files are read with a ``yaml.SafeLoader`` (plain data only, no Python tags). rl_zoo3 accepts
+Python expressions as strings for ``policy_kwargs``, ``normalize`` and ``replay_buffer_kwargs``
+and ``eval``-s them; we never ``eval``. Such a value may be written either
 
 - as a YAML mapping (preferred; rl_zoo3 takes it as is)::
 
@@ -42,16 +42,33 @@ Files are read with ``yaml.safe_load``. rl_zoo3 accepts Python expressions as st
 
 Checks
 ------
-Every block of the file is checked when it is loaded (not only the one used): an unknown key, or
-a value of the wrong type, raises :class:`~medrob_gym.errors.ConfigError` naming the file, the
-env id and the key. Floats must be written with a dot, ``1.0e-4``: YAML reads ``1e-4`` as a
-string (the error message says so).
+The keys a block may hold are the rl_zoo3 keys (:data:`ZOO_KEYS`) and the arguments of the
+algorithm's stable-baselines3 constructor, read from its signature (so an argument added by a
+new stable-baselines3 release is accepted as is), except :data:`NOT_IN_FILE` (``env``, ``seed``,
+``verbose``, ... : set by ``medrob train``, or objects). Every block of the file is checked when
+it is loaded (not only the one used), and so is every ``--hyperparams`` value; each of these is a
+:class:`~medrob_gym.errors.ConfigError` naming the file, the env id and the key:
+
+- an unknown key, or a key of another algorithm;
+- a key twice in a block, or an env block twice in the file (YAML would keep the last silently);
+- a value of the wrong type or out of range: ``gamma`` outside [0, 1] (or NaN), ``batch_size``
+  0, a non-positive learning rate, a ``net_arch`` that is not a list of layer sizes, an
+  unknown ``policy_kwargs``/buffer argument (checked against the policy's signature), an
+  ``env_wrapper`` that is not a ``gymnasium.Wrapper`` subclass or does not take the given
+  arguments; an argument without a rule of its own is checked against its default's type;
+- a file that is not UTF-8, not YAML, or not a mapping.
+
+Floats must be written with a dot, ``1.0e-4``: YAML reads ``1e-4`` as a string (the error message
+says so). Checking a file imports stable-baselines3 (and torch).
 """
 
 from __future__ import annotations
 
 import ast
+import functools
 import importlib
+import inspect
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from importlib import resources
@@ -60,16 +77,23 @@ from typing import Any
 
 import yaml
 
-from medrob_gym.baselines.sb3 import ALGOS, OFF_POLICY, ON_POLICY
+from medrob_gym.baselines.sb3 import ALGOS, OFF_POLICY, ON_POLICY, algo_class
 from medrob_gym.errors import ConfigError
 
 __all__ = [
     "ALGOS",
     "CONFIG_DIR",
+    "NOT_IN_FILE",
+    "OFF_POLICY",
+    "ON_POLICY",
     "SAFE_NAMES",
     "WRAPPER_MODULES",
+    "ZOO_KEYS",
+    "ZOO_UNSUPPORTED",
     "AlgoConfig",
     "config_path",
+    "import_wrappers",
+    "known_keys",
     "load_config",
     "parse_override",
     "parse_safe_expression",
@@ -95,16 +119,6 @@ def _torch_activations() -> dict[str, Any]:
     from torch import nn
 
     return {name: getattr(nn, name.rsplit(".", 1)[1]) for name in SAFE_NAMES}
-
-
-#: ``env_wrapper`` classes must live in one of these modules (or their submodules)
-WRAPPER_MODULES: tuple[str, ...] = (
-    "gymnasium.wrappers",
-    "stable_baselines3.common",
-    "sb3_contrib.common.wrappers",
-    "rl_zoo3.wrappers",
-    "medrob_gym",
-)
 
 
 # --------------------------------------------------------------------------------------------
@@ -179,7 +193,8 @@ def parse_safe_expression(text: str) -> Any:
 
 
 # --------------------------------------------------------------------------------------------
-# the schema: key -> (type description, converter, algorithms)
+# the schema: which keys a block may hold (the SB3 constructor's signature + the zoo's keys),
+# and the type and range of each
 # --------------------------------------------------------------------------------------------
 
 
@@ -187,200 +202,495 @@ class _WrongType(Exception):
     """Raised by a converter; the loader turns it into a ConfigError with file/env/key."""
 
 
-def _float(v: Any) -> float:
+@dataclass(frozen=True)
+class _Type:
+    """A value's type as shown in error messages, and its converter (raises _WrongType)."""
+
+    name: str
+    conv: Callable[[Any], Any]
+
+
+def _number(v: Any) -> float:
     if isinstance(v, bool) or not isinstance(v, int | float):
         raise _WrongType
-    return float(v)
+    x = float(v)
+    if not math.isfinite(x):
+        raise _WrongType("not a finite number")
+    return x
 
 
-def _int(v: Any) -> int:
-    if isinstance(v, float) and v.is_integer():  # zoo idiom: `n_timesteps: !!float 1e6`
-        return int(v)
-    if isinstance(v, bool) or not isinstance(v, int):
-        raise _WrongType
-    return v
+def _interval(low: float, high: float, low_open: bool, high_open: bool) -> str:
+    if high == math.inf:
+        return "" if low == -math.inf else f"{'>' if low_open else '>='} {low:g}"
+    if low == -math.inf:
+        return f"{'<' if high_open else '<='} {high:g}"
+    return f"in {'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
 
 
-def _bool(v: Any) -> bool:
+def _float(
+    low: float = -math.inf,
+    high: float = math.inf,
+    *,
+    low_open: bool = False,
+    high_open: bool = False,
+) -> _Type:
+    """A finite number in the interval (ints are accepted, as YAML writes ``1`` for 1.0)."""
+    span = _interval(low, high, low_open, high_open)
+
+    def conv(v: Any) -> float:
+        x = _number(v)
+        if x < low or x > high or (low_open and x == low) or (high_open and x == high):
+            raise _WrongType(f"out of range: must be {span}")
+        return x
+
+    return _Type(f"float {span}".strip(), conv)
+
+
+def _int(minimum: int | None = None) -> _Type:
+    """An int (``!!float 1e6`` too: the zoo's idiom for counts), at least ``minimum``."""
+
+    def conv(v: Any) -> int:
+        if isinstance(v, float) and v.is_integer():
+            v = int(v)
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise _WrongType
+        if minimum is not None and v < minimum:
+            raise _WrongType(f"out of range: must be >= {minimum}")
+        return v
+
+    return _Type("int" if minimum is None else f"int >= {minimum}", conv)
+
+
+def _bool_conv(v: Any) -> bool:
     if not isinstance(v, bool):
         raise _WrongType
     return v
 
 
-def _optional(conv: Callable[[Any], Any]) -> Callable[[Any], Any]:
-    return lambda v: None if v is None else conv(v)
-
-
-def _schedule(v: Any) -> float | str:
-    """A float, or zoo's ``lin_<float>`` (linear decay to 0)."""
-    if isinstance(v, str):
-        kind, _, value = v.partition("_")
-        try:
-            float(value)
-        except ValueError:
-            raise _WrongType from None
-        if kind != "lin":
-            raise _WrongType
-        return v
-    return _float(v)
-
-
-def _str(v: Any) -> str:
+def _str_conv(v: Any) -> str:
     if not isinstance(v, str):
         raise _WrongType
     return v
 
 
-def _policy(v: Any) -> str:
-    if v not in ("MlpPolicy", "MultiInputPolicy", "CnnPolicy"):
-        raise _WrongType
-    return str(v)
+_BOOL = _Type("bool", _bool_conv)
+_STR = _Type("str", _str_conv)
 
 
-def _mapping_or_expression(v: Any) -> dict[str, Any]:
-    if isinstance(v, str):
-        try:
-            v = parse_safe_expression(v)
-        except ValueError as exc:
-            raise _WrongType(str(exc)) from exc
-    if not isinstance(v, dict) or not all(isinstance(k, str) for k in v):
-        raise _WrongType
-    return dict(v)
+def _optional(t: _Type) -> _Type:
+    return _Type(f"{t.name} | null", lambda v: None if v is None else t.conv(v))
 
 
-def _normalize(v: Any) -> bool | dict[str, Any]:
-    if isinstance(v, bool):
-        return v
-    value = _mapping_or_expression(v)
-    allowed = {"norm_obs", "norm_reward", "clip_obs", "clip_reward", "epsilon", "gamma"}
-    unknown = set(value) - allowed
-    if unknown:
-        raise _WrongType(
-            f"unknown VecNormalize argument(s) {sorted(unknown)}; allowed: {sorted(allowed)}"
-        )
-    return value
-
-
-def _train_freq(v: Any) -> int | list[Any]:
-    if isinstance(v, list) and len(v) == 2 and v[1] in ("step", "episode"):
-        return [_int(v[0]), v[1]]
-    return _int(v)
-
-
-def _sac_ent_coef(v: Any) -> float | str:
-    if isinstance(v, str) and (v == "auto" or v.startswith("auto_")):
-        if v != "auto":
-            _float_str(v.removeprefix("auto_"))
-        return v
-    return _float(v)
-
-
-def _float_str(s: str) -> float:
-    try:
-        return float(s)
-    except ValueError:
-        raise _WrongType from None
-
-
-def _auto_or_float(v: Any) -> float | str:
-    return v if v == "auto" else _float(v)
-
-
-def _noise_type(v: Any) -> str:
-    if v not in ("normal", "ornstein-uhlenbeck"):
-        raise _WrongType
-    return str(v)
-
-
-def _env_kwargs(v: Any) -> dict[str, Any]:
-    if not isinstance(v, dict) or not all(isinstance(k, str) for k in v):
-        raise _WrongType
-    return dict(v)
-
-
-def _env_wrapper(v: Any) -> list[Any]:
-    items = v if isinstance(v, list) else [v]
-    for item in items:
-        name = next(iter(item)) if isinstance(item, dict) and len(item) == 1 else item
-        if not isinstance(name, str) or "." not in name:
+def _choice(*choices: str) -> _Type:
+    def conv(v: Any) -> str:
+        if v not in choices:
             raise _WrongType
-        module = name.rsplit(".", 1)[0]
-        if not any(module == m or module.startswith(m + ".") for m in WRAPPER_MODULES):
-            raise _WrongType(f"wrapper {name!r} is not from an allowed module {WRAPPER_MODULES}")
-    return list(items)
+        return str(v)
+
+    return _Type(" | ".join(map(repr, choices)), conv)
 
 
-_ALL = frozenset(ALGOS)
-# key: (type shown in errors, converter, algorithms that accept it)
-_SCHEMA: dict[str, tuple[str, Callable[[Any], Any], frozenset[str]]] = {
-    # rl_zoo3's own keys (not constructor arguments)
-    "n_timesteps": ("int", _int, _ALL),
-    "n_envs": ("int", _int, _ALL),
-    "policy": ("'MlpPolicy' | 'MultiInputPolicy' | 'CnnPolicy'", _policy, _ALL),
-    "normalize": ("bool | mapping of VecNormalize arguments", _normalize, _ALL),
-    "env_kwargs": ("mapping", _env_kwargs, _ALL),
-    "env_wrapper": ("dotted class name | list of them", _env_wrapper, _ALL),
-    "noise_type": ("'normal' | 'ornstein-uhlenbeck'", _noise_type, OFF_POLICY),
-    "noise_std": ("float", _float, OFF_POLICY),
-    # constructor arguments shared by all
-    "learning_rate": ("float | 'lin_<float>'", _schedule, _ALL),
-    "gamma": ("float", _float, _ALL),
-    "policy_kwargs": ("mapping | zoo-style dict(...) string", _mapping_or_expression, _ALL),
-    "use_sde": ("bool", _bool, frozenset({"ppo", "a2c", "sac"})),
-    "sde_sample_freq": ("int", _int, frozenset({"ppo", "a2c", "sac"})),
-    "device": ("str", _str, _ALL),
-    # on-policy
-    "n_steps": ("int", _int, _ALL),  # off-policy: n-step returns (SB3 >= 2.7)
-    "gae_lambda": ("float", _float, ON_POLICY),
-    "ent_coef": ("float (SAC: also 'auto' | 'auto_<float>')", _sac_ent_coef, ON_POLICY | {"sac"}),
-    "vf_coef": ("float", _float, ON_POLICY),
-    "max_grad_norm": ("float", _float, ON_POLICY),
-    "normalize_advantage": ("bool", _bool, ON_POLICY),
-    "batch_size": ("int", _int, frozenset({"ppo", "sac", "td3"})),
-    "n_epochs": ("int", _int, frozenset({"ppo"})),
-    "clip_range": ("float | 'lin_<float>'", _schedule, frozenset({"ppo"})),
-    "clip_range_vf": ("float | 'lin_<float>' | null", _optional(_schedule), frozenset({"ppo"})),
-    "target_kl": ("float | null", _optional(_float), frozenset({"ppo"})),
-    "rms_prop_eps": ("float", _float, frozenset({"a2c"})),
-    "use_rms_prop": ("bool", _bool, frozenset({"a2c"})),
-    # off-policy
-    "buffer_size": ("int", _int, OFF_POLICY),
-    "learning_starts": ("int", _int, OFF_POLICY),
-    "tau": ("float", _float, OFF_POLICY),
-    "train_freq": ("int | [int, 'step' | 'episode']", _train_freq, OFF_POLICY),
-    "gradient_steps": ("int", _int, OFF_POLICY),
-    "optimize_memory_usage": ("bool", _bool, OFF_POLICY),
-    "replay_buffer_kwargs": (
-        "mapping | zoo-style dict(...) string",
-        _mapping_or_expression,
-        OFF_POLICY,
-    ),
-    "target_update_interval": ("int", _int, frozenset({"sac"})),
-    "target_entropy": ("float | 'auto'", _auto_or_float, frozenset({"sac"})),
-    "use_sde_at_warmup": ("bool", _bool, frozenset({"sac"})),
-    "policy_delay": ("int", _int, frozenset({"td3"})),
-    "target_policy_noise": ("float", _float, frozenset({"td3"})),
-    "target_noise_clip": ("float", _float, frozenset({"td3"})),
-}
+def _schedule() -> _Type:
+    """A float >= 0, or zoo's ``lin_<float>`` (linear decay from it to 0); 0 freezes (as in
+    rl_zoo3, which rejects only negative values)."""
+    positive = _float(0.0)
 
-#: keys that rl_zoo3 consumes itself; the rest are stable-baselines3 constructor arguments
-ZOO_KEYS: frozenset[str] = frozenset(
+    def conv(v: Any) -> float | str:
+        if isinstance(v, str):
+            kind, _, value = v.partition("_")
+            try:
+                start = float(value)
+            except ValueError:
+                raise _WrongType from None
+            if kind != "lin":
+                raise _WrongType
+            positive.conv(start)
+            return v
+        return float(positive.conv(v))
+
+    return _Type("float | 'lin_<float>', >= 0", conv)
+
+
+def _plain(v: Any) -> Any:
+    """Plain data (what JSON can store: the raw block is saved in every agent's metadata)."""
+    if v is None or isinstance(v, bool | int | str):
+        return v
+    if isinstance(v, float):
+        return _number(v)
+    if isinstance(v, list | tuple):
+        return [_plain(x) for x in v]
+    if isinstance(v, dict) and all(isinstance(k, str) for k in v):
+        return {k: _plain(x) for k, x in v.items()}
+    raise _WrongType(f"{type(v).__name__} is not plain data")
+
+
+_PLAIN = _Type("plain data (number, str, bool, list, mapping)", _plain)
+
+
+def _mapping(*, expression: bool) -> _Type:
+    """A mapping with str keys; ``expression``: a zoo-style ``dict(...)`` string too."""
+
+    def conv(v: Any) -> dict[str, Any]:
+        if isinstance(v, str) and expression:
+            try:
+                v = parse_safe_expression(v)
+            except ValueError as exc:
+                raise _WrongType(str(exc)) from exc
+        if not isinstance(v, dict) or not all(isinstance(k, str) for k in v):
+            raise _WrongType
+        return dict(v)
+
+    return _Type("mapping | zoo-style dict(...) string" if expression else "mapping", conv)
+
+
+def _checked_mapping(fields: Mapping[str, _Type], what: str, *, expression: bool) -> _Type:
+    """A mapping whose keys are ``fields`` (each converted by its type)."""
+    base = _mapping(expression=expression)
+
+    def conv(v: Any) -> dict[str, Any]:
+        value = base.conv(v)
+        unknown = sorted(set(value) - set(fields))
+        if unknown:
+            raise _WrongType(f"unknown {what} argument(s) {unknown}; allowed: {sorted(fields)}")
+        for key, item in value.items():
+            try:
+                value[key] = fields[key].conv(item)
+            except _WrongType as exc:
+                detail = f": {exc}" if str(exc) else ""
+                raise _WrongType(
+                    f"{what} argument {key!r} must be {fields[key].name}, got {item!r}{detail}"
+                ) from None
+        return value
+
+    return _Type(base.name, conv)
+
+
+_VEC_NORMALIZE = _checked_mapping(
     {
-        "n_timesteps",
-        "n_envs",
-        "policy",
-        "normalize",
-        "env_kwargs",
-        "env_wrapper",
-        "noise_type",
-        "noise_std",
-    }
+        "norm_obs": _BOOL,
+        "norm_reward": _BOOL,
+        "clip_obs": _float(0.0, low_open=True),
+        "clip_reward": _float(0.0, low_open=True),
+        "epsilon": _float(0.0, low_open=True),
+        "gamma": _float(0.0, 1.0),
+    },
+    "VecNormalize",
+    expression=True,
 )
 
 
+def _normalize_conv(v: Any) -> bool | dict[str, Any]:
+    return v if isinstance(v, bool) else _VEC_NORMALIZE.conv(v)
+
+
+def _train_freq_conv(v: Any) -> int | list[Any]:
+    if isinstance(v, list | tuple) and len(v) == 2 and v[1] in ("step", "episode"):
+        return [_int(1).conv(v[0]), v[1]]
+    return int(_int(1).conv(v))
+
+
+def _ent_coef(auto: bool) -> _Type:
+    """PPO/A2C: a float >= 0; SAC also ``auto`` or ``auto_<initial value>``."""
+    number = _float(0.0)
+
+    def conv(v: Any) -> float | str:
+        if auto and isinstance(v, str) and (v == "auto" or v.startswith("auto_")):
+            if v != "auto":
+                try:
+                    start = float(v.removeprefix("auto_"))
+                except ValueError:
+                    raise _WrongType from None
+                _float(0.0, low_open=True).conv(start)
+            return v
+        return float(number.conv(v))
+
+    return _Type("float >= 0 | 'auto' | 'auto_<float>'" if auto else number.name, conv)
+
+
+def _auto_or_float_conv(v: Any) -> float | str:
+    return v if v == "auto" else _float().conv(v)
+
+
+#: ``env_wrapper`` classes must live in one of these modules (or their submodules)
+WRAPPER_MODULES: tuple[str, ...] = (
+    "gymnasium.wrappers",
+    "stable_baselines3.common",
+    "sb3_contrib.common.wrappers",
+    "rl_zoo3.wrappers",
+    "medrob_gym",
+)
+
+
+def _wrapper_class(name: str) -> type:
+    """The gymnasium.Wrapper subclass ``name`` (from an allowed module); raises _WrongType."""
+    module, _, cls_name = name.rpartition(".")
+    if not module or not any(module == m or module.startswith(m + ".") for m in WRAPPER_MODULES):
+        raise _WrongType(f"wrapper {name!r} is not from an allowed module {WRAPPER_MODULES}")
+    try:
+        cls = getattr(importlib.import_module(module), cls_name)
+    except (ImportError, AttributeError) as exc:
+        raise _WrongType(f"cannot import {name!r} ({exc})") from exc
+    import gymnasium as gym
+
+    if not (isinstance(cls, type) and issubclass(cls, gym.Wrapper)):
+        raise _WrongType(f"{name!r} is not a gymnasium.Wrapper subclass")
+    return cls
+
+
+def _env_wrapper_conv(v: Any) -> list[Any]:
+    """Each entry: ``module.Class`` or ``{module.Class: {kwarg: value}}``, checked by importing
+    the class (from :data:`WRAPPER_MODULES` only) and binding the kwargs to its signature."""
+    items = v if isinstance(v, list) else [v]
+    for item in items:
+        name, kwargs = next(iter(item.items())) if isinstance(item, dict) else (item, None)
+        if (isinstance(item, dict) and len(item) != 1) or not isinstance(name, str):
+            raise _WrongType
+        cls = _wrapper_class(name)
+        if kwargs is not None and not (
+            isinstance(kwargs, dict) and all(isinstance(k, str) for k in kwargs)
+        ):
+            raise _WrongType(f"the arguments of {name!r} must be a mapping")
+        try:
+            inspect.signature(cls).bind(None, **(kwargs or {}))
+        except TypeError as exc:
+            raise _WrongType(f"{name!r} does not take these arguments ({exc})") from None
+    return list(items)
+
+
+#: the types of the zoo's own keys (rl_zoo3 consumes them; they are not constructor arguments);
+#: ``noise_type``/``noise_std`` only for the algorithms that take an ``action_noise``
+_ZOO_TYPES: dict[str, _Type] = {
+    "n_timesteps": _int(1),
+    "n_envs": _int(1),
+    "policy": _choice("MlpPolicy", "MultiInputPolicy", "CnnPolicy"),
+    "normalize": _Type("bool | mapping of VecNormalize arguments", _normalize_conv),
+    "env_kwargs": _mapping(expression=False),
+    "env_wrapper": _Type("dotted gymnasium.Wrapper class name | list of them", _env_wrapper_conv),
+    "noise_type": _choice("normal", "ornstein-uhlenbeck"),
+    "noise_std": _float(0.0),
+}
+
+#: keys that rl_zoo3 consumes itself; the rest are stable-baselines3 constructor arguments
+ZOO_KEYS: frozenset[str] = frozenset(_ZOO_TYPES)
+
+#: keys rl_zoo3 knows that ``medrob train`` does not support (rejected with this reason)
+ZOO_UNSUPPORTED: dict[str, str] = {
+    "frame_stack": "image stacking (Atari) is not supported",
+    "callback": "callbacks are Python objects; medrob train sets its own",
+    "vec_env_wrapper": "only env_wrapper (per-env gymnasium wrappers) is supported",
+    "monitor_kwargs": "medrob train sets up the Monitor itself",
+}
+
+#: constructor arguments a config file cannot set, and why (every other argument of the
+#: algorithm's class is accepted: new stable-baselines3 arguments need no change here)
+NOT_IN_FILE: dict[str, str] = {
+    "env": "the environment is made by medrob train from the env id (and env_kwargs)",
+    "seed": "the seed is --seed (rl_zoo3 passes its own --seed as well)",
+    "verbose": "the verbosity is --verbose (rl_zoo3 passes its own as well)",
+    "tensorboard_log": "medrob train logs to <run>/tb (rl_zoo3: --tensorboard-log)",
+    "_init_setup_model": "a private stable-baselines3 switch",
+    "action_noise": "an object; write noise_type and noise_std (rl_zoo3's keys) instead",
+    "replay_buffer_class": "a class; a config file names no code to import (only wrappers)",
+    "rollout_buffer_class": "a class; a config file names no code to import (only wrappers)",
+}
+
+#: the types (with their ranges) of the constructor arguments we know; an argument not listed
+#: here (a new one) is checked against the type of its default value
+_ARG_TYPES: dict[str, _Type] = {
+    "learning_rate": _schedule(),
+    "gamma": _float(0.0, 1.0),
+    "gae_lambda": _float(0.0, 1.0),
+    "policy_kwargs": _optional(_mapping(expression=True)),
+    "use_sde": _BOOL,
+    "sde_sample_freq": _int(-1),
+    "device": _STR,
+    "n_steps": _int(1),
+    "vf_coef": _float(0.0),
+    "max_grad_norm": _float(0.0, low_open=True),
+    "normalize_advantage": _BOOL,
+    "batch_size": _int(1),
+    "n_epochs": _int(1),
+    "clip_range": _schedule(),
+    "clip_range_vf": _optional(_schedule()),
+    "target_kl": _optional(_float(0.0, low_open=True)),
+    "rms_prop_eps": _float(0.0, low_open=True),
+    "use_rms_prop": _BOOL,
+    "stats_window_size": _int(1),
+    "rollout_buffer_kwargs": _optional(_mapping(expression=False)),
+    "buffer_size": _int(1),
+    "learning_starts": _int(0),
+    "tau": _float(0.0, 1.0, low_open=True),
+    "train_freq": _Type("int >= 1 | [int >= 1, 'step' | 'episode']", _train_freq_conv),
+    "gradient_steps": _int(-1),
+    "optimize_memory_usage": _BOOL,
+    "replay_buffer_kwargs": _optional(_mapping(expression=True)),
+    "target_update_interval": _int(1),
+    "target_entropy": _Type("float | 'auto'", _auto_or_float_conv),
+    "use_sde_at_warmup": _BOOL,
+    "policy_delay": _int(1),
+    "target_policy_noise": _float(0.0),
+    "target_noise_clip": _float(0.0),
+}
+
+
+def _type_of_default(default: Any) -> _Type:
+    """The type of an argument we have no entry for, from its default value."""
+    if isinstance(default, bool):
+        return _BOOL
+    if isinstance(default, int):
+        return _int()
+    if isinstance(default, float):
+        return _float()
+    if isinstance(default, str):
+        return _STR
+    return _PLAIN
+
+
+@functools.cache
+def _parameters(cls: type) -> dict[str, Any]:
+    """Keyword parameter name -> default (``inspect.Parameter.empty`` if none) of ``cls``."""
+    kinds = (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
+    return {
+        name: p.default for name, p in inspect.signature(cls).parameters.items() if p.kind in kinds
+    }
+
+
+def _constructor(algo: str) -> dict[str, Any]:
+    """The arguments of ``algo``'s stable-baselines3 class (imports torch), name -> default."""
+    return _parameters(algo_class(algo))
+
+
+def _key_types(algo: str) -> dict[str, _Type]:
+    """Every key a block of ``configs/<algo>.yml`` may contain -> its type."""
+    params = _constructor(algo)
+    types = {
+        key: (_ent_coef(isinstance(default, str)) if key == "ent_coef" else None)
+        or _ARG_TYPES.get(key)
+        or _type_of_default(default)
+        for key, default in params.items()
+        if key not in NOT_IN_FILE and key not in _ZOO_TYPES
+    }
+    for key, t in _ZOO_TYPES.items():
+        if key not in ("noise_type", "noise_std") or "action_noise" in params:
+            types[key] = t
+    return types
+
+
 def known_keys(algo: str) -> list[str]:
-    """Every key a block of ``configs/<algo>.yml`` may contain."""
-    return sorted(k for k, (_, _, algos) in _SCHEMA.items() if algo in algos)
+    """Every key a block of ``configs/<algo>.yml`` may contain (imports stable-baselines3)."""
+    return sorted(_key_types(algo))
+
+
+# -- the nested mappings: policy_kwargs and the buffers' kwargs -------------------------------
+
+#: arguments that stable-baselines3 passes to the policy / buffer itself (a duplicate in the
+#: file would be a TypeError at train time); ``use_sde``: the top-level key sets it
+_PASSED_TO_POLICY = frozenset({"observation_space", "action_space", "lr_schedule", "use_sde"})
+_PASSED_TO_BUFFER = frozenset(
+    {"buffer_size", "observation_space", "action_space", "device", "n_envs", "gamma"}
+    | {"gae_lambda", "optimize_memory_usage"}
+)
+#: class-valued policy arguments: a file cannot name code to import
+_CLASS_ARGS = frozenset({"features_extractor_class", "optimizer_class"})
+
+
+def _layers(v: Any) -> bool:
+    return isinstance(v, list | tuple) and all(
+        isinstance(n, int) and not isinstance(n, bool) and n >= 1 for n in v
+    )
+
+
+def _net_arch(heads: tuple[str, ...], *, all_heads: bool) -> _Type:
+    """A list of layer sizes (ints >= 1), or a mapping of the heads to such lists."""
+    name = f"list of ints >= 1 | mapping {{{', '.join(heads)}}} -> list of ints >= 1"
+
+    def conv(v: Any) -> Any:
+        if _layers(v):
+            return v
+        if (
+            isinstance(v, dict)
+            and v
+            and set(v) <= set(heads)
+            and (not all_heads or set(v) == set(heads))
+            and all(_layers(x) for x in v.values())
+        ):
+            return v
+        raise _WrongType
+
+    return _Type(name, conv)
+
+
+def _activation_conv(v: Any) -> Any:
+    if isinstance(v, type):  # only SAFE_NAMES can produce a class (parse_safe_expression)
+        return v
+    raise _WrongType(
+        "an activation class needs the zoo-style string form, e.g. "
+        'policy_kwargs: "dict(net_arch=[64, 64], activation_fn=nn.Tanh)"'
+    )
+
+
+def _policy_types(policy_cls: type) -> dict[str, _Type]:
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    on_policy = issubclass(policy_cls, ActorCriticPolicy)
+    known: dict[str, _Type] = {
+        "net_arch": _net_arch(("pi", "vf") if on_policy else ("pi", "qf"), all_heads=not on_policy),
+        "activation_fn": _Type("an activation class (nn.ReLU, nn.Tanh, ...)", _activation_conv),
+        "log_std_init": _float(),
+        "n_critics": _int(1),
+        "clip_mean": _float(0.0, low_open=True),
+        "features_extractor_kwargs": _mapping(expression=False),
+        "optimizer_kwargs": _mapping(expression=False),
+    }
+    return {
+        key: known.get(key) or _type_of_default(default)
+        for key, default in _parameters(policy_cls).items()
+        if key not in _PASSED_TO_POLICY and key not in _CLASS_ARGS
+    }
+
+
+def _check_nested(where: str, key: str, value: dict[str, Any], types: Mapping[str, _Type]) -> None:
+    for name, item in value.items():
+        if name not in types:
+            known = ", ".join(sorted(types))
+            raise ConfigError(f"{where}: key {key!r}: unknown argument {name!r}; known: {known}")
+        try:
+            value[name] = types[name].conv(item)
+        except _WrongType as exc:
+            detail = f" ({exc})" if str(exc) else ""
+            raise ConfigError(
+                f"{where}: key {key!r}: {name!r} must be {types[name].name}, got {item!r}{detail}"
+            ) from None
+
+
+def _check_cross(algo: str, where: str, out: dict[str, Any]) -> None:
+    """The checks that involve more than one key (each would fail at train time)."""
+    if "noise_type" in out and "noise_std" not in out:
+        raise ConfigError(f"{where}: key 'noise_type' needs 'noise_std' too")
+    params = _constructor(algo)
+    if out.get("policy_kwargs"):
+        cls = algo_class(algo).policy_aliases[out.get("policy", "MlpPolicy")]
+        _check_nested(where, "policy_kwargs", out["policy_kwargs"], _policy_types(cls))
+    for key, module, name in (
+        ("replay_buffer_kwargs", "stable_baselines3.common.buffers", "ReplayBuffer"),
+        ("rollout_buffer_kwargs", "stable_baselines3.common.buffers", "RolloutBuffer"),
+    ):
+        if out.get(key):
+            buffer = getattr(importlib.import_module(module), name)
+            types = {
+                k: _type_of_default(d)
+                for k, d in _parameters(buffer).items()
+                if k not in _PASSED_TO_BUFFER
+            }
+            _check_nested(where, key, out[key], types)
+    # PPO asserts batch_size > 1 when it normalises the advantage (its default)
+    if "batch_size" in params and "normalize_advantage" in params:
+        normalize = out.get("normalize_advantage", params["normalize_advantage"])
+        if normalize and out.get("batch_size", params["batch_size"]) < 2:
+            raise ConfigError(
+                f"{where}: key 'batch_size' must be >= 2 when normalize_advantage is true "
+                "(the advantage of one sample cannot be normalised)"
+            )
 
 
 # --------------------------------------------------------------------------------------------
@@ -420,35 +730,45 @@ def config_path(algo: str, path: str | Path | None = None) -> Path:
     return Path(path) if path is not None else CONFIG_DIR / f"{algo}.yml"
 
 
+def _unknown_key(algo: str, where: str, key: Any) -> ConfigError:
+    if key in NOT_IN_FILE:
+        return ConfigError(
+            f"{where}: key {key!r} cannot be set in a config file: {NOT_IN_FILE[key]}"
+        )
+    if key in ZOO_UNSUPPORTED:
+        return ConfigError(
+            f"{where}: rl_zoo3 key {key!r} is not supported by medrob train: {ZOO_UNSUPPORTED[key]}"
+        )
+    other = [a for a in ALGOS if a != algo and key in _key_types(a)]
+    hint = f" (it is a {'/'.join(other)} key)" if other else ""
+    return ConfigError(
+        f"{where}: unknown key {key!r} for {algo}{hint}; known keys: {', '.join(known_keys(algo))}"
+    )
+
+
 def _check_block(algo: str, path: Path, section: str, block: Any) -> dict[str, Any]:
     where = f"{path}: {section}"
     if not isinstance(block, dict):
         raise ConfigError(
             f"{where}: expected a mapping of hyperparameters, got {type(block).__name__}"
         )
+    types = _key_types(algo)
     out: dict[str, Any] = {}
-    allowed = known_keys(algo)
     for key, value in block.items():
-        if key not in _SCHEMA or algo not in _SCHEMA[key][2]:
-            other = [a for a in ALGOS if key in _SCHEMA and a in _SCHEMA[key][2]]
-            hint = f" (it is a {'/'.join(other)} key)" if other else ""
-            raise ConfigError(
-                f"{where}: unknown key {key!r} for {algo}{hint}; known keys: {', '.join(allowed)}"
-            )
-        type_name, conv, _ = _SCHEMA[key]
+        if key not in types:
+            raise _unknown_key(algo, where, key)
         try:
-            out[key] = conv(value)
+            out[key] = types[key].conv(value)
         except _WrongType as exc:
             detail = f" ({exc})" if str(exc) else ""
             hint = ""
             if isinstance(value, str) and _looks_like_float(value):
                 hint = f"; YAML reads {value!r} as a string: write it with a dot, e.g. 1.0e-4"
             raise ConfigError(
-                f"{where}: key {key!r} must be {type_name}, got {value!r} "
+                f"{where}: key {key!r} must be {types[key].name}, got {value!r} "
                 f"({type(value).__name__}){detail}{hint}"
             ) from None
-    if "noise_type" in out and "noise_std" not in out:
-        raise ConfigError(f"{where}: key 'noise_type' needs 'noise_std' too")
+    _check_cross(algo, where, out)
     return out
 
 
@@ -466,14 +786,62 @@ def read_config_file(algo: str, path: str | Path | None = None) -> dict[str, dic
     return _check_blocks(algo, file, _read_yaml(file))
 
 
+class _DuplicateKey(yaml.constructor.ConstructorError):
+    """A mapping with the same key twice (plain YAML keeps the last one without a word)."""
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that rejects a mapping holding one key twice.
+
+    A duplicate env block or hyperparameter would otherwise win silently over the first. Keys
+    brought in by a merge (``<<: *anchor``) may be overridden, as YAML intends.
+    """
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: dict[Any, yaml.Node] = {}
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node, deep=deep)  # type: ignore[no-untyped-call]
+            try:
+                first = seen.setdefault(key, key_node)
+            except TypeError:  # an unhashable key: the base class reports it
+                continue
+            if first is not key_node:
+                raise _DuplicateKey(
+                    problem=f"duplicate key {key!r} (also on line {first.start_mark.line + 1})",
+                    problem_mark=key_node.start_mark,
+                )
+        return super().construct_mapping(node, deep=deep)
+
+
+def _yaml_value(text: str) -> Any:
+    """``text`` read as YAML (safe: plain data only; a key twice is an error)."""
+    return yaml.load(text, Loader=_UniqueKeyLoader)  # a SafeLoader subclass: safe
+
+
 def _read_yaml(file: Path) -> dict[Any, Any]:
     """The config file as written (a non-empty mapping), or a ConfigError."""
     try:
-        text = file.read_text(encoding="utf-8")
+        raw = file.read_bytes()
     except OSError as exc:
         raise ConfigError(f"{file}: cannot read the config file ({exc.strerror})") from exc
     try:
-        data = yaml.safe_load(text)
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw[: exc.start].count(b"\n") + 1
+        raise ConfigError(
+            f"{file}: line {line}: not UTF-8 text (byte 0x{raw[exc.start]:02x}); save the file "
+            "as UTF-8"
+        ) from None
+    try:
+        data = _yaml_value(text)
+    except _DuplicateKey as exc:
+        mark = exc.problem_mark
+        line = "" if mark is None else f"line {mark.line + 1}: "
+        raise ConfigError(
+            f"{file}: {line}{exc.problem}: remove one (YAML would silently keep the last)"
+        ) from None
     except yaml.YAMLError as exc:
         raise ConfigError(f"{file}: not valid YAML: {exc}") from exc
     if not isinstance(data, dict) or not data:
@@ -509,7 +877,19 @@ def parse_override(cfg: AlgoConfig, overrides: Mapping[str, Any]) -> AlgoConfig:
     A value given as a string (from the command line, ``n_steps=64``) is read as YAML, so
     ``64`` is an int, ``1.0e-4`` a float and ``[64, 64]`` a list.
     """
-    parsed = {k: yaml.safe_load(v) if isinstance(v, str) else v for k, v in overrides.items()}
+    parsed: dict[str, Any] = {}
+    for key, value in overrides.items():
+        if not isinstance(value, str):
+            parsed[key] = value
+            continue
+        try:
+            parsed[key] = _yaml_value(value)
+        except yaml.YAMLError as exc:
+            problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+            raise ConfigError(
+                f"--hyperparams: {key}={value!r} is not a YAML value ({problem}); e.g. "
+                'n_steps=64, learning_rate=1.0e-4, "policy_kwargs={net_arch: [64, 64]}"'
+            ) from None
     raw = {**cfg.raw, **parsed}
     block = _check_block(cfg.algo, Path(cfg.path), f"{cfg.section} (with --hyperparams)", raw)
     return _build(cfg.algo, cfg.env_id, Path(cfg.path), cfg.section, raw, block)
@@ -547,11 +927,10 @@ def import_wrappers(spec: list[Any] | None) -> Callable[[Any], Any] | None:
     wrappers: list[tuple[Any, dict[str, Any]]] = []
     for item in spec:
         name, kwargs = next(iter(item.items())) if isinstance(item, dict) else (item, {})
-        module, _, cls = name.rpartition(".")
         try:
-            wrapper = getattr(importlib.import_module(module), cls)
-        except (ImportError, AttributeError) as exc:
-            raise ConfigError(f"env_wrapper: cannot import {name!r} ({exc})") from exc
+            wrapper = _wrapper_class(name)
+        except _WrongType as exc:
+            raise ConfigError(f"env_wrapper: {exc}") from None
         wrappers.append((wrapper, dict(kwargs or {})))
 
     def wrap(env: Any) -> Any:
