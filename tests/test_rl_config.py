@@ -411,16 +411,40 @@ def test_a_malformed_hyperparams_value_is_a_config_error(value: str) -> None:
         ("ppo", "policy_kwargs: {net_arch: [true]}", r"'net_arch' must be list of ints"),
         ("ppo", "policy_kwargs: {net_arch: {pi: [8], qf: [8]}}", r"mapping \{pi, vf\}"),
         ("sac", "policy_kwargs: {net_arch: {pi: [8]}}", r"mapping \{pi, qf\}"),
-        ("ppo", "policy_kwargs: {net_arc: [8]}", r"unknown argument 'net_arc'; known: activ"),
-        ("ppo", "policy_kwargs: {use_sde: true}", r"unknown argument 'use_sde'"),
-        ("ppo", "policy_kwargs: {optimizer_class: Adam}", r"unknown argument 'optimizer_class'"),
+        (
+            "ppo",
+            "policy_kwargs: {net_arc: [8]}",
+            r"unknown policy_kwargs argument\(s\) \['net_arc'\]; allowed: activ",
+        ),
+        (
+            "ppo",
+            "policy_kwargs: {use_sde: true}",
+            r"unknown policy_kwargs argument\(s\) \['use_sde'\]",
+        ),
+        (
+            "ppo",
+            "policy_kwargs: {optimizer_class: Adam}",
+            r"unknown policy_kwargs argument\(s\) \['optimizer_class'\]",
+        ),
         ("ppo", "policy_kwargs: {log_std_init: .nan}", r"'log_std_init' must be float"),
         ("ppo", "policy_kwargs: {ortho_init: 0}", r"'ortho_init' must be bool"),
         ("ppo", "policy_kwargs: {activation_fn: nn.Tanh}", r"needs the zoo-style string form"),
         ("sac", "policy_kwargs: {n_critics: 0}", r"'n_critics' must be int >= 1"),
-        ("sac", "replay_buffer_kwargs: {bogus: 1}", r"unknown argument 'bogus'"),
-        ("sac", "replay_buffer_kwargs: {n_envs: 2}", r"unknown argument 'n_envs'"),
-        ("ppo", "rollout_buffer_kwargs: {gamma: 0.5}", r"unknown argument 'gamma'"),
+        (
+            "sac",
+            "replay_buffer_kwargs: {bogus: 1}",
+            r"unknown replay_buffer_kwargs argument\(s\) \['bogus'\]",
+        ),
+        (
+            "sac",
+            "replay_buffer_kwargs: {n_envs: 2}",
+            r"unknown replay_buffer_kwargs argument\(s\) \['n_envs'\]",
+        ),
+        (
+            "ppo",
+            "rollout_buffer_kwargs: {gamma: 0.5}",
+            r"unknown rollout_buffer_kwargs argument\(s\) \['gamma'\]",
+        ),
     ],
 )
 def test_out_of_range_values_fail_at_load_time(

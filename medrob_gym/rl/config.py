@@ -343,26 +343,30 @@ def _mapping(*, expression: bool) -> _Type:
     return _Type("mapping | zoo-style dict(...) string" if expression else "mapping", conv)
 
 
+def _convert_fields(
+    value: dict[str, Any], fields: Mapping[str, _Type], what: str
+) -> dict[str, Any]:
+    """``value`` with each entry converted by its type in ``fields`` (raises _WrongType)."""
+    unknown = sorted(set(value) - set(fields))
+    if unknown:
+        allowed = ", ".join(sorted(fields))
+        raise _WrongType(f"unknown {what} argument(s) {unknown}; allowed: {allowed}")
+    out: dict[str, Any] = {}
+    for key, item in value.items():
+        try:
+            out[key] = fields[key].conv(item)
+        except _WrongType as exc:
+            detail = f" ({exc})" if str(exc) else ""
+            raise _WrongType(
+                f"{what} argument {key!r} must be {fields[key].name}, got {item!r}{detail}"
+            ) from None
+    return out
+
+
 def _checked_mapping(fields: Mapping[str, _Type], what: str, *, expression: bool) -> _Type:
     """A mapping whose keys are ``fields`` (each converted by its type)."""
     base = _mapping(expression=expression)
-
-    def conv(v: Any) -> dict[str, Any]:
-        value = base.conv(v)
-        unknown = sorted(set(value) - set(fields))
-        if unknown:
-            raise _WrongType(f"unknown {what} argument(s) {unknown}; allowed: {sorted(fields)}")
-        for key, item in value.items():
-            try:
-                value[key] = fields[key].conv(item)
-            except _WrongType as exc:
-                detail = f": {exc}" if str(exc) else ""
-                raise _WrongType(
-                    f"{what} argument {key!r} must be {fields[key].name}, got {item!r}{detail}"
-                ) from None
-        return value
-
-    return _Type(base.name, conv)
+    return _Type(base.name, lambda v: _convert_fields(base.conv(v), fields, what))
 
 
 _VEC_NORMALIZE = _checked_mapping(
@@ -649,18 +653,12 @@ def _policy_types(policy_cls: type) -> dict[str, _Type]:
     }
 
 
-def _check_nested(where: str, key: str, value: dict[str, Any], types: Mapping[str, _Type]) -> None:
-    for name, item in value.items():
-        if name not in types:
-            known = ", ".join(sorted(types))
-            raise ConfigError(f"{where}: key {key!r}: unknown argument {name!r}; known: {known}")
-        try:
-            value[name] = types[name].conv(item)
-        except _WrongType as exc:
-            detail = f" ({exc})" if str(exc) else ""
-            raise ConfigError(
-                f"{where}: key {key!r}: {name!r} must be {types[name].name}, got {item!r}{detail}"
-            ) from None
+def _check_nested(where: str, key: str, out: dict[str, Any], types: Mapping[str, _Type]) -> None:
+    """Convert the mapping ``out[key]`` entry by entry (ConfigError naming the entry)."""
+    try:
+        out[key] = _convert_fields(out[key], types, key)
+    except _WrongType as exc:
+        raise ConfigError(f"{where}: key {key!r}: {exc}") from None
 
 
 def _check_cross(algo: str, where: str, out: dict[str, Any]) -> None:
@@ -670,7 +668,7 @@ def _check_cross(algo: str, where: str, out: dict[str, Any]) -> None:
     params = _constructor(algo)
     if out.get("policy_kwargs"):
         cls = algo_class(algo).policy_aliases[out.get("policy", "MlpPolicy")]
-        _check_nested(where, "policy_kwargs", out["policy_kwargs"], _policy_types(cls))
+        _check_nested(where, "policy_kwargs", out, _policy_types(cls))
     for key, module, name in (
         ("replay_buffer_kwargs", "stable_baselines3.common.buffers", "ReplayBuffer"),
         ("rollout_buffer_kwargs", "stable_baselines3.common.buffers", "RolloutBuffer"),
@@ -682,7 +680,7 @@ def _check_cross(algo: str, where: str, out: dict[str, Any]) -> None:
                 for k, d in _parameters(buffer).items()
                 if k not in _PASSED_TO_BUFFER
             }
-            _check_nested(where, key, out[key], types)
+            _check_nested(where, key, out, types)
     # PPO asserts batch_size > 1 when it normalises the advantage (its default)
     if "batch_size" in params and "normalize_advantage" in params:
         normalize = out.get("normalize_advantage", params["normalize_advantage"])
@@ -838,9 +836,9 @@ def _read_yaml(file: Path) -> dict[Any, Any]:
         data = _yaml_value(text)
     except _DuplicateKey as exc:
         mark = exc.problem_mark
-        line = "" if mark is None else f"line {mark.line + 1}: "
+        at = "" if mark is None else f"line {mark.line + 1}: "
         raise ConfigError(
-            f"{file}: {line}{exc.problem}: remove one (YAML would silently keep the last)"
+            f"{file}: {at}{exc.problem}: remove one (YAML would silently keep the last)"
         ) from None
     except yaml.YAMLError as exc:
         raise ConfigError(f"{file}: not valid YAML: {exc}") from exc
