@@ -593,3 +593,155 @@ def test_ctrl_c_and_kill_9_then_rerun_give_the_rows_of_an_uninterrupted_run(
     ).document
     assert strip_timing(resumed["rows"]) == strip_timing(straight["rows"])
     assert [r["agent"] for r in resumed["rows"]] == KILL_AGENTS
+
+
+# -- no orphans: the workers and the resource tracker die with the run ----------------------
+
+
+def _proc_start(pid: int) -> str | None:
+    """The start time of a living process (None: gone or a zombie), from /proc."""
+    try:
+        text = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    fields = text[text.rindex(")") + 2 :].split()
+    return None if fields[0] in ("Z", "X") else fields[19]
+
+
+def _children_of(pid: int) -> dict[int, str]:
+    """pid -> start time of every descendant of ``pid``."""
+    parent_of: dict[int, int] = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                text = (entry / "stat").read_text()
+            except OSError:
+                continue
+            parent_of[int(entry.name)] = int(text[text.rindex(")") + 2 :].split()[1])
+    found: set[int] = set()
+    todo = [pid]
+    while todo:
+        root = todo.pop()
+        kids = [p for p, pp in parent_of.items() if pp == root and p not in found]
+        found.update(kids)
+        todo += kids
+    starts = {p: _proc_start(p) for p in found}
+    return {p: s for p, s in starts.items() if s is not None}
+
+
+def _proc_file(pid: int, name: str) -> bytes:
+    """``/proc/<pid>/<name>`` (b"" once the process is gone)."""
+    try:
+        return Path(f"/proc/{pid}/{name}").read_bytes()
+    except OSError:
+        return b""
+
+
+def _survivors(procs: dict[int, str], within_s: float) -> dict[int, str]:
+    """The processes of ``procs`` still alive (same pid and start time) after ``within_s``."""
+    deadline = time.monotonic() + within_s
+    alive = dict(procs)
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.1)
+        alive = {p: s for p, s in alive.items() if _proc_start(p) == s}
+    return alive
+
+
+def _kill_all(procs: dict[int, str]) -> None:
+    for pid, start in procs.items():
+        if _proc_start(pid) == start:
+            os.kill(pid, signal.SIGKILL)
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
+def test_killing_the_run_leaves_no_worker_or_resource_tracker(tmp_path: Path, sig: int) -> None:
+    """Only the parent gets the signal (as from `kill <pid>` or the OOM killer), not its group.
+
+    Catches workers blocked forever on their task queue once the parent is gone (they, and the
+    resource tracker that waits for them, ran on for ever), and SIGTERM skipping the cleanup.
+    """
+    proc = _cli_proc(tmp_path, workers=2)
+    cache = tmp_path / "cache"
+    children: dict[int, str] = {}
+    try:
+        deadline = time.monotonic() + 60
+        while not list(cache.glob("*.json")):  # the workers are running cells
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, "no cell cached within 60 s"
+            time.sleep(0.02)
+        children = _children_of(proc.pid)
+        cmdlines = [_proc_file(p, "cmdline") for p in children]
+        assert sum(b"spawn_main" in c for c in cmdlines) == 2, cmdlines
+        assert sum(b"resource_tracker" in c for c in cmdlines) == 1, cmdlines
+        os.kill(proc.pid, sig)
+        _, err = proc.communicate(timeout=30)
+        assert proc.returncode == -sig if sig == signal.SIGKILL else 128 + sig
+        assert b"Traceback" not in err, err.decode()
+        assert _survivors(children, within_s=5.0) == {}
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        _kill_all(children)
+
+
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_cell_timeout_holds_with_any_number_of_workers(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], workers: str
+) -> None:
+    """Catches --cell-timeout being ignored in-process (--workers 1 ran a hung cell for ever).
+
+    Each lbtest-slow cell sleeps 40 x 10 ms: a 0.1 s timeout must stop the first one.
+    """
+    argv = ["leaderboard", "--profile", "lbtest-slow", "--import", "test_leaderboard"]
+    argv += ["--agents", "slow", "--out", str(tmp_path), "--no-plots", "--workers", workers]
+    t0 = time.monotonic()
+    assert cli.main([*argv, "--cell-timeout", "0.1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert (
+        err.startswith(
+            "medrob leaderboard: error: --cell-timeout: no cell finished within 0.1 s (in flight: "
+            f"{PLAIN} slow seed 0"
+        )
+        and "\n" not in err
+    )
+    assert time.monotonic() - t0 < 30
+    assert not list((tmp_path / "cache").glob("*.json"))  # the interrupted cell is not cached
+
+
+def test_cell_timeout_off_the_main_thread_runs_in_a_worker(tmp_path: Path) -> None:
+    """Off the main thread no SIGALRM can be set: one worker process keeps the timeout."""
+    from medrob_gym.leaderboard.backends import CellTimeoutError, run_cells
+
+    cells = build_cells(PROFILES["lbtest-slow"], agents=["slow"], imports=["test_leaderboard"])
+    caught: list[BaseException] = []
+
+    def target() -> None:
+        try:
+            run_cells(cells[:2], workers=1, timeout_s=0.2, progress=False)
+        except BaseException as exc:
+            caught.append(exc)
+
+    import threading
+
+    thread = threading.Thread(target=target)
+    thread.start()
+    thread.join(timeout=60)
+    assert not thread.is_alive()
+    assert len(caught) == 1 and isinstance(caught[0], CellTimeoutError), caught
+
+
+def test_a_nan_in_expected_json_is_a_config_error_not_a_pass(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Catches the gate comparing NaN as "not worse" (every check passed)."""
+    out, expected = tmp_path / "out", tmp_path / "expected.json"
+    base = ("--agents", "hold", "--envs", PLAIN, "--workers", "1", "--out", str(out), "--no-plots")
+    assert _cli(*base, "--check", str(expected), "--update-expected") == 0
+    doc = json.loads(expected.read_text())
+    doc["rows"][0]["return_mean"] = float("nan")
+    expected.write_text(json.dumps(doc))  # NaN: what json.dumps writes by default
+    capsys.readouterr()
+    assert _cli(*base, "--check", str(expected)) == 2
+    err = capsys.readouterr().err.strip()
+    assert "'return_mean' must be a finite number, got nan" in err and "\n" not in err

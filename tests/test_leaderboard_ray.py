@@ -3,6 +3,11 @@
 from __future__ import annotations
 
 import os
+import signal
+import socket
+import subprocess
+import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -57,3 +62,66 @@ def test_ray_backend_gives_the_same_json_as_local(tmp_path: Path, local_ray: Non
     assert strip_timing(on_ray["rows"]) == strip_timing(local["rows"])
     assert on_ray["profile"] == local["profile"] and on_ray["versions"] == local["versions"]
     assert len(list((tmp_path / "ray" / "cache").glob("*.json"))) == 2 * 3 * 2 + 3 * 3
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port: int = s.getsockname()[1]
+    return port  # closed again: nothing listens there
+
+
+@pytest.mark.parametrize("scheme", ["", "ray://"])
+def test_an_unreachable_address_is_a_one_line_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], scheme: str
+) -> None:
+    """Caught: ray.init hung for minutes on host:port (30 s then a traceback for ray://)."""
+    import test_leaderboard  # noqa: F401  (the plugin profile)
+
+    from medrob_gym import cli
+
+    address = f"{scheme}127.0.0.1:{_free_port()}"
+    t0 = time.monotonic()
+    argv = ["leaderboard", "--profile", "lbtest", "--import", "test_leaderboard", "--agents"]
+    argv += ["hold", "--backend", "ray", "--address", address, "--out", str(tmp_path)]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(
+        f"medrob leaderboard: error: --address: cannot reach a Ray cluster at {address}"
+    )
+    assert "\n" not in err and time.monotonic() - t0 < 20
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
+@pytest.mark.parametrize(
+    "sig", [signal.SIGKILL, pytest.param(signal.SIGTERM, marks=pytest.mark.slow)]
+)
+def test_killing_a_ray_run_leaves_no_ray_process(tmp_path: Path, sig: int) -> None:
+    """Caught: after SIGKILL of the run, Ray's dashboard and runtime-env agents lived on
+    (for a minute or more); the reaper kills what the run started."""
+    from test_leaderboard import KILL_AGENTS, _children_of, _kill_all, _proc_file, _survivors
+
+    env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(TESTS), env.get("PYTHONPATH")) if p)
+    argv = [sys.executable, "-m", "medrob_gym", "leaderboard", "--profile", "lbtest-slow"]
+    argv += ["--import", "test_leaderboard", "--agents", *KILL_AGENTS, "--out", str(tmp_path)]
+    argv += ["--no-plots", "--workers", "2", "--backend", "ray"]
+    proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    children: dict[int, str] = {}
+    try:
+        deadline = time.monotonic() + 120
+        while not list((tmp_path / "cache").glob("*.json")):
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, "no cell cached within 120 s"
+            time.sleep(0.05)
+        children = _children_of(proc.pid)
+        names = [_proc_file(p, "comm").decode().strip() for p in children]
+        assert {"raylet", "gcs_server"} <= set(names), names
+        os.kill(proc.pid, sig)
+        proc.communicate(timeout=60)
+        left = _survivors(children, within_s=15.0)
+        assert left == {}, [_proc_file(p, "cmdline")[:80] for p in left]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        _kill_all(children)

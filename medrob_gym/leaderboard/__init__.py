@@ -68,7 +68,7 @@ def run_leaderboard(
                 f"--profile: unknown profile {profile!r}; available: {', '.join(PROFILES)}"
             )
         profile = PROFILES[profile]
-    cells = build_cells(profile, envs=envs, agents=agents, data=data, imports=imports)
+    cells = build_cells(profile, envs=envs, agents=agents, data=data, imports=imports, out=out)
     folder = Path(out) / "cache" if (cache and out is not None) else None
     results, errors = run_cells(
         cells,

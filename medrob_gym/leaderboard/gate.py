@@ -16,6 +16,12 @@ A value may move by ``max(abs, rel * |expected|)``. The gate fails on
 - an expected row that is missing (or ran other seeds),
 - a broken sanity order (e.g. ``mulin`` must have a higher return than ``none``).
 
+The file itself cannot switch the gate off: :func:`validate_expected` checks it before any
+comparison (finite numbers, non-negative finite tolerances, the required keys, no unknown or
+duplicate entries), and a malformed file is a :class:`~medrob_gym.errors.ConfigError` (exit 2),
+never a pass. (A NaN expected value used to compare as "not worse", an infinite tolerance
+accepts anything.)
+
 An improvement beyond the tolerance, or a new row, passes with a note: run
 ``medrob leaderboard ... --check --update-expected`` and commit the
 new expected.json with the change that caused it.
@@ -23,9 +29,12 @@ new expected.json with the change that caused it.
 
 from __future__ import annotations
 
+import copy
 import json
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from medrob_gym.errors import ConfigError
@@ -37,8 +46,10 @@ __all__ = [
     "GateResult",
     "check",
     "dumps_expected",
+    "load_expected",
     "make_expected",
     "sanity_failures",
+    "validate_expected",
 ]
 
 DEFAULT_TOLERANCES: dict[str, dict[str, float]] = {
@@ -76,6 +87,138 @@ DEFAULT_SANITY: list[dict[str, str]] = [
 ]
 
 Scope = Callable[[str, str], bool]
+
+
+# -- the schema of expected.json --------------------------------------------------------------
+
+_TOP_KEYS = {"profile": True, "rows": True, "tolerances": False, "sanity": False, "about": False}
+_ROW_KEYS = ("env", "agent", "dataset", "seeds", "return_mean", "metrics")
+_SANITY_KEYS = {"env": True, "better": True, "worse": True, "dataset": False, "by": False}
+
+
+def _finite(x: Any) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _nonempty_str(x: Any) -> bool:
+    return isinstance(x, str) and bool(x)
+
+
+def _check_keys(where: str, obj: Any, keys: Mapping[str, bool], what: str) -> None:
+    if not isinstance(obj, dict):
+        raise ConfigError(f"{where}: must be a JSON object ({what}), got {obj!r:.60}")
+    missing = [k for k, required in keys.items() if required and k not in obj]
+    unknown = sorted(set(obj) - set(keys))
+    problems = [f"missing key(s) {', '.join(map(repr, missing))}"] if missing else []
+    problems += [f"unknown key(s) {', '.join(map(repr, unknown))}"] if unknown else []
+    if problems:
+        raise ConfigError(f"{where}: {'; '.join(problems)} (a {what} has {', '.join(keys)})")
+
+
+def _check_row(where: str, row: Any) -> None:
+    _check_keys(where, row, dict.fromkeys(_ROW_KEYS, True), "row")
+    if not (_nonempty_str(row["env"]) and _nonempty_str(row["agent"])):
+        raise ConfigError(f"{where}: 'env' and 'agent' must be non-empty strings")
+    if row["dataset"] is not None and not _nonempty_str(row["dataset"]):
+        raise ConfigError(f"{where}: 'dataset' must be a string or null, got {row['dataset']!r}")
+    seeds = row["seeds"]
+    if not (
+        isinstance(seeds, list)
+        and seeds
+        and all(isinstance(s, int) and not isinstance(s, bool) for s in seeds)
+        and len(set(seeds)) == len(seeds)
+    ):
+        raise ConfigError(
+            f"{where}: 'seeds' must be a non-empty list of distinct ints, got {seeds!r}"
+        )
+    if not _finite(row["return_mean"]):
+        raise ConfigError(
+            f"{where}: 'return_mean' must be a finite number, got {row['return_mean']!r}"
+        )
+    metrics = row["metrics"]
+    if not isinstance(metrics, dict):
+        raise ConfigError(f"{where}: 'metrics' must be a JSON object, got {metrics!r:.60}")
+    for name, value in metrics.items():
+        if value is not None and not _finite(value):
+            raise ConfigError(
+                f"{where}: metric {name!r} must be a finite number or null, got {value!r}"
+            )
+
+
+def validate_expected(doc: Any, source: str = "expected.json") -> None:
+    """Raise :class:`ConfigError` unless ``doc`` is a well-formed expected.json document."""
+    _check_keys(source, doc, _TOP_KEYS, "expected.json document")
+    if not _nonempty_str(doc["profile"]):
+        raise ConfigError(f"{source}: 'profile' must be a profile name, got {doc['profile']!r}")
+    rows = doc["rows"]
+    if not isinstance(rows, list) or not rows:
+        raise ConfigError(
+            f"{source}: 'rows' must be a non-empty list; write it with --update-expected"
+        )
+    seen: set[tuple[str, str, str | None]] = set()
+    metric_names: set[str] = set()
+    for i, row in enumerate(rows):
+        _check_row(f"{source}: rows[{i}]", row)
+        key = _key(row)
+        if key in seen:
+            raise ConfigError(f"{source}: rows[{i}]: {_name(key)} is listed twice")
+        seen.add(key)
+        metric_names |= set(row["metrics"])
+    tolerances = doc.get("tolerances", {})
+    if not isinstance(tolerances, dict):
+        raise ConfigError(f"{source}: 'tolerances' must be a JSON object")
+    names = {"default", "return_mean"} | set(METRICS) | metric_names
+    for name, tol in tolerances.items():
+        where = f"{source}: tolerances[{name!r}]"
+        if name not in names:
+            raise ConfigError(
+                f"{where}: no such value to compare; known: {', '.join(sorted(names))}"
+            )
+        _check_keys(where, tol, {"rel": False, "abs": False}, "tolerance")
+        for part, value in tol.items():
+            if not (_finite(value) and value >= 0):
+                raise ConfigError(
+                    f"{where}: {part!r} must be a finite number >= 0, got {value!r} "
+                    "(a negative or infinite tolerance changes what the gate lets through)"
+                )
+    sanity = doc.get("sanity", [])
+    if not isinstance(sanity, list):
+        raise ConfigError(f"{source}: 'sanity' must be a list of rules")
+    for i, rule in enumerate(sanity):
+        where = f"{source}: sanity[{i}]"
+        _check_keys(where, rule, _SANITY_KEYS, "sanity rule")
+        bad = [k for k, v in rule.items() if not _nonempty_str(v)]
+        if bad:
+            raise ConfigError(f"{where}: {', '.join(map(repr, bad))} must be non-empty strings")
+
+
+def _no_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a JSON number")
+
+
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"duplicate key {key!r} (JSON keeps the last silently)")
+        out[key] = value
+    return out
+
+
+def load_expected(path: str | Path) -> dict[str, Any]:
+    """Read and check an expected.json file (strict JSON: no NaN, no key twice)."""
+    file = Path(path)
+    try:
+        text = file.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{file}: cannot read the expected scores ({exc})") from exc
+    try:
+        doc = json.loads(text, parse_constant=_no_constant, object_pairs_hook=_unique_keys)
+    except ValueError as exc:
+        raise ConfigError(f"{file}: not valid JSON ({exc})") from None
+    validate_expected(doc, str(file))
+    result: dict[str, Any] = doc
+    return result
 
 
 def _all(env: str, agent: str) -> bool:
@@ -142,6 +285,9 @@ def _compare_value(
         if exp != cur:
             res.failures.append(f"{where}: {name} expected {exp}, got {cur}")
         return
+    if not (_finite(exp) and _finite(cur)):  # NaN compares as "not worse" with anything
+        res.failures.append(f"{where}: {name} expected {exp}, got {cur} (not a finite number)")
+        return
     tol = _tol(tolerances, name, exp)
     higher = _direction(name)
     delta = cur - exp
@@ -196,12 +342,18 @@ def sanity_failures(
 
 
 def check(
-    current: Mapping[str, Any], expected: Mapping[str, Any], scope: Scope = _all
+    current: Mapping[str, Any],
+    expected: Mapping[str, Any],
+    scope: Scope = _all,
+    *,
+    source: str = "expected.json",
 ) -> GateResult:
-    """Compare a ``leaderboard.json`` document with an ``expected.json`` document."""
+    """Compare a ``leaderboard.json`` document with an ``expected.json`` document.
+
+    ``expected`` is checked first (:func:`validate_expected`; ``source`` names it in errors).
+    """
     res = GateResult()
-    if "rows" not in expected:
-        raise ConfigError("expected.json: no 'rows'; write it with --update-expected")
+    validate_expected(expected, source)
     if expected.get("profile") != current.get("profile"):
         res.failures.append(
             f"profile: expected.json is for profile {expected.get('profile')!r}, "
@@ -273,8 +425,9 @@ def make_expected(
             "medrob leaderboard --profile quick --out results/leaderboard "
             "--check --update-expected"
         ),
-        "tolerances": previous.get("tolerances", DEFAULT_TOLERANCES),
-        "sanity": previous.get("sanity", DEFAULT_SANITY),
+        # copies: a caller editing the result must not edit the defaults
+        "tolerances": copy.deepcopy(previous.get("tolerances", DEFAULT_TOLERANCES)),
+        "sanity": copy.deepcopy(previous.get("sanity", DEFAULT_SANITY)),
         "rows": rows,
     }
 

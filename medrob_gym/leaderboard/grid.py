@@ -160,17 +160,41 @@ def resolve_env_ids(profile: Profile, envs: Sequence[str] | None) -> list[str]:
     return [k for k in known if k in chosen]
 
 
-def _hash_folder(folder: Path) -> str:
+#: what a leaderboard run writes into its ``--out`` folder (report.write_outputs, the cache)
+_OUTPUTS = ("cache", "plots", "leaderboard.json", "leaderboard.md")
+
+
+def _hash_folder(folder: Path, out: Path | None = None) -> str:
+    """A hash of the files under ``folder`` (names and contents), without the run's outputs.
+
+    ``out`` (the run's ``--out``) may lie inside the data folder: its files are not data (else
+    every run would change the hash, recompute every cell and grow the cache). An ``out`` that
+    *is* the data folder leaves out only what a run writes there (:data:`_OUTPUTS`).
+    """
+    skip: tuple[Path, ...] = ()
+    if out is not None:
+        out = out.expanduser().resolve()
+        if out == folder:
+            skip = tuple(out / name for name in _OUTPUTS)
+        elif out.is_relative_to(folder):
+            skip = (out,)
     h = hashlib.sha256()
     for path in sorted(p for p in folder.rglob("*") if p.is_file()):
-        h.update(str(path.relative_to(folder)).encode())
-        h.update(path.read_bytes())
+        if any(path == s or path.is_relative_to(s) for s in skip):
+            continue
+        name = path.relative_to(folder).as_posix().encode()
+        data = path.read_bytes()
+        # lengths first: ("a", b"bc") and ("ab", b"c") must not hash the same
+        h.update(b"%d:%d:" % (len(name), len(data)) + name + data)
     return h.hexdigest()[:16]
 
 
-def _user_datasets(data: Sequence[str | Path]) -> list[tuple[str, str, str]]:
-    """(label, path, hash) of each --data folder, checked."""
-    out: list[tuple[str, str, str]] = []
+def _user_datasets(
+    data: Sequence[str | Path], out: str | Path | None = None
+) -> list[tuple[str, str, str]]:
+    """(label, path, hash) of each --data folder, checked (``out``: see :func:`_hash_folder`)."""
+    out_path = None if out is None else Path(out)
+    result: list[tuple[str, str, str]] = []
     labels: set[str] = set()
     for entry in data:
         folder = Path(entry).expanduser().resolve()
@@ -187,8 +211,8 @@ def _user_datasets(data: Sequence[str | Path]) -> list[tuple[str, str, str]]:
                 f"--data: two datasets would be called {label!r}; rename one of the folders"
             )
         labels.add(label)
-        out.append((label, str(folder), _hash_folder(folder)))
-    return out
+        result.append((label, str(folder), _hash_folder(folder, out_path)))
+    return result
 
 
 def import_plugins(imports: Iterable[str]) -> None:
@@ -211,8 +235,12 @@ def build_cells(
     agents: Sequence[str] | None = None,
     data: Sequence[str | Path] | None = None,
     imports: Sequence[str] = (),
+    out: str | Path | None = None,
 ) -> list[Cell]:
-    """Every cell of ``profile`` restricted to ``envs`` and ``agents``, in a fixed order."""
+    """Every cell of ``profile`` restricted to ``envs`` and ``agents``, in a fixed order.
+
+    ``out``: the run's output folder, left out of the hash of a ``data`` folder holding it.
+    """
     from medrob_gym.baselines.registry import agents_for
 
     import_plugins(imports)
@@ -226,7 +254,7 @@ def build_cells(
             raise InvalidArgumentError(
                 f"--agents: unknown agent(s) {', '.join(map(repr, unknown))}; available: {per_env}"
             )
-    user = _user_datasets(data) if data else None
+    user = _user_datasets(data, out) if data else None
     cells: list[Cell] = []
     for env_id in env_ids:
         plan = profile.plan(env_id)
