@@ -744,4 +744,7 @@ def test_a_nan_in_expected_json_is_a_config_error_not_a_pass(
     capsys.readouterr()
     assert _cli(*base, "--check", str(expected)) == 2
     err = capsys.readouterr().err.strip()
-    assert "'return_mean' must be a finite number, got nan" in err and "\n" not in err
+    # the gate's schema check ("must be a finite number, got nan") or, reading the file
+    # strictly (gate.load_expected), the JSON parser ("NaN is not a JSON number")
+    assert "must be a finite number, got nan" in err or "NaN is not a JSON number" in err, err
+    assert err.startswith("medrob leaderboard: error: ") and "\n" not in err
