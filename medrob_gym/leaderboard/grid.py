@@ -160,8 +160,8 @@ def resolve_env_ids(profile: Profile, envs: Sequence[str] | None) -> list[str]:
     return [k for k in known if k in chosen]
 
 
-#: what a leaderboard run writes into its ``--out`` folder (report.write_outputs, the cache)
-_OUTPUTS = ("cache", "plots", "leaderboard.json", "leaderboard.md")
+#: what a run writes into its ``--out`` folder (report.write_outputs, with the web page, the cache)
+_OUTPUTS = ("cache", "plots", "leaderboard.json", "leaderboard.md", "index.html")
 
 
 def _hash_folder(folder: Path, out: Path | None = None) -> str:
