@@ -171,7 +171,13 @@ def _profile_and_data(args: argparse.Namespace) -> tuple[str | Profile, list[str
 def run(args: argparse.Namespace) -> int:
     from medrob_gym.io import atomic_write_text, check_output_paths
     from medrob_gym.leaderboard import run_leaderboard
-    from medrob_gym.leaderboard.gate import check, dumps_expected, make_expected, sanity_failures
+    from medrob_gym.leaderboard.gate import (
+        check,
+        dumps_expected,
+        load_expected,
+        make_expected,
+        sanity_failures,
+    )
     from medrob_gym.leaderboard.grid import resolve_env_ids
     from medrob_gym.leaderboard.report import check_readme, update_readme
 
@@ -186,7 +192,7 @@ def run(args: argparse.Namespace) -> int:
     if args.readme is not None:
         check_readme(args.readme)  # before the run, not after it
     if args.check is not None and not args.update_expected:
-        _load_json(args.check)  # likewise (--update-expected may create the file)
+        load_expected(args.check)  # likewise, strict (--update-expected may create the file)
     lb = run_leaderboard(
         profile,
         out=args.out,
@@ -244,7 +250,7 @@ def run(args: argparse.Namespace) -> int:
             atomic_write_text(args.check, dumps_expected(make_expected(doc, previous, scope)))
             print(f"wrote {args.check} ({len(doc['rows'])} rows from this run)")
             return status
-        result = check(doc, _load_json(args.check), scope)
+        result = check(doc, load_expected(args.check), scope, source=str(args.check))
         print(result.report())
         if not result.ok:
             status = 1
