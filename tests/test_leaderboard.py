@@ -248,21 +248,30 @@ def test_json_has_the_documented_shape_and_order(tmp_path: Path) -> None:
     lb = _run(tmp_path)
     doc = json.loads((tmp_path / "leaderboard.json").read_text())
     assert doc == lb.document
-    assert set(doc) == {"profile", "versions", "rows"} and doc["profile"] == "lbtest"
+    assert set(doc) == {"profile", "versions", "protocol", "rows"} and doc["profile"] == "lbtest"
     keys = {
         "env",
         "agent",
         "dataset",
+        "split",
         "seeds",
+        "episodes",
         "return_mean",
         "return_std",
+        "primary_metric",
         "metrics",
+        "metrics_ci95",
+        "rank",
+        "tied_with_best",
         "us_per_step",
     }
     assert all(set(r) == keys for r in doc["rows"])
     assert len(doc["rows"]) == 3 * 2 + 3
     walk_syn = [r for r in doc["rows"] if r["env"] == WALK and r["dataset"] == "synthetic"]
     assert [r["agent"] for r in walk_syn] == ["drift", "hold", "random"]  # best first
+    # no primary metric declared for the plugin env: ranked by return
+    assert [r["rank"] for r in walk_syn] == [1, 2, 3] and walk_syn[0]["primary_metric"] is None
+    assert walk_syn[0]["tied_with_best"] is True and walk_syn[0]["episodes"] == 2
     returns = [r["return_mean"] for r in walk_syn]
     assert returns == sorted(returns, reverse=True)
     # dataset groups are contiguous, envs in profile order
@@ -417,11 +426,11 @@ def test_gate_fails_on_a_drop_past_tolerance_but_not_within(tmp_path: Path) -> N
     doc = _doc(tmp_path)
     exp = _expected(doc)
     row = next(r for r in doc["rows"] if r["agent"] == "hold" and r["env"] == PLAIN)
-    tol = max(0.5, 0.05 * abs(row["return_mean"]))
+    tol = 1e-6 * abs(row["return_mean"])
     row["return_mean"] -= 0.5 * tol
     assert check(doc, exp).ok
     row["return_mean"] -= tol
-    row["metrics"]["rmse_mm"] *= 1.5
+    row["metrics"]["rmse_mm"] *= 1.01
     res = check(doc, exp)
     assert not res.ok
     text = res.report()
@@ -430,14 +439,14 @@ def test_gate_fails_on_a_drop_past_tolerance_but_not_within(tmp_path: Path) -> N
     assert "--update-expected" in text
 
 
-def test_gate_notes_improvements_and_new_rows(tmp_path: Path) -> None:
+def test_gate_fails_on_improvements_and_notes_new_rows(tmp_path: Path) -> None:
     doc = _doc(tmp_path)
     exp = _expected(doc)
     exp["rows"] = [r for r in exp["rows"] if r["agent"] != "random"]
+    assert check(doc, exp).ok and any("new row" in n for n in check(doc, exp).notes)
     next(r for r in doc["rows"] if r["agent"] == "drift")["return_mean"] += 100.0
-    res = check(doc, exp)
-    assert res.ok
-    assert any("improved" in n for n in res.notes) and any("new row" in n for n in res.notes)
+    res = check(doc, exp)  # an unexplained improvement is a change too
+    assert not res.ok and any("improved" in f for f in res.failures)
 
 
 def test_gate_fails_on_missing_row_sanity_and_profile(tmp_path: Path) -> None:

@@ -25,18 +25,20 @@ from medrob_gym.leaderboard.gate import (
     validate_expected,
 )
 
-#: value -> (rel, abs, True: higher is better / False: lower / None: two-sided); "other" is a
-#: metric without an entry of its own (the "default" tolerance, two-sided)
-PINNED: dict[str, tuple[float, float, bool | None]] = {
-    "return_mean": (0.05, 0.5, True),
-    "rmse_mm": (0.05, 0.02, False),
-    "relative_rms": (0.05, 0.01, False),
-    "tremor_reduction_pct": (0.05, 2.0, True),
-    "itae": (0.1, 1e-3, False),
-    "overshoot_pct": (0.1, 2.0, False),
-    "unstable_fraction": (0.0, 0.05, False),
-    "other": (0.05, 1e-3, None),
+#: the metrics the gate compares (the return, the contract metrics, "other": a metric without
+#: a METRICS entry) -> True: higher is better / False: lower / None: two-sided; every one is
+#: compared at the exact tolerance rel = 1e-6, abs = 0
+PINNED: dict[str, bool | None] = {
+    "return_mean": True,
+    "rmse_mm": False,
+    "relative_rms": False,
+    "tremor_reduction_pct": True,
+    "itae": False,
+    "overshoot_pct": False,
+    "unstable_fraction": False,
+    "other": None,
 }
+REL = 1e-6
 COMMITTED = Path(str(resources.files("medrob_gym.leaderboard").joinpath("expected.json")))
 
 
@@ -75,44 +77,40 @@ SOURCES = [
 
 @pytest.mark.parametrize("tolerances", SOURCES)
 @pytest.mark.parametrize("name", sorted(PINNED))
-def test_the_absolute_floor_is_pinned(name: str, tolerances: Any) -> None:
-    """At an expected value of 0 the tolerance is the floor: 0.9 x floor passes, 1.1 x fails
-    (in the worse direction). Catches a changed floor, rel and abs swapped, min for max."""
-    _, floor, higher = PINNED[name]
-    worse = -1.0 if higher else 1.0
-    assert _gate(name, 0.0, worse * 0.9 * floor, tolerances).ok
-    res = _gate(name, 0.0, worse * 1.1 * floor, tolerances)
-    assert not res.ok and name in res.failures[0]
-
-
-@pytest.mark.parametrize("tolerances", SOURCES)
-@pytest.mark.parametrize("name", sorted(PINNED))
-def test_the_relative_tolerance_is_pinned(name: str, tolerances: Any) -> None:
-    """Far above the floor the tolerance is rel x |expected|. Catches a changed rel, |expected|
-    taken with its sign (a negative return made the tolerance negative)."""
-    rel, floor, higher = PINNED[name]
-    worse = -1.0 if higher else 1.0
-    for expected in (1000.0, -1000.0):
-        tol = max(floor, rel * abs(expected))
-        assert _gate(name, expected, expected + worse * 0.9 * tol, tolerances).ok
-        assert not _gate(name, expected, expected + worse * 1.1 * tol, tolerances).ok
+def test_the_gate_is_exact(name: str, tolerances: Any) -> None:
+    """rel 1e-6: a change of 0.9e-6 (float round-off) passes, 1.1e-6 fails, either way, and a
+    1 % change of one metric of one row fails. Catches a loosened tolerance (the 0.1 gate let a
+    3 % change through), |expected| taken with its sign, an improvement let through."""
+    for expected in (1000.0, -1000.0, 0.37):
+        tol = REL * abs(expected)
+        for sign in (1.0, -1.0):
+            assert _gate(name, expected, expected + sign * 0.9 * tol, tolerances).ok
+            res = _gate(name, expected, expected + sign * 1.1 * tol, tolerances)
+            assert not res.ok and name in res.failures[0] and "--update-expected" in res.failures[0]
+        assert not _gate(name, expected, expected * 1.01, tolerances).ok
 
 
 @pytest.mark.parametrize("name", sorted(PINNED))
-def test_direction_an_improvement_passes_with_a_note(name: str) -> None:
-    """Catches a flipped direction (a better score failing the gate, a worse one passing)."""
-    rel, floor, higher = PINNED[name]
-    res = _gate(name, 10.0, 10.0 + (1.0 if higher else -1.0) * 10 * max(floor, rel * 10.0), None)
-    if higher is None:  # an unknown metric: a change either way fails
-        assert not res.ok and "changed" in res.failures[0]
+def test_the_failure_says_which_way_the_score_moved(name: str) -> None:
+    """Catches a flipped direction in the message (an improvement reported as worse)."""
+    higher = PINNED[name]
+    up = _gate(name, 10.0, 10.1, None).failures[0]
+    down = _gate(name, 10.0, 9.9, None).failures[0]
+    if higher is None:
+        assert "changed" in up and "changed" in down
     else:
-        assert res.ok and any("improved" in n for n in res.notes), res.report()
+        assert ("improved" in up) == higher and ("got worse" in down) == higher
+
+
+def test_a_zero_expected_value_must_stay_zero() -> None:
+    # abs = 0: an expected 0 (e.g. unstable_fraction) tolerates no change at all
+    assert _gate("unstable_fraction", 0.0, 0.0, None).ok
+    assert not _gate("unstable_fraction", 0.0, 1e-12, None).ok
 
 
 def test_the_defaults_are_what_the_committed_file_says() -> None:
     """The gate's defaults and the committed file's tolerances must not drift apart."""
-    assert DEFAULT_TOLERANCES == _committed_tolerances()
-    assert set(DEFAULT_TOLERANCES) == set(PINNED) - {"other"} | {"default"}
+    assert DEFAULT_TOLERANCES == _committed_tolerances() == {"default": {"rel": 1e-6, "abs": 0.0}}
 
 
 def test_the_committed_expected_json_is_valid_and_strict() -> None:
@@ -155,11 +153,11 @@ _DELETE = object()
         (_set("rows/0/return_mean", math.nan), r"rows\[0\].*'return_mean' must be a finite"),
         (_set("rows/0/return_mean", -math.inf), r"'return_mean' must be a finite number"),
         (_set("rows/0/metrics/rmse_mm", math.nan), r"metric 'rmse_mm' must be a finite"),
-        (_set("tolerances/rmse_mm/abs", math.inf), r"tolerances\['rmse_mm'\]: 'abs' must be"),
+        (_set("tolerances/rmse_mm", {"abs": math.inf}), r"tolerances\['rmse_mm'\]: 'abs' must"),
         (_set("tolerances/default/rel", -math.inf), r"'rel' must be a finite number >= 0"),
-        (_set("tolerances/return_mean/abs", -1.0), r"'abs' must be a finite number >= 0"),
-        (_set("tolerances/return_mean/abs", "0.5"), r"'abs' must be a finite number >= 0"),
-        (_set("tolerances/return_mean/slack", 1.0), r"unknown key\(s\) 'slack'"),
+        (_set("tolerances/default/abs", -1.0), r"'abs' must be a finite number >= 0"),
+        (_set("tolerances/default/abs", "0.5"), r"'abs' must be a finite number >= 0"),
+        (_set("tolerances/default/slack", 1.0), r"unknown key\(s\) 'slack'"),
         (_set("tolerances/rmse_m", {"abs": 1.0}), r"tolerances\['rmse_m'\]: no such value"),
         # required keys (a missing key was a KeyError traceback, or skipped a check)
         (_set("rows/0/return_mean", _DELETE), r"rows\[0\]: missing key\(s\) 'return_mean'"),

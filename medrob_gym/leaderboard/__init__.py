@@ -9,8 +9,9 @@
     ... )
     >>> sorted({(row["agent"], row["dataset"]) for row in run.document["rows"]})
     [('nlms', 'extmarker'), ('nlms', 'synthetic'), ('none', 'extmarker'), ('none', 'synthetic')]
-    >>> sorted(run.document["rows"][0])[:4]
-    ['agent', 'dataset', 'env', 'metrics']
+    >>> top = run.document["rows"][0]
+    >>> top["agent"], top["rank"], top["primary_metric"], top["tied_with_best"]
+    ('nlms', 1, 'rmse_mm', True)
 
 Modules: :mod:`~medrob_gym.leaderboard.grid` (profiles and cells),
 :mod:`~medrob_gym.leaderboard.runner` (one cell = one seeded episode),
@@ -31,7 +32,7 @@ from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.leaderboard.backends import run_cells
 from medrob_gym.leaderboard.cache import CellCache
 from medrob_gym.leaderboard.grid import PROFILES, Cell, Profile, build_cells, import_plugins
-from medrob_gym.leaderboard.report import aggregate_rows, versions, write_outputs
+from medrob_gym.leaderboard.report import aggregate_rows, protocol_of, versions, write_outputs
 
 __all__ = ["PROFILES", "LeaderboardRun", "run_leaderboard"]
 
@@ -40,7 +41,7 @@ __all__ = ["PROFILES", "LeaderboardRun", "run_leaderboard"]
 class LeaderboardRun:
     """The outcome of :func:`run_leaderboard`."""
 
-    #: the leaderboard.json document: {"profile", "versions", "rows"}
+    #: the leaderboard.json document: {"profile", "versions", "protocol", "rows"}
     document: dict[str, Any]
     cells: list[Cell]
     results: dict[Cell, dict[str, Any]]
@@ -90,9 +91,10 @@ def run_leaderboard(
     failed = {c.row_key for c in errors}
     done = {c: r for c, r in results.items() if c.row_key not in failed}
     rows = aggregate_rows(done, cells)
-    document = {"profile": profile.name, "versions": versions(), "rows": rows}
+    proto = protocol_of(profile.name, cells)
+    document = {"profile": profile.name, "versions": versions(), "protocol": proto, "rows": rows}
     files = (
-        write_outputs(out, profile.name, rows, done, plots=plots, html=html)
+        write_outputs(out, profile.name, rows, done, plots=plots, html=html, protocol=proto)
         if out is not None
         else {}
     )

@@ -8,13 +8,20 @@
                  "worse": "none", "by": "return_mean"}],
      "rows": [{"env", "agent", "dataset", "seeds", "return_mean", "metrics"}]}
 
-A value may move by ``max(abs, rel * |expected|)``. The gate fails on
+A value may move by ``max(abs, rel * |expected|)``; the default is ``rel = 1e-6, abs = 0``.
+Every cell is a seeded, deterministic episode, so on the same library versions a score is
+reproduced to the last bit; 1e-6 only absorbs the float round-off of summing the same numbers
+in another order, far below any real change (a 1 % change of one metric of one row fails). No
+metric needs more. The gate fails on
 
-- a score that got *worse* by more than its tolerance (return and ``tremor_reduction_pct``:
-  higher is better; the other contract metrics: lower is better; any other metric: a change
-  either way),
+- any change of a score (return, a contract metric, the rank) beyond its tolerance, better or
+  worse: run ``--update-expected`` and commit the new file with the change that caused it (the
+  rows are written sorted, one per line, so the diff shows exactly the rows that changed),
 - an expected row that is missing (or ran other seeds),
-- a broken sanity order (e.g. ``mulin`` must have a higher return than ``none``).
+- a broken sanity order (e.g. ``mulin`` must have a higher return than ``none``; ``"@best"`` as
+  ``better`` means the table's top-ranked row, and ``"@above"`` every row ranked above
+  ``worse``: ``{"better": "@above", "worse": "passthrough", "by": "tremor_reduction_pct"}``
+  says no Teleop row above ``passthrough`` passes more tremor).
 
 The file itself cannot switch the gate off: :func:`validate_expected` checks it before any
 comparison (finite numbers, non-negative finite tolerances, the required keys, no unknown or
@@ -22,9 +29,8 @@ duplicate entries), and a malformed file is a :class:`~medrob_gym.errors.ConfigE
 never a pass. (A NaN expected value used to compare as "not worse", an infinite tolerance
 accepts anything.)
 
-An improvement beyond the tolerance, or a new row, passes with a note: run
-``medrob leaderboard ... --check --update-expected`` and commit the
-new expected.json with the change that caused it.
+A new row passes with a note: run ``medrob leaderboard ... --check --update-expected`` and
+commit the new expected.json.
 """
 
 from __future__ import annotations
@@ -52,20 +58,19 @@ __all__ = [
     "validate_expected",
 ]
 
-DEFAULT_TOLERANCES: dict[str, dict[str, float]] = {
-    "default": {"rel": 0.05, "abs": 1e-3},
-    "return_mean": {"rel": 0.05, "abs": 0.5},
-    "rmse_mm": {"rel": 0.05, "abs": 0.02},
-    "relative_rms": {"rel": 0.05, "abs": 0.01},
-    "tremor_reduction_pct": {"rel": 0.05, "abs": 2.0},
-    "itae": {"rel": 0.1, "abs": 1e-3},
-    "overshoot_pct": {"rel": 0.1, "abs": 2.0},
-    "unstable_fraction": {"rel": 0.0, "abs": 0.05},
-}
+#: exact: deterministic cells reproduce bit for bit (module docstring)
+DEFAULT_TOLERANCES: dict[str, dict[str, float]] = {"default": {"rel": 1e-6, "abs": 0.0}}
 
 #: orders any sensible implementation satisfies; each compares two agents' rows
 DEFAULT_SANITY: list[dict[str, str]] = [
     {"env": "MedRob/Tracking-v0", "dataset": "*", "better": "mulin", "worse": "none"},
+    {
+        "env": "MedRob/Tracking-v0",
+        "dataset": "*",
+        "better": "@best",
+        "worse": "none",
+        "by": "rmse_mm",
+    },
     {"env": "MedRob/Tracking-v0", "dataset": "*", "better": "none", "worse": "random"},
     {"env": "MedRob/Correlation-v0", "dataset": "*", "better": "linear", "worse": "random"},
     {"env": "MedRob/Teleop-v0", "dataset": "*", "better": "passthrough", "worse": "random"},
@@ -76,11 +81,25 @@ DEFAULT_SANITY: list[dict[str, str]] = [
         "worse": "passthrough",
         "by": "tremor_reduction_pct",
     },
+    {
+        "env": "MedRob/Teleop-v0",
+        "dataset": "*",
+        "better": "@above",
+        "worse": "passthrough",
+        "by": "tremor_reduction_pct",
+    },
     {"env": "MedRob/PIDTuning-v0", "dataset": "*", "better": "ziegler-nichols", "worse": "random"},
     {
         "env": "MedRob/PIDTuning-v0",
         "dataset": "*",
         "better": "search",
+        "worse": "ziegler-nichols",
+        "by": "itae",
+    },
+    {
+        "env": "MedRob/PIDTuning-v0",
+        "dataset": "*",
+        "better": "@best",
         "worse": "ziegler-nichols",
         "by": "itae",
     },
@@ -93,6 +112,7 @@ Scope = Callable[[str, str], bool]
 
 _TOP_KEYS = {"profile": True, "rows": True, "tolerances": False, "sanity": False, "about": False}
 _ROW_KEYS = ("env", "agent", "dataset", "seeds", "return_mean", "metrics")
+_OPTIONAL_ROW_KEYS = ("rank",)
 _SANITY_KEYS = {"env": True, "better": True, "worse": True, "dataset": False, "by": False}
 
 
@@ -116,7 +136,16 @@ def _check_keys(where: str, obj: Any, keys: Mapping[str, bool], what: str) -> No
 
 
 def _check_row(where: str, row: Any) -> None:
-    _check_keys(where, row, dict.fromkeys(_ROW_KEYS, True), "row")
+    _check_keys(
+        where,
+        row,
+        {**dict.fromkeys(_ROW_KEYS, True), **dict.fromkeys(_OPTIONAL_ROW_KEYS, False)},
+        "row",
+    )
+    if "rank" in row and not (
+        isinstance(row["rank"], int) and not isinstance(row["rank"], bool) and row["rank"] >= 1
+    ):
+        raise ConfigError(f"{where}: 'rank' must be an int >= 1, got {row['rank']!r}")
     if not (_nonempty_str(row["env"]) and _nonempty_str(row["agent"])):
         raise ConfigError(f"{where}: 'env' and 'agent' must be non-empty strings")
     if row["dataset"] is not None and not _nonempty_str(row["dataset"]):
@@ -291,14 +320,16 @@ def _compare_value(
     tol = _tol(tolerances, name, exp)
     higher = _direction(name)
     delta = cur - exp
-    worse = -delta if higher else delta if higher is False else abs(delta)
-    if worse > tol:
-        res.failures.append(
-            f"{where}: {name} {'changed' if higher is None else 'got worse'}: "
-            f"expected {exp:.6g}, got {cur:.6g} (by {abs(delta):.3g} > tolerance {tol:.3g})"
+    if abs(delta) > tol:
+        how = (
+            "changed"
+            if higher is None
+            else ("improved" if (delta > 0) == bool(higher) else "got worse")
         )
-    elif higher is not None and -worse > tol:
-        res.notes.append(f"{where}: {name} improved: {exp:.6g} -> {cur:.6g}")
+        res.failures.append(
+            f"{where}: {name} {how}: expected {exp:.9g}, got {cur:.9g} (by {abs(delta):.3g} > "
+            f"tolerance {tol:.3g}); if intended, run --update-expected and commit expected.json"
+        )
 
 
 def _metric(row: Mapping[str, Any], by: str) -> float | None:
@@ -326,18 +357,38 @@ def sanity_failures(
         )
         for ds_label in datasets:
             ds = ds_label or None
-            b, w = by_key.get((env, better, ds)), by_key.get((env, worse, ds))
-            if b is None or w is None:
+            w = by_key.get((env, worse, ds))
+            table = [r for r in rows if r["env"] == env and (r.get("dataset") or None) == ds]
+            if better == "@best":
+                top = min(table, key=lambda r: r.get("rank", 0), default=None)
+                candidates = [] if top is None else [top]
+            elif better == "@above":
+                candidates = [
+                    r
+                    for r in table
+                    if w is not None and r.get("rank", 0) < w.get("rank", 0) and r is not w
+                ]
+            else:
+                b = by_key.get((env, better, ds))
+                candidates = [] if b is None else [b]
+            if w is None or not candidates:
                 continue
-            vb, vw = _metric(b, by), _metric(w, by)
             higher = _direction(by) is not False
-            ok = vb is not None and vw is not None and (vb > vw if higher else vb < vw)
-            if not ok:
-                where = f"{env}{f' [{ds}]' if ds else ''}"
-                out.append(
-                    f"{where}: sanity order broken: {better!r} must beat {worse!r} on {by} "
-                    f"({'higher' if higher else 'lower'} is better), got {vb} vs {vw}"
-                )
+            vw = _metric(w, by)
+            for b in candidates:
+                if b is w:
+                    continue
+                vb = _metric(b, by)
+                ok = vb is not None and vw is not None and (vb > vw if higher else vb < vw)
+                if better == "@above":  # "no worse than" the reference
+                    ok = vb is not None and vw is not None and (vb >= vw if higher else vb <= vw)
+                if not ok:
+                    where = f"{env}{f' [{ds}]' if ds else ''}"
+                    who = f"{b['agent']!r} ({better})" if better.startswith("@") else repr(better)
+                    out.append(
+                        f"{where}: sanity order broken: {who} must beat {worse!r} on {by} "
+                        f"({'higher' if higher else 'lower'} is better), got {vb} vs {vw}"
+                    )
     return out
 
 
@@ -378,6 +429,11 @@ def check(
         _compare_value(
             res, where, "return_mean", exp["return_mean"], cur["return_mean"], tolerances
         )
+        if "rank" in exp and exp["rank"] != cur.get("rank"):
+            res.failures.append(
+                f"{where}: rank changed: expected {exp['rank']}, got {cur.get('rank')}; if "
+                "intended, run --update-expected and commit expected.json"
+            )
         for name, value in sorted(exp["metrics"].items()):
             if name not in cur["metrics"]:
                 res.failures.append(f"{where}: metric {name} missing")
@@ -410,6 +466,7 @@ def make_expected(
             "seeds": list(r["seeds"]),
             "return_mean": r["return_mean"],
             "metrics": {k: v for k, v in r["metrics"].items() if k in METRICS},
+            **({"rank": r["rank"]} if "rank" in r else {}),
         }
         for r in current["rows"]
     ]
@@ -418,6 +475,7 @@ def make_expected(
         keep = [r for r in previous.get("rows", []) if not scope(r["env"], r["agent"])]
         have = {_key(r) for r in rows}
         rows += [r for r in keep if _key(r) not in have]
+    rows.sort(key=lambda r: (r["env"], r["dataset"] or "", r["agent"]))
     return {
         "profile": current["profile"],
         "about": (
@@ -426,7 +484,7 @@ def make_expected(
             "--check --update-expected"
         ),
         # copies: a caller editing the result must not edit the defaults
-        "tolerances": copy.deepcopy(previous.get("tolerances", DEFAULT_TOLERANCES)),
+        "tolerances": copy.deepcopy(DEFAULT_TOLERANCES),
         "sanity": copy.deepcopy(previous.get("sanity", DEFAULT_SANITY)),
         "rows": rows,
     }

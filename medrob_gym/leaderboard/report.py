@@ -1,11 +1,15 @@
 """From cell results to the leaderboard: rows, ``leaderboard.json``, ``leaderboard.md``, plots.
 
-A row aggregates the seeds of one (env, agent, dataset): the mean and the sample standard
-deviation (ddof=1) of the episodic return, the mean of each physical metric over the seeds,
-and the agent's µs per step (time inside ``agent.act`` / steps, over all seeds). Numbers are
-rounded to 6 significant digits, rows are ordered env (profile order), dataset, best return
-first, then agent name, so the same run gives byte-identical JSON. ``us_per_step`` is the only
-timing field; :func:`strip_timing` removes it for comparisons.
+A row aggregates the episodes (seeds) of one (env, agent, dataset): the mean and the sample
+standard deviation (ddof=1) of the episodic return, the mean of each physical metric and its 95 %
+bootstrap interval over the episodes, and the agent's µs per step (time inside ``agent.act`` /
+steps, over all episodes). Rows are ranked within their (env, dataset) table by the env's
+primary metric (:data:`PRIMARY_METRICS`, lower is better; :func:`_rank_last` for unstable PID
+loops and tremor amplifiers), and ``tied_with_best`` marks the rows a paired test cannot
+separate from the top row (:mod:`medrob_gym.leaderboard.stats`). Numbers are rounded to 9
+significant digits (well above the CI gate's 1e-6 relative tolerance); rows are ordered env
+(profile order), dataset, rank, then agent name, so the same run gives byte-identical JSON.
+``us_per_step`` is the only timing field; :func:`strip_timing` removes it for comparisons.
 """
 
 from __future__ import annotations
@@ -41,7 +45,7 @@ README_END = "<!-- leaderboard:end -->"
 _VERSION_OF = ("medrob_gym", "gymnasium", "numpy", "scipy", "mujoco", "stable_baselines3", "torch")
 
 
-def _sig(x: float | None, digits: int = 6) -> float | None:
+def _sig(x: float | None, digits: int = 9) -> float | None:
     if x is None:
         return None
     return float(f"{x:.{digits}g}")
@@ -58,48 +62,152 @@ def versions() -> dict[str, str]:
     return out
 
 
+#: env name (the id without its version) -> its primary metric (lower is better); the rows of
+#: a table are ranked by it (see :func:`_rank_last` for the rows that rank after all others)
+PRIMARY_METRICS: dict[str, str] = {
+    "MedRob/Tracking": "rmse_mm",
+    "MedRob/Correlation": "rmse_mm",
+    "MedRob/Teleop": "rmse_mm",
+    "MedRob/PIDTuning": "itae",
+}
+#: the Teleop row every tremor-amplifying row ranks after
+TELEOP_REFERENCE = "passthrough"
+
+
+def primary_metric(env_id: str) -> str | None:
+    """The primary metric of ``env_id`` (None for an env that declares none: ranked by return)."""
+    return PRIMARY_METRICS.get(env_id.rsplit("-v", 1)[0])
+
+
+def _rank_last(env_id: str, rows: Sequence[Mapping[str, Any]]) -> list[bool]:
+    """Which rows of one table rank after every other row, whatever their primary metric.
+
+    PIDTuning: a row with an unstable closed loop in any episode (``unstable_fraction > 0``).
+    Teleop: a row that passes more tremor than no filtering at all (``tremor_reduction_pct``
+    below ``passthrough``'s), so a tremor amplifier can never rank above ``passthrough``.
+    """
+    name = env_id.rsplit("-v", 1)[0]
+    if name == "MedRob/PIDTuning":
+        return [bool((r["metrics"].get("unstable_fraction") or 0.0) > 0.0) for r in rows]
+    if name == "MedRob/Teleop":
+        ref = next((r for r in rows if r["agent"] == TELEOP_REFERENCE), None)
+        floor = None if ref is None else ref["metrics"].get("tremor_reduction_pct")
+        if floor is None:
+            return [False] * len(rows)
+        return [bool((r["metrics"].get("tremor_reduction_pct") or -np.inf) < floor) for r in rows]
+    return [False] * len(rows)
+
+
 def aggregate_rows(
     results: Mapping[Cell, Mapping[str, Any]], cells: Sequence[Cell]
 ) -> list[dict[str, Any]]:
-    """One row per (env, agent, dataset), ordered as ``cells`` (env, dataset), best first."""
+    """One row per (env, agent, dataset), ordered as ``cells`` (env, dataset), then by rank.
+
+    Each row: the mean and sample std of the return over its episodes, the mean of each metric,
+    ``metrics_ci95`` (bootstrap interval of each metric's mean over the episodes), the env's
+    ``primary_metric``, ``rank`` and ``tied_with_best`` within its (env, dataset) table
+    (:mod:`medrob_gym.leaderboard.stats`), ``split``, ``episodes`` and ``us_per_step``.
+    """
+    from medrob_gym.leaderboard.stats import bootstrap_ci, rank_rows
+
     groups: dict[tuple[str, str, str | None], list[tuple[Cell, Mapping[str, Any]]]] = {}
     for cell, res in results.items():
         groups.setdefault(cell.row_key, []).append((cell, res))
     rows: list[dict[str, Any]] = []
+    per_episode: dict[tuple[str, str, str | None], dict[str, list[float]]] = {}
     for (env, agent, dataset), members in groups.items():
         members.sort(key=lambda m: m[0].seed)
         returns = np.array([float(m[1]["return"]) for m in members])
         keys = sorted({k for _, r in members for k in r["metrics"]})
         metrics: dict[str, float | None] = {}
+        ci: dict[str, list[float | None]] = {}
+        values: dict[str, list[float]] = {}
         for k in keys:
             vals = [r["metrics"].get(k) for _, r in members]
-            finite = [v for v in vals if v is not None]
+            finite = [float(v) for v in vals if v is not None and np.isfinite(v)]
             metrics[k] = _sig(float(np.mean(finite))) if finite else None
+            if finite:
+                low, high = bootstrap_ci(finite)
+                ci[k] = [_sig(low), _sig(high)]
+            values[k] = [np.nan if v is None else float(v) for v in vals]
+        values["return"] = [float(x) for x in returns]
+        per_episode[env, agent, dataset] = values
         steps = sum(int(r["steps"]) for _, r in members)
         act_s = sum(float(r["act_s"]) for _, r in members)
+        split = members[0][0].env_kwargs.get("split")
         rows.append(
             {
                 "env": env,
                 "agent": agent,
                 "dataset": dataset,
+                "split": split,
                 "seeds": [m[0].seed for m in members],
+                "episodes": len(members),
                 "return_mean": _sig(float(returns.mean())),
                 "return_std": _sig(float(returns.std(ddof=1)) if len(returns) > 1 else 0.0),
+                "primary_metric": primary_metric(env),
                 "metrics": metrics,
+                "metrics_ci95": ci,
                 "us_per_step": _sig(act_s / max(steps, 1) * 1e6, 3),
             }
         )
     order = {e: i for i, e in enumerate(dict.fromkeys(c.env_id for c in cells))}
     ds_order = {k: i for i, k in enumerate(dict.fromkeys((c.env_id, c.dataset) for c in cells))}
-    rows.sort(
-        key=lambda r: (
-            order[r["env"]],
-            ds_order[r["env"], r["dataset"]],
-            -r["return_mean"],
-            r["agent"],
-        )
+    out: list[dict[str, Any]] = []
+    for env, ds in sorted({(r["env"], r["dataset"]) for r in rows}, key=lambda k: ds_order[k]):
+        table = [r for r in rows if r["env"] == env and r["dataset"] == ds]
+        metric = primary_metric(env)
+        for r in table:
+            value = r["metrics"].get(metric) if metric else None
+            # no primary metric (a plugin env), or no value: rank by return, higher is better
+            r["primary_mean"] = value if value is not None else -(r["return_mean"] or 0.0)
+        key = metric if metric else "return"
+        sign = 1.0 if metric else -1.0
+        paired = [
+            [sign * v for v in per_episode[r["env"], r["agent"], r["dataset"]].get(key, [])]
+            for r in table
+        ]
+        ranked = rank_rows(table, paired, rank_last=_rank_last(env, table))
+        for r in ranked:
+            r.pop("primary_mean")
+        out += ranked
+    out.sort(
+        key=lambda r: (order[r["env"]], ds_order[r["env"], r["dataset"]], r["rank"], r["agent"])
     )
-    return rows
+    return out
+
+
+#: the version of the evaluation protocol (what is scored, how rows are ranked and compared)
+PROTOCOL_VERSION = 1
+
+
+def protocol_of(profile: str, cells: Sequence[Cell]) -> dict[str, Any]:
+    """The ``"protocol"`` block of ``leaderboard.json``: what was scored and how it was ranked."""
+    envs: dict[str, dict[str, Any]] = {}
+    for c in cells:
+        e = envs.setdefault(
+            c.env_id,
+            {"primary_metric": primary_metric(c.env_id), "split": None, "datasets": {}},
+        )
+        e["split"] = c.env_kwargs.get("split")
+        seeds = e["datasets"].setdefault(c.dataset or "-", [])
+        if c.seed not in seeds:
+            seeds.append(c.seed)
+    for e in envs.values():
+        e["datasets"] = {
+            k: {"episodes": len(v), "seeds": sorted(v)} for k, v in e["datasets"].items()
+        }
+    return {
+        "version": PROTOCOL_VERSION,
+        "profile": profile,
+        "envs": envs,
+        "ranking": "by the env's primary metric (lower is better), mean over the episodes; "
+        "unstable PID loops and Teleop rows passing more tremor than passthrough rank last",
+        "intervals": "95 % BCa bootstrap interval of each metric's mean over the episodes "
+        "(scipy.stats.bootstrap, 2000 resamples, seed 0)",
+        "ties": "tied_with_best: two-sided Wilcoxon signed-rank test of the primary metric "
+        "against the top row on the same episodes, p >= 0.05",
+    }
 
 
 def strip_timing(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
@@ -124,23 +232,29 @@ def _tables(rows: Sequence[Mapping[str, Any]], *, timing: bool, level: str) -> l
                 lines += [f"dataset `{ds}`, seeds {', '.join(map(str, sub[0]['seeds']))}", ""]
             else:
                 lines += [f"seeds {', '.join(map(str, sub[0]['seeds']))}", ""]
-            head = ["#", "agent", "return (mean ± std)"]
-            for k in keys:
+            primary = sub[0].get("primary_metric")
+            others = [k for k in keys if k != primary]
+            head = ["#", "agent"]
+            if primary:
+                head.append(f"{METRICS.get(primary, (primary, False))[0]} ↓ [95 % CI]")
+            head.append("return (mean ± std)")
+            for k in others:
                 title, higher = METRICS.get(k, (k, False))
                 head.append(f"{title} {'↑' if higher else '↓'}" if k in METRICS else k)
             if timing:
                 head.append("µs/step")
             lines.append("| " + " | ".join(head) + " |")
-            lines.append(
-                "|" + "|".join(["---:", ":---", "---:"] + ["---:"] * (len(head) - 3)) + "|"
-            )
+            lines.append("|" + "|".join(["---:", ":---"] + ["---:"] * (len(head) - 2)) + "|")
             for i, r in enumerate(sub, 1):
-                cells = [
-                    str(i),
-                    f"`{r['agent']}`",
-                    f"{fmt(r['return_mean'])} ± {fmt(r['return_std'])}",
-                ]
-                cells += [fmt(r["metrics"].get(k)) for k in keys]
+                rank = r.get("rank", i)
+                tie = " ≈" if r.get("tied_with_best") and rank != 1 else ""
+                cells = [f"{rank}{tie}", f"`{r['agent']}`"]
+                if primary:
+                    ci = (r.get("metrics_ci95") or {}).get(primary)
+                    interval = f" [{fmt(ci[0])}, {fmt(ci[1])}]" if ci else ""
+                    cells.append(f"{fmt(r['metrics'].get(primary))}{interval}")
+                cells.append(f"{fmt(r['return_mean'])} ± {fmt(r['return_std'])}")
+                cells += [fmt(r["metrics"].get(k)) for k in others]
                 if timing:
                     cells.append(fmt(r["us_per_step"]))
                 lines.append("| " + " | ".join(cells) + " |")
@@ -155,10 +269,13 @@ def render_markdown(
     lines = [
         f"# medrob_gym leaderboard (profile `{profile}`)",
         "",
-        "Each row: one agent on one env (and dataset), one seeded episode per seed. Return = "
-        "the episode's summed reward (higher is better; ± is the standard deviation over the "
-        "seeds); the physical metrics are means over the seeds (↓ lower is better, ↑ higher is "
-        "better); µs/step is the time inside `agent.act` only. Rows are ranked by return.",
+        "Each row: one agent on one env (and dataset), one seeded episode per seed. Rows are "
+        "ranked by the env's primary metric (lower is better; its mean over the episodes with a "
+        "95 % bootstrap interval); ≈ marks a row that a paired Wilcoxon test on the same "
+        "episodes cannot separate from the top row (p ≥ 0.05). Unstable PID loops, and Teleop "
+        "rows that pass more tremor than `passthrough`, rank last. Return = the episode's summed "
+        "reward (higher is better; ± std over the episodes); the other metrics are means (↓ "
+        "lower is better, ↑ higher is better); µs/step is the time inside `agent.act` only.",
         "",
         "Versions: " + ", ".join(f"{k} {v}" for k, v in vers.items()),
         "",
@@ -172,8 +289,11 @@ def render_markdown(
 def render_readme_table(profile: str, rows: Sequence[Mapping[str, Any]]) -> str:
     """The README's leaderboard block (without timings: they depend on the machine)."""
     intro = (
-        f"Profile `{profile}` (`make leaderboard`); return = summed reward, higher is better, "
-        "± std over seeds. Full table with timings and plots: `results/leaderboard/leaderboard.md`."
+        f"Profile `{profile}` (`make leaderboard`). Ranked by each env's primary metric (lower is "
+        "better, mean over the episodes [95 % bootstrap interval]); ≈: statistically tied with "
+        "the top row (paired Wilcoxon test, p ≥ 0.05); unstable PID loops and Teleop rows that "
+        "pass more tremor than `passthrough` rank last. Return = summed reward, ± std over "
+        "episodes. Full table with timings, plots and the web page: `results/leaderboard/`."
     )
     return "\n".join([intro, "", *_tables(rows, timing=False, level="####")]).rstrip() + "\n"
 
@@ -323,6 +443,7 @@ def write_outputs(
     *,
     plots: bool = True,
     html: bool = True,
+    protocol: Mapping[str, Any] | None = None,
 ) -> dict[str, Path]:
     """Write leaderboard.json, leaderboard.md, the plots and index.html into ``out``.
 
@@ -331,9 +452,11 @@ def write_outputs(
     out = Path(out)
     vers = versions()
     written: dict[str, Path] = {}
-    atomic_write_json(
-        out / "leaderboard.json", {"profile": profile, "versions": vers, "rows": list(rows)}
-    )
+    doc: dict[str, Any] = {"profile": profile, "versions": vers}
+    if protocol is not None:
+        doc["protocol"] = dict(protocol)
+    doc["rows"] = list(rows)
+    atomic_write_json(out / "leaderboard.json", doc)
     written["json"] = out / "leaderboard.json"
     plot_paths: list[str] = []
     env_plots: dict[str, list[tuple[str, str]]] = {}
@@ -354,7 +477,6 @@ def write_outputs(
     if html:
         from medrob_gym.leaderboard.html import render_html
 
-        doc = {"profile": profile, "versions": vers, "rows": list(rows)}
         kinds = {env: _agent_kinds(env) for env in dict.fromkeys(r["env"] for r in rows)}
         atomic_write_text(out / "index.html", render_html(doc, plots=env_plots, kinds=kinds))
         written["html"] = out / "index.html"
