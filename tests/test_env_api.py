@@ -170,10 +170,191 @@ def test_documented_defaults_match_the_signature(env_id: str) -> None:
 
 
 def test_vector_tracking_env_takes_the_single_envs_arguments() -> None:
-    """TrackingVectorEnv repeats TrackingEnv's keyword list (explicit for users): keep them equal."""
+    """TrackingVectorEnv repeats TrackingEnv's keyword list (explicit for users): keep them equal.
+
+    It adds ``num_envs`` and ``max_episode_steps`` (which ``gym.make_vec`` passes to a vector
+    entry point; the single env gets a TimeLimit instead).
+    """
     from medrob_gym.envs.tracking import TrackingEnv
     from medrob_gym.envs.tracking_vector import TrackingVectorEnv
 
     vector = _signature_defaults(TrackingVectorEnv)
     assert vector.pop("num_envs") == 1
+    assert vector.pop("max_episode_steps") is None
     assert vector == _signature_defaults(TrackingEnv)
+
+
+# -- conventions: info arrays are the caller's, episode lengths, render_fps, public NumPy --------
+
+#: short episodes, so that a few dozen steps cross an episode end
+_SHORT: dict[str, dict[str, Any]] = {
+    "MedRob/Tracking-v0": {"episode_s": 1.0},
+    "MedRob/Correlation-v0": {"episode_s": 1.0},
+    "MedRob/Teleop-v0": {"max_episode_steps": 20},
+    "MedRob/PIDTuning-v0": {"iterations": 3},
+}
+
+
+def _scribble(tree: dict[str, Any]) -> int:
+    """Overwrite every array in ``tree`` (nested dicts too) in place; the number of arrays."""
+    n = 0
+    for value in tree.values():
+        if isinstance(value, dict):
+            n += _scribble(value)
+        elif isinstance(value, np.ndarray):
+            if value.dtype == bool:
+                np.logical_not(value, out=value)
+            else:
+                value *= -1000
+                value += 7
+            n += 1
+    return n
+
+
+def _probe(env: Any) -> Any:
+    """What the env reports besides a step: its metrics and the action for a fixed command."""
+    u = env.unwrapped
+    out: list[Any] = [u.episode_metrics()] if hasattr(u, "episode_metrics") else []
+    if hasattr(u, "prediction_to_action"):
+        shape = (2,) if type(u).__name__ == "TeleopEnv" else u.action_space.shape
+        out.append(u.prediction_to_action(np.full(shape, 1.5)))
+    return out
+
+
+def _equal(x: Any, y: Any) -> bool:
+    if isinstance(x, dict):
+        return x.keys() == y.keys() and all(_equal(x[k], y[k]) for k in x)
+    if isinstance(x, list | tuple):
+        return len(x) == len(y) and all(_equal(a, b) for a, b in zip(x, y, strict=True))
+    a, b = np.asarray(x), np.asarray(y)
+    return a.shape == b.shape and np.array_equal(a, b, equal_nan=a.dtype.kind == "f")
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_writing_into_info_changes_nothing_the_env_does_later(env_id: str) -> None:
+    """Scribble over every array of every info (and the observation): the env's later
+    steps, metrics and conversions equal those of an untouched twin.
+
+    Bugs caught: info arrays that are views of the env's buffers — Teleop's ``tip_mm`` (a row
+    of the tip log: ``info["tip_mm"] *= 1e-3`` turned an RMSE of 0.24 mm into 330 mm) and
+    ``master_mm`` (the next setpoint), Tracking's ``measurement_mm`` (prediction_to_action's
+    reference), Correlation's ``xray_mm``; an observation that the env reads back.
+    """
+    kwargs = {**_SHORT[env_id], "render_mode": "rgb_array"}
+    a, b = gym.make(env_id, **kwargs), gym.make(env_id, **kwargs)
+    rng = np.random.default_rng(0)
+    scribbled = 0
+    obs_a, info_a = a.reset(seed=2)
+    obs_b, info_b = b.reset(seed=2)
+    for _ in range(40):
+        assert _equal((obs_a, info_a), (obs_b, info_b))
+        scribbled += _scribble(info_a)
+        obs_a[...] = 99.0
+        assert _equal(_probe(a), _probe(b))
+        action = rng.uniform(-0.8, 0.8, a.action_space.shape).astype(np.float32)
+        obs_a, r_a, term_a, trunc_a, info_a = a.step(action)
+        obs_b, r_b, term_b, trunc_b, info_b = b.step(action)
+        assert (r_a, term_a, trunc_a) == (r_b, term_b, trunc_b)
+        if term_a or trunc_a:
+            _scribble(info_a)
+            assert _equal(_probe(a), _probe(b))
+            obs_a, info_a = a.reset()
+            obs_b, info_b = b.reset()
+    # the frame draws the episode so far (targets, measurements, tip), from the env's arrays
+    assert np.array_equal(a.render(), b.render())
+    assert scribbled >= 40  # the test wrote into arrays
+
+
+def test_writing_into_vector_env_outputs_changes_nothing_later() -> None:
+    """The vector env's info arrays, ``_key`` masks, rewards and flags are the caller's.
+
+    Bugs caught: one mask array shared by every key and every step (clearing
+    ``info["_target_mm"]`` cleared every later mask), ``truncated`` being the env's own
+    autoreset flags (clearing it skipped the autoreset).
+    """
+    kwargs = {"num_envs": 3, "vectorization_mode": "vector_entry_point", "episode_s": 1.0}
+    a = gym.make_vec("MedRob/Tracking-v0", **kwargs)
+    b = gym.make_vec("MedRob/Tracking-v0", **kwargs)
+    rng = np.random.default_rng(0)
+    out_a, out_b = a.reset(seed=4), b.reset(seed=4)
+    for _ in range(60):
+        assert _equal(out_a, out_b)
+        obs, info = out_a[0], out_a[-1]
+        _scribble(info)
+        obs[...] = 99.0
+        for flags_or_reward in out_a[1:-1]:
+            _scribble({"x": flags_or_reward})
+        assert _equal(_probe(a), _probe(b))
+        actions = rng.uniform(-0.8, 0.8, a.action_space.shape).astype(np.float32)
+        out_a, out_b = a.step(actions), b.step(actions)
+
+
+#: (kwargs, steps an episode takes) of the ids whose episodes end by a time limit: also
+#: longer than the defaults, where a registered fixed TimeLimit would cut the episode short
+_LENGTHS: dict[str, list[tuple[dict[str, Any], int]]] = {
+    "MedRob/Tracking-v0": [
+        ({}, 1560),
+        ({"episode_s": 90.0}, 2340),
+        ({"sample_rate_hz": 52.0}, 3120),
+    ],
+    "MedRob/Correlation-v0": [({}, 1560), ({"episode_s": 90.0}, 2340)],
+    "MedRob/Teleop-v0": [({}, 2000), ({"sample_rate_hz": 400.0}, 2000)],
+}
+
+
+@pytest.mark.parametrize("env_id", list(_LENGTHS))
+def test_max_episode_steps_is_the_episode_length_for_every_argument(env_id: str) -> None:
+    """``env.spec.max_episode_steps`` is the number of steps an episode takes, also when an
+    argument makes the episode longer; ``gym.make(max_episode_steps=N)`` shortens it.
+
+    Bugs caught: a fixed registered limit (``episode_s=90`` still ending after 1560 steps), no
+    limit on the spec, a TimeLimit off by one, an env truncating at another step than its
+    spec says.
+    """
+    for kwargs, steps in [*_LENGTHS[env_id], ({"max_episode_steps": 7}, 7)]:
+        env = gym.make(env_id, **kwargs)
+        assert env.spec is not None and env.spec.max_episode_steps == steps, kwargs
+        env.reset(seed=0)
+        zero = np.zeros(env.action_space.shape, np.float32)
+        n, done = 0, False
+        while not done:
+            *_, terminated, truncated, _ = env.step(zero)
+            n += 1
+            done = terminated or truncated
+        assert n == steps, kwargs
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_render_fps_is_an_int(env_id: str) -> None:
+    """Video writers want an integer frame rate (Tracking reported 26.0, a float)."""
+    rate = {"MedRob/Tracking-v0": 25.4, "MedRob/Correlation-v0": 25.4, "MedRob/Teleop-v0": 250.0}
+    for kwargs in ({}, {"sample_rate_hz": rate[env_id]} if env_id in rate else {}):
+        env = gym.make(env_id, **kwargs)
+        fps = env.unwrapped.metadata["render_fps"]
+        assert type(fps) is int
+        if env_id in rate:  # one frame per step
+            assert fps == round(kwargs.get("sample_rate_hz", env.unwrapped.sample_rate_hz))
+    venv = gym.make_vec("MedRob/Tracking-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    assert type(venv.metadata["render_fps"]) is int and venv.metadata["render_fps"] == 26
+
+
+def test_envs_use_no_private_numpy() -> None:
+    """numpy._core is private (NumPy moved it once already, from numpy.core): public API only."""
+    from pathlib import Path
+
+    import medrob_gym.envs
+
+    pattern = re.compile(r"numpy\s*\.\s*_?core|np\s*\.\s*_?core|\b_core\s*\.\s*umath")
+    folder = Path(medrob_gym.envs.__file__).parent
+    offenders = [p.name for p in folder.glob("*.py") if pattern.search(p.read_text())]
+    assert not offenders
+
+
+def test_pid_tuning_terminates_and_is_never_truncated() -> None:
+    """PIDTuning's episodes end by termination (budget used up), with no TimeLimit that would
+    also flag the last trial truncated (RL code bootstrapping on ``truncated`` misreads it)."""
+    env = gym.make("MedRob/PIDTuning-v0", iterations=4)
+    assert env.spec is not None and env.spec.max_episode_steps is None
+    env.reset(seed=0)
+    flags = [env.step(np.zeros(4, np.float32))[2:4] for _ in range(4)]
+    assert flags == [(False, False)] * 3 + [(True, False)]

@@ -58,8 +58,16 @@ def _compare(kwargs: dict[str, Any], n_envs: int = 3, steps: int = 200, seed: in
         {"dataset": "extmarker", "episode_s": 4.0, "history": 5},
         {"episode_s": 2.5, "max_speed_mm_s": 20.0, "noise_mm": 0.0},
         {"episode_s": 2.0, "synthetic_patients": None},
+        {"episode_s": 3.0, "max_episode_steps": 20},
     ],
-    ids=["synthetic", "3d-zero-latency", "extmarker", "slow-robot", "fresh-synthesis"],
+    ids=[
+        "synthetic",
+        "3d-zero-latency",
+        "extmarker",
+        "slow-robot",
+        "fresh-synthesis",
+        "time-limit",
+    ],
 )
 def test_vector_env_equals_single_envs(kwargs: dict[str, Any]) -> None:
     _compare(kwargs)

@@ -18,14 +18,22 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-#: id -> keyword arguments of gymnasium.register
+#: id -> keyword arguments of gymnasium.register.
+#:
+#: Episodes that end by a time limit have one on their spec (``gym.make(id).spec
+#: .max_episode_steps``). Teleop-v0's length is fixed (2000 steps), so it is registered.
+#: Tracking-v0 and Correlation-v0 truncate themselves after a number of steps that follows
+#: their arguments (``episode_s * sample_rate_hz``): a registered number would silently cut a
+#: longer episode, so their entry point (``make_env``, :mod:`medrob_gym.envs._time_limit`)
+#: wraps each env in a TimeLimit of exactly its own length instead. PIDTuning-v0 has none:
+#: its episodes *terminate* (tuning budget or an unstable trial), they are never truncated.
 ENV_SPECS: dict[str, dict[str, object]] = {
     "MedRob/Tracking-v0": {
-        "entry_point": "medrob_gym.envs.tracking:TrackingEnv",
+        "entry_point": "medrob_gym.envs.tracking:make_env",
         "vector_entry_point": "medrob_gym.envs.tracking_vector:TrackingVectorEnv",
     },
     "MedRob/Correlation-v0": {
-        "entry_point": "medrob_gym.envs.correlation:CorrelationEnv",
+        "entry_point": "medrob_gym.envs.correlation:make_env",
     },
     "MedRob/Teleop-v0": {
         "entry_point": "medrob_gym.envs.teleop:TeleopEnv",

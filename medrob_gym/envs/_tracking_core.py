@@ -22,6 +22,7 @@ newest measurement at ``L = 0`` without noise is exact.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 from functools import lru_cache
@@ -32,7 +33,14 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import ArrayLike, NDArray
 
-from medrob_gym._validation import check_choice, check_int, check_positive
+from medrob_gym._validation import check_choice, check_int
+from medrob_gym.envs._checks import (
+    brief,
+    check_buffer,
+    check_count,
+    check_instance,
+    check_limit,
+)
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.signals.breathing import BreathingModel
 from medrob_gym.signals.datasets import DATASETS, load_dataset
@@ -45,6 +53,7 @@ __all__ = [
     "TrackingParams",
     "episode_metrics_from",
     "load_episode_traces",
+    "longest_episode",
     "make_episode",
     "observation",
     "prepare_episode",
@@ -53,15 +62,16 @@ __all__ = [
     "transition",
 ]
 
-# np.clip is a Python wrapper (~3 µs on tiny arrays); the clip ufunc underneath is not, but
-# NumPy exposes it only privately (numpy._core.umath, NumPy >= 2). Where it is missing (NumPy 1,
-# or a future NumPy that moves it), the public np.maximum / np.minimum pair gives the same
-# numbers (the clip ufunc is min(max(x, lo), hi)), about 0.6 µs slower a step.
-_clip_ufunc = getattr(getattr(getattr(np, "_core", None), "umath", None), "clip", None)
-_CLIP: np.ufunc | None = _clip_ufunc if isinstance(_clip_ufunc, np.ufunc) else None
-
 #: default action scale: max(10 mm, latency * this speed), enough for breathing velocities
 _SCALE_SPEED_MM_S = 80.0
+
+# limits of the constructor arguments (documented in the env docstrings)
+MAX_SAMPLE_RATE_HZ = 1000.0
+MAX_LATENCY_MS = 2000.0
+MAX_HISTORY = 1000
+MAX_NOISE_MM = 100.0
+MAX_EPISODE_S = 86400.0
+MAX_SYNTHETIC_PATIENTS = 1024
 
 
 @dataclass(frozen=True)
@@ -79,22 +89,30 @@ class TrackingParams:
     episode_s: float = 60.0
 
     def __post_init__(self) -> None:
-        check_positive(self.sample_rate_hz, "sample_rate_hz")
-        check_positive(self.latency_ms, "latency_ms", allow_zero=True)
-        check_choice(self.axes, "axes", (1, 3))
-        check_int(self.history, "history", minimum=1)
-        check_positive(self.noise_mm, "noise_mm", allow_zero=True)
+        # the documented limits (env docstrings, "Arguments"): beyond them an episode cannot
+        # be served (memory, time) or its observations would not be finite
+        check_limit(self.sample_rate_hz, "sample_rate_hz", 1.0, MAX_SAMPLE_RATE_HZ, unit="Hz")
+        check_limit(self.latency_ms, "latency_ms", 0.0, MAX_LATENCY_MS, unit="ms")
+        check_choice(check_int(self.axes, "axes"), "axes", (1, 3))
+        check_count(self.history, "history", 1, MAX_HISTORY)
+        check_limit(self.noise_mm, "noise_mm", 0.0, MAX_NOISE_MM, unit="mm")
         if self.max_speed_mm_s is not None:
-            check_positive(self.max_speed_mm_s, "max_speed_mm_s")
+            check_limit(self.max_speed_mm_s, "max_speed_mm_s", 0.0, 1e6, unit="mm/s", open_low=True)
         if self.action_scale_mm is not None:
-            check_positive(self.action_scale_mm, "action_scale_mm")
-        check_positive(self.max_error_mm, "max_error_mm")
-        check_positive(self.episode_s, "episode_s")
+            check_limit(self.action_scale_mm, "action_scale_mm", 0.01, 1e4, unit="mm")
+        check_limit(self.max_error_mm, "max_error_mm", 0.0, 1e6, unit="mm", open_low=True)
+        check_limit(self.episode_s, "episode_s", 0.0, MAX_EPISODE_S, unit="s", open_low=True)
         self._derive()
         if self.n_steps < 1:
             raise InvalidArgumentError(
                 f"episode_s: {self.episode_s} s at {self.sample_rate_hz} Hz gives no step"
             )
+
+    def episode_bytes(self, steps: int) -> int:
+        """About the memory (bytes) of the precomputed arrays of an episode of ``steps`` steps
+        in the single env: the float32 observation table plus ~8 float64 copies of the trace."""
+        samples = self.warmup + steps + 2
+        return 4 * (steps + 1) * self.obs_dim + 64 * samples * self.axes
 
     # derived values, computed once (the step function reads them as plain attributes)
     dt_s: float = field(init=False, repr=False)
@@ -180,11 +198,13 @@ def transition(
     command: FloatArray = newest + action  # type: ignore[operator, assignment]
     # clip(command, beam - lim, beam + lim), not beam + clip(command - beam): a reachable
     # command is then hit exactly (no rounding), so holding an exact measurement is exact.
-    # The clip ufunc is faster on a few elements, maximum/minimum on many (clip is ~10x
-    # slower on 1024); both give the same numbers.
+    # The ufuncs maximum/minimum, not np.clip: its Python wrapper costs ~1 µs more, a
+    # Tracking step ~5 µs in all; the numbers are the same (clip is min(max(x, lo), hi)). On
+    # a few elements a ufunc call with out= costs more than allocating its result, on many
+    # the reverse.
     lo, hi = beam + params.step_lo, beam + params.step_hi
-    if _CLIP is not None and command.size <= 16:
-        _CLIP(command, lo, hi, out=command)
+    if command.size <= 16:
+        command = np.minimum(np.maximum(command, lo), hi)
     else:
         np.maximum(command, lo, out=command)
         np.minimum(command, hi, out=command)
@@ -259,11 +279,21 @@ def load_episode_traces(
     ``axes=1`` projects each trace on its principal axis; ``axes=3`` needs 3-D traces and
     removes each trace's mean. Traces too short for one step raise InvalidArgumentError.
     """
+    check_instance(breathing, "breathing", BreathingModel)
+    if synthetic_patients_n is not None:
+        n = check_count(synthetic_patients_n, "synthetic_patients", 1, MAX_SYNTHETIC_PATIENTS)
+    _check_dataset_type(dataset)
     if isinstance(dataset, str) and dataset == "synthetic":
         if synthetic_patients_n is None:
             return None
-        n = check_int(synthetic_patients_n, "synthetic_patients", minimum=1)
         duration = max(SYNTHETIC_PATIENT_S, (params.n_steps + params.warmup + 2) * params.dt_s)
+        samples = round(duration * params.sample_rate_hz)
+        check_buffer(
+            8.0 * n * samples * (params.axes + 1),
+            "synthetic_patients",
+            f"a bank of {n} synthetic patients of {duration:.0f} s at {params.sample_rate_hz:g} Hz",
+            "lower synthetic_patients, sample_rate_hz or episode_s",
+        )
         return synthetic_patients(n, params.sample_rate_hz, params.axes, duration, breathing)
     if isinstance(dataset, str) and dataset in DATASETS:
         raw: Sequence[Trace] = load_dataset(dataset)
@@ -300,6 +330,29 @@ def load_episode_traces(
             )
         out.append(tr)
     return tuple(out)
+
+
+def _check_dataset_type(dataset: Any) -> None:
+    """InvalidArgumentError unless ``dataset`` is a str, a path or a non-empty list of them."""
+    if isinstance(dataset, str | os.PathLike):
+        return
+    if (
+        isinstance(dataset, Sequence)
+        and dataset
+        and all(isinstance(d, str | os.PathLike) for d in dataset)
+    ):
+        return
+    raise InvalidArgumentError(
+        f"dataset: expected 'synthetic', a bundled dataset ({', '.join(DATASETS)}), or a trace "
+        f"file/folder path or a list of them; got {type(dataset).__name__} {brief(dataset)}"
+    )
+
+
+def longest_episode(params: TrackingParams, traces: tuple[Trace, ...] | None) -> int:
+    """The most steps an episode can have: ``n_steps``, or fewer if every trace is shorter."""
+    if traces is None:
+        return params.n_steps
+    return min(params.n_steps, max(tr.n_samples for tr in traces) - params.warmup - 1)
 
 
 def make_episode(

@@ -1,6 +1,8 @@
-"""``render_mode="rgb_array"`` of the tracking environments: a time plot drawn with Agg.
+"""``render_mode="rgb_array"`` of the plot-based environments (Tracking, Correlation,
+PIDTuning): a time plot drawn with Agg.
 
-No pyplot (no global figure state, no window): a :class:`matplotlib.figure.Figure` on a
+No pyplot and no ``matplotlib.use`` (the user's backend and figures are left alone): a
+:class:`matplotlib.figure.Figure` on a
 :class:`~matplotlib.backends.backend_agg.FigureCanvasAgg`, returned as an ``(H, W, 3)`` uint8
 array. Rendering is for looking at episodes, not for training loops (a few ms per frame).
 """

@@ -11,7 +11,15 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
-from medrob_gym._validation import check_choice, check_int, check_positive
+from medrob_gym._validation import check_choice, check_int
+from medrob_gym.envs._checks import (
+    check_action,
+    check_buffer,
+    check_count,
+    check_instance,
+    check_limit,
+)
+from medrob_gym.envs._time_limit import own_time_limit
 from medrob_gym.envs._tracking_core import (
     TrackingParams,
     check_render_mode,
@@ -23,7 +31,7 @@ from medrob_gym.signals.breathing import BreathingModel
 from medrob_gym.signals.pairs import CorrelationModel
 from medrob_gym.typing import Float32Array, FloatArray
 
-__all__ = ["CorrelationEnv", "XRayParams"]
+__all__ = ["CorrelationEnv", "XRayParams", "make_env"]
 
 
 @dataclass(frozen=True)
@@ -38,17 +46,18 @@ class XRayParams:
     surrogate_axes: int = 1
 
     def __post_init__(self) -> None:
-        check_positive(self.interval_s, "xray_interval_s")
+        # the documented limits (CorrelationEnv docstring, "Arguments")
+        check_limit(self.interval_s, "xray_interval_s", 0.0, 120.0, unit="s", open_low=True)
         if self.delay_ms is not None:
-            check_positive(self.delay_ms, "xray_delay_ms", allow_zero=True)
-        check_positive(self.noise_mm, "xray_noise_mm", allow_zero=True)
-        check_int(self.initial, "initial_xrays", minimum=2)
+            check_limit(self.delay_ms, "xray_delay_ms", 0.0, 5000.0, unit="ms")
+        check_limit(self.noise_mm, "xray_noise_mm", 0.0, 100.0, unit="mm")
+        check_count(self.initial, "initial_xrays", 2, 1000)
         check_int(self.memory, "xray_memory", minimum=1)
         if self.memory > self.initial:
             raise InvalidArgumentError(
                 f"xray_memory: must be <= initial_xrays ({self.initial}), got {self.memory}"
             )
-        check_choice(self.surrogate_axes, "surrogate_axes", (1, 3))
+        check_choice(check_int(self.surrogate_axes, "surrogate_axes"), "surrogate_axes", (1, 3))
 
 
 class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
@@ -78,6 +87,12 @@ class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
     in units of ``scale_mm`` (``action_scale_mm``, default 20 mm):
     ``command_mm = reference_mm + action * scale_mm``. :meth:`prediction_to_action` converts
     (and clips). The beam moves at most ``max_speed_mm_s / sample_rate_hz`` per axis and step.
+    Finite actions outside the box are not clipped by ``step``.
+
+    ``step`` takes an array (or list) of exactly ``(axes,)`` numbers; any other shape or type,
+    and any NaN or ±inf entry, raises :class:`~medrob_gym.errors.InvalidArgumentError` before
+    the env changes (the episode goes on as if the call had not been made). The same holds
+    for :meth:`prediction_to_action` and :meth:`action_to_prediction`.
 
     ## Observation Space
 
@@ -114,6 +129,8 @@ class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
       ``xray_history_surrogate_mm`` ``(initial_xrays, surrogate_axes)``: the initial X-rays,
       oldest first (fit your first model on them), and ``reference_mm``.
 
+    Every array in ``info`` is the caller's own copy.
+
     On the unwrapped env: ``sample_rate_hz``, ``latency_steps``, ``xray_delay_steps``,
     ``reference_mm``, ``scale_mm``, :meth:`prediction_to_action`, :meth:`action_to_prediction`.
 
@@ -123,7 +140,12 @@ class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
 
     ## Episode End
 
-    No termination; truncation after ``episode_s`` seconds (the env truncates itself).
+    No termination; truncation after ``episode_s`` seconds (``round(episode_s *
+    sample_rate_hz)`` steps, 1560 at the defaults, ``env.unwrapped.max_episode_steps``): the
+    env truncates itself. ``gym.make`` wraps it in a TimeLimit of exactly that length, so
+    ``env.spec.max_episode_steps`` is right for every ``episode_s`` and ``sample_rate_hz``
+    (see :mod:`medrob_gym.envs._time_limit`); ``gym.make(..., max_episode_steps=N)`` ends
+    episodes after at most ``N`` steps.
 
     ## Arguments
 
@@ -131,22 +153,27 @@ class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
     |-------------------|---------|--------------------------------------------------------------|
     | `axes`            | `1`     | internal target axes: 1 (SI) or 3 (SI, AP, LR)                |
     | `surrogate_axes`  | `1`     | surrogate axes: 1 (AP chest motion) or 3                      |
-    | `latency_ms`      | `115.0` | system latency (ms)                                          |
-    | `sample_rate_hz`  | `26.0`  | surrogate and control rate (Hz)                              |
-    | `noise_mm`        | `0.2`   | std of the surrogate measurement noise (mm)                  |
-    | `history`         | `16`    | older surrogate samples in the observation                    |
-    | `xray_interval_s` | `3.0`   | mean time between X-rays (s)                                 |
-    | `xray_delay_ms`   | `None`  | acquisition -> availability delay (ms); None: ``latency_ms``  |
-    | `xray_noise_mm`   | `0.3`   | std of the X-ray target localisation noise (mm)              |
-    | `initial_xrays`   | `6`     | X-rays taken before the episode (reset info)                 |
-    | `xray_memory`     | `4`     | X-rays in the observation                                    |
-    | `max_speed_mm_s`  | `200.0` | robot speed limit per axis (mm/s); None: unlimited           |
-    | `action_scale_mm` | `20.0`  | mm per action unit                                           |
-    | `max_error_mm`    | `50.0`  | the error at which the reward is clipped (mm)                |
-    | `episode_s`       | `60.0`  | episode length (s)                                           |
+    | `latency_ms`      | `115.0` | system latency (ms); 0-2000                                  |
+    | `sample_rate_hz`  | `26.0`  | surrogate and control rate (Hz); 1-1000                      |
+    | `noise_mm`        | `0.2`   | std of the surrogate measurement noise (mm); 0-100           |
+    | `history`         | `16`    | older surrogate samples in the observation; 1-1000           |
+    | `xray_interval_s` | `3.0`   | mean time between X-rays (s); up to 120                      |
+    | `xray_delay_ms`   | `None`  | acquisition -> availability delay (ms), 0-5000; None: ``latency_ms`` |
+    | `xray_noise_mm`   | `0.3`   | std of the X-ray target localisation noise (mm); 0-100       |
+    | `initial_xrays`   | `6`     | X-rays taken before the episode (reset info); 2-1000         |
+    | `xray_memory`     | `4`     | X-rays in the observation; 1 to ``initial_xrays``            |
+    | `max_speed_mm_s`  | `200.0` | robot speed limit per axis (mm/s), up to 1e6; None: unlimited |
+    | `action_scale_mm` | `20.0`  | mm per action unit; 0.01-1e4                                 |
+    | `max_error_mm`    | `50.0`  | the error at which the reward is clipped (mm); up to 1e6     |
+    | `episode_s`       | `60.0`  | episode length (s); at least one sample, at most 86400       |
     | `breathing`       | `None`  | a fixed BreathingModel; None: one drawn per episode           |
     | `correlation`     | `None`  | a fixed CorrelationModel; None: one drawn per episode         |
     | `render_mode`     | `None`  | None or `"rgb_array"`                                        |
+
+    Limits: each range above is inclusive; beyond it (or with a wrong type) the constructor
+    raises :class:`~medrob_gym.errors.InvalidArgumentError` naming the argument and its
+    limit. So does a combination whose precomputed episode (the initial X-rays' lead-in plus
+    the episode, and the observation table) would exceed 1 GiB.
 
     ## Version History
 
@@ -189,17 +216,30 @@ class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
             surrogate_axes=surrogate_axes,
         )
         self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
-        self.breathing = breathing
-        self.correlation = correlation
+        self.breathing = check_instance(breathing, "breathing", BreathingModel)
+        self.correlation = check_instance(correlation, "correlation", CorrelationModel)
         self.sample_rate_hz = float(p.sample_rate_hz)
         self.latency_steps = p.latency_steps
         self.scale_mm = p.scale_mm
         delay = latency_ms if x.delay_ms is None else x.delay_ms
         self.xray_delay_steps = round(delay * 1e-3 * p.sample_rate_hz)
         self._interval = max(1, round(x.interval_s * p.sample_rate_hz))
-        self.metadata = {**self.metadata, "render_fps": self.sample_rate_hz}
+        self.metadata = {**self.metadata, "render_fps": max(1, round(self.sample_rate_hz))}
+        #: steps of an episode
+        self.max_episode_steps: int = p.n_steps
         ds = x.surrogate_axes
         self._obs_dim = (p.history + 1) * ds + x.memory * (p.axes + ds) + 1 + p.axes
+        self._act_shape: tuple[int, ...] = (p.axes,)
+        total = self._lead_in() + p.n_steps + 1
+        check_buffer(
+            12.0 * (p.n_steps + 1) * (self._obs_dim + (p.history + 1) * ds)
+            + 32.0 * total * (p.axes + ds + 1),
+            "episode_s",
+            f"an episode of {p.n_steps} steps after a lead-in of {total - p.n_steps - 1} "
+            f"samples, with {self._obs_dim}-value observations",
+            "shorten episode_s or xray_interval_s, or lower initial_xrays, sample_rate_hz "
+            "or history",
+        )
         self.action_space = spaces.Box(-1.0, 1.0, (p.axes,), np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, (self._obs_dim,), np.float32)
         self.reference_mm = np.zeros(p.axes)
@@ -209,12 +249,17 @@ class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
         self._episode: dict[str, Any] = {}
 
     # -- episode generation -------------------------------------------------------------
+    def _lead_in(self) -> int:
+        """Samples before decision 0: the initial X-rays (gaps <= 1.3 intervals), the delays."""
+        p, x = self.params, self.xray
+        iv, dl = self._interval, self.xray_delay_steps
+        return math.ceil((x.initial + 1) * 1.3 * iv) + p.history + p.latency_steps + dl + 2
+
     def _draw_episode(self) -> None:
         p, x, rng = self.params, self.xray, self.np_random
         d, ds, iv, dl = p.axes, x.surrogate_axes, self._interval, self.xray_delay_steps
         n = p.n_steps
-        # samples before decision 0: the initial X-rays (gaps <= 1.3 intervals), the delays
-        pre = math.ceil((x.initial + 1) * 1.3 * iv) + p.history + p.latency_steps + dl + 2
+        pre = self._lead_in()
         total = pre + n + 1
         t = (np.arange(total) - pre) * p.dt_s
         bm = self.breathing if self.breathing is not None else BreathingModel.draw(rng)
@@ -303,15 +348,16 @@ class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
 
     def _xray_info(self, i: int) -> dict[str, Any]:
         ep = self._episode
-        return {
-            "surrogate_mm": ep["surrogate_mm"][i],
+        return {  # copies: the caller may write into them
+            "surrogate_mm": ep["surrogate_mm"][i].copy(),
             "xray_new": bool(ep["xray_new"][i]),
-            "xray_mm": ep["xray_mm"][i],
-            "xray_surrogate_mm": ep["xray_surrogate_mm"][i],
+            "xray_mm": ep["xray_mm"][i].copy(),
+            "xray_surrogate_mm": ep["xray_surrogate_mm"][i].copy(),
             "xray_age_s": ep["xray_age_s"][i],
         }
 
     def step(self, action: ArrayLike) -> tuple[Float32Array, float, bool, bool, dict[str, Any]]:
+        action = check_action(action, self._act_shape)  # before anything changes
         i = self._i
         if i >= self._n:
             raise RuntimeError(
@@ -331,7 +377,7 @@ class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
         self._i = i
         self._obs_gap[i] = gap
         info = self._xray_info(i)
-        info["target_mm"] = ep["target_mm"][i - 1]
+        info["target_mm"] = ep["target_mm"][i - 1].copy()
         info["abs_error_mm"] = distance
         info["no_prediction_error_mm"] = self._nopred_list[i - 1]
         rew = -distance if distance < p.max_error_mm else p.max_error_mm_neg
@@ -368,13 +414,16 @@ class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
 
     # -- contracts ---------------------------------------------------------------------
     def prediction_to_action(self, pred_mm: ArrayLike) -> Float32Array:
-        """The action that commands ``pred_mm`` (estimated internal target, mm); clipped."""
-        rel = (np.asarray(pred_mm, dtype=np.float64) - self.reference_mm) / self.scale_mm
-        return np.clip(rel, -1.0, 1.0).astype(np.float32).reshape(self.action_space.shape)
+        """The action that commands ``pred_mm`` (estimated internal target, mm, ``(axes,)``
+        finite numbers); clipped to the action box."""
+        pred = check_action(pred_mm, self._act_shape, "pred_mm")
+        rel = (pred - self.reference_mm) / self.scale_mm
+        return np.clip(rel, -1.0, 1.0).astype(np.float32)
 
     def action_to_prediction(self, action: ArrayLike) -> FloatArray:
         """The commanded position (mm) that ``action`` stands for."""
-        return self.reference_mm + np.asarray(action, dtype=np.float64) * self.scale_mm
+        a = check_action(action, self._act_shape)
+        return self.reference_mm + np.asarray(a, dtype=np.float64) * self.scale_mm
 
     def episode_metrics(self) -> dict[str, float]:
         """``rmse_mm``, ``relative_rms`` (vs holding the newest X-ray), ... of the episode so far."""
@@ -382,3 +431,7 @@ class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
             return episode_metrics_from(np.zeros(0), np.zeros(0))
         i = self._i
         return episode_metrics_from(self._episode["abs_err"][:i], self._episode["nopred"][:i])
+
+
+#: ``gym.make``'s entry point: the env in a TimeLimit of its own episode length
+make_env = own_time_limit(CorrelationEnv)

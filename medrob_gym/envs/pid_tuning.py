@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -9,7 +10,14 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from medrob_gym._validation import check_choice, check_int, check_positive
+from medrob_gym._validation import check_choice, check_int
+from medrob_gym.envs._checks import (
+    brief,
+    check_action,
+    check_flag,
+    check_limit,
+    check_real,
+)
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.pid.experiments import IDENTIFICATION_FEATURES, Identification, identify
 from medrob_gym.pid.metrics import (
@@ -29,6 +37,12 @@ __all__ = ["PIDTuningEnv"]
 
 #: metric caps (upper observation bounds), as multiples of the scenario (see _metric_caps)
 _OVERSHOOT_CAP_PCT = 1000.0
+#: the most samples one closed-loop response may have (duration_s / dt_s)
+MAX_RESPONSE_SAMPLES = 1_000_000
+#: the largest gain of a gain range, and of the cost weights (the cost bounds the observation
+#: space, which is float32: larger weights would make it infinite)
+_MAX_GAIN = 1e9
+_MAX_WEIGHT = 1e6
 
 
 class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
@@ -54,8 +68,12 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
 
     ## Action Space
 
-    ``Box(-1, 1, (4,), float32)`` (``(3,)`` with ``feedforward=False``). Out-of-range actions
-    are clipped. Gains are log-scaled: ``gain = low · (high/low) ** ((a + 1) / 2)``.
+    ``Box(-1, 1, (4,), float32)`` (``(3,)`` with ``feedforward=False``). Finite out-of-range
+    actions are clipped. Gains are log-scaled: ``gain = low · (high/low) ** ((a + 1) / 2)``.
+    ``step`` takes an array (or list) of exactly that shape; another shape or type, and any
+    NaN or ±inf entry, raise :class:`~medrob_gym.errors.InvalidArgumentError` before the env
+    changes (no trial is run or counted). ``action_to_gains`` checks its action the same way,
+    ``gains_to_action`` refuses gains that are not finite numbers.
 
     | Num | Action                       | Range (a = −1 … +1)          | Unit          |
     |-----|------------------------------|------------------------------|---------------|
@@ -112,7 +130,11 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
     ## Episode End
 
     Terminated after ``iterations`` trials (the tuning budget) or at the first unstable
-    response. No truncation. ``iterations=1`` is the one-shot (contextual bandit) variant.
+    response. No truncation: the budget is part of the task (the observation shows the
+    progress), so the id registers no TimeLimit (one at ``iterations`` would mark the last
+    trial truncated as well, which RL code that bootstraps on ``truncated`` misreads);
+    ``gym.make(..., max_episode_steps=N)`` still adds one. ``iterations=1`` is the one-shot
+    (contextual bandit) variant.
 
     ## Metrics
 
@@ -126,25 +148,30 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
 
     | Argument              | Default        | Meaning                                         |
     |-----------------------|----------------|-------------------------------------------------|
-    | iterations            | 10             | trials per episode (1: contextual bandit)       |
+    | iterations            | 10             | trials per episode (1: contextual bandit), ≥ 1  |
     | feedforward           | True           | 4th action component: gravity feed-forward gain |
     | randomise             | True           | random joint per episode (False: nominal)       |
     | body                  | "earth"        | gravity range: earth, moon, mars                |
-    | setpoint_rad          | 0.5            | setpoint step, rad                              |
-    | duration_s            | 3.0            | response length, s                              |
-    | disturbance_time_s    | 1.5            | load step time, s                               |
-    | disturbance_nm        | -1.0           | load torque step, N·m                           |
-    | dt_s                  | 0.001          | RK4 and controller step, s                      |
-    | derivative_filter_s   | 0.002          | derivative filter time constant, s              |
-    | torque_limit_nm       | 15.0           | torque saturation, N·m                          |
+    | setpoint_rad          | 0.5            | setpoint step, rad, non-zero in [−π/2, π/2]     |
+    | duration_s            | 3.0            | response length, s, (0, 60]                     |
+    | disturbance_time_s    | 1.5            | load step time, s, inside (0, duration_s)       |
+    | disturbance_nm        | -1.0           | load torque step, N·m, −1000 … 1000             |
+    | dt_s                  | 0.001          | RK4 and controller step, s, 1e-5 … 1e-3         |
+    | derivative_filter_s   | 0.002          | derivative filter time constant, s, 0 … 1       |
+    | torque_limit_nm       | 15.0           | torque saturation, N·m, (0, 1000]               |
     | kp_range              | (0.5, 2000.0)  | K_p range, N·m/rad                              |
     | ki_range              | (0.5, 20000.0) | K_i range, N·m/(rad·s)                          |
     | kd_range              | (0.005, 50.0)  | K_d range, N·m·s/rad                            |
-    | feedforward_max_nm    | 10.0           | largest feed-forward gain G, N·m                |
-    | overshoot_weight      | 1.0            | cost per 100 % overshoot                        |
-    | saturation_weight     | 1.0            | cost per 100 % of samples saturated             |
-    | unstable_penalty      | 1.0            | reward of an unstable trial is −this            |
+    | feedforward_max_nm    | 10.0           | largest feed-forward gain G, N·m, (0, 1000]     |
+    | overshoot_weight      | 1.0            | cost per 100 % overshoot, 0 … 1e6               |
+    | saturation_weight     | 1.0            | cost per 100 % of samples saturated, 0 … 1e6    |
+    | unstable_penalty      | 1.0            | reward of an unstable trial is −this, 0 … 1e6   |
     | render_mode           | None           | None or "rgb_array" (plot of the last response) |
+
+    Limits: each gain range is a pair (low, high) with 0 < low < high ≤ 1e9; a response has
+    at most 1 000 000 samples (``duration_s / dt_s``). Beyond a limit, or with a wrong type
+    (``kp_range=(1,)``, ``feedforward="yes"``), the constructor raises
+    :class:`~medrob_gym.errors.InvalidArgumentError` naming the argument and its limit.
 
     ## Version History
 
@@ -175,35 +202,50 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
         unstable_penalty: float = 1.0,
         render_mode: str | None = None,
     ) -> None:
+        # the documented limits (docstring, "Arguments"); StepScenario checks its own too
         self.iterations = check_int(iterations, "iterations", minimum=1)
-        self.feedforward = bool(feedforward)
-        self.randomise = bool(randomise)
+        self.feedforward = check_flag(feedforward, "feedforward")
+        self.randomise = check_flag(randomise, "randomise")
         self.body = check_choice(body, "body", tuple(GRAVITY_MPS2))
+        duration_s = check_limit(duration_s, "duration_s", 0.0, 60.0, unit="s", open_low=True)
+        dt_s = check_limit(dt_s, "dt_s", 1e-5, 1e-3, unit="s")
+        if duration_s / dt_s > MAX_RESPONSE_SAMPLES:
+            raise InvalidArgumentError(
+                f"duration_s: {duration_s} s at dt_s={dt_s} s gives {duration_s / dt_s:,.0f} "
+                f"samples per response, more than the limit of {MAX_RESPONSE_SAMPLES:,}; "
+                "shorten duration_s or raise dt_s"
+            )
         self.scenario = StepScenario(
-            setpoint_rad=setpoint_rad,
+            setpoint_rad=check_real(setpoint_rad, "setpoint_rad"),
             duration_s=duration_s,
-            disturbance_time_s=disturbance_time_s,
-            disturbance_nm=disturbance_nm,
+            disturbance_time_s=check_real(disturbance_time_s, "disturbance_time_s"),
+            disturbance_nm=check_limit(disturbance_nm, "disturbance_nm", -1000.0, 1000.0),
             dt_s=dt_s,
-            derivative_filter_s=derivative_filter_s,
+            derivative_filter_s=check_limit(derivative_filter_s, "derivative_filter_s", 0.0, 1.0),
         )
-        self.torque_limit_nm = check_positive(torque_limit_nm, "torque_limit_nm")
+        self.torque_limit_nm = check_limit(
+            torque_limit_nm, "torque_limit_nm", 0.0, 1000.0, unit="N·m", open_low=True
+        )
         ranges = []
         for name, rng_ in (("kp_range", kp_range), ("ki_range", ki_range), ("kd_range", kd_range)):
-            lo, hi = (check_positive(x, name) for x in rng_)
+            if isinstance(rng_, str) or not isinstance(rng_, Sequence) or len(rng_) != 2:
+                raise InvalidArgumentError(
+                    f"{name}: expected a pair (low, high) of gains, got {brief(rng_)}"
+                )
+            lo, hi = (check_limit(x, name, 0.0, _MAX_GAIN, open_low=True) for x in rng_)
             if not lo < hi:
                 raise InvalidArgumentError(f"{name}: need low < high, got {rng_!r}")
             ranges.append((lo, hi))
         self.gain_low = np.array([r[0] for r in ranges])
         self.gain_high = np.array([r[1] for r in ranges])
-        self.feedforward_max_nm = check_positive(feedforward_max_nm, "feedforward_max_nm")
+        self.feedforward_max_nm = check_limit(
+            feedforward_max_nm, "feedforward_max_nm", 0.0, 1000.0, unit="N·m", open_low=True
+        )
         self.weights = CostWeights(
-            overshoot=check_positive(overshoot_weight, "overshoot_weight", allow_zero=True),
-            saturation=check_positive(saturation_weight, "saturation_weight", allow_zero=True),
+            overshoot=check_limit(overshoot_weight, "overshoot_weight", 0.0, _MAX_WEIGHT),
+            saturation=check_limit(saturation_weight, "saturation_weight", 0.0, _MAX_WEIGHT),
         )
-        self.unstable_penalty = check_positive(
-            unstable_penalty, "unstable_penalty", allow_zero=True
-        )
+        self.unstable_penalty = check_limit(unstable_penalty, "unstable_penalty", 0.0, _MAX_WEIGHT)
         if render_mode is not None:
             check_choice(render_mode, "render_mode", self.metadata["render_modes"])
         self.render_mode = render_mode
@@ -211,6 +253,7 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
         self.cost_min = float(np.log10(self.weights.itae_floor / self.weights.itae_ref))
         self.cost_max = unstable_cost(self.scenario, self.weights)
         n_act = 4 if self.feedforward else 3
+        self._act_shape: tuple[int, ...] = (n_act,)
         self.action_space = spaces.Box(-1.0, 1.0, (n_act,), np.float32)
         act_names = ["kp", "ki", "kd"] + (["feedforward"] if self.feedforward else [])
         self.observation_names: tuple[str, ...] = (
@@ -251,14 +294,12 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
     # ------------------------------------------------------------------ conversions
 
     def action_to_gains(self, action: Any) -> tuple[FloatArray, float]:
-        """(gains (K_p, K_i, K_d) in SI units, feed-forward gain G in N·m) of an action."""
-        a = np.clip(np.asarray(action, dtype=np.float64).reshape(-1), -1.0, 1.0)
-        if a.shape != self.action_space.shape:
-            raise InvalidArgumentError(
-                f"action: expected shape {self.action_space.shape}, got {np.shape(action)}"
-            )
-        if not np.all(np.isfinite(a)):
-            raise InvalidArgumentError(f"action: contains NaN or inf ({action!r})")
+        """(gains (K_p, K_i, K_d) in SI units, feed-forward gain G in N·m) of an action.
+
+        ``action``: the action shape's finite numbers (InvalidArgumentError otherwise),
+        clipped to [-1, 1].
+        """
+        a = np.clip(check_action(action, self._act_shape), -1.0, 1.0)
         u = (a[:3] + 1.0) / 2.0
         gains = self.gain_low * (self.gain_high / self.gain_low) ** u
         ff = float((a[3] + 1.0) / 2.0 * self.feedforward_max_nm) if self.feedforward else 0.0
@@ -267,11 +308,16 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
     def gains_to_action(
         self, kp: float, ki: float, kd: float, feedforward_nm: float = 0.0
     ) -> Float32Array:
-        """The action for the gains (clipped to the ranges) and feed-forward gain G (N·m)."""
-        g = np.clip(np.array([kp, ki, kd], dtype=np.float64), self.gain_low, self.gain_high)
+        """The action for the gains (clipped to the ranges) and feed-forward gain G (N·m).
+
+        Each argument must be a finite number (InvalidArgumentError otherwise).
+        """
+        gains = [check_real(v, n) for n, v in (("kp", kp), ("ki", ki), ("kd", kd))]
+        ff_nm = check_real(feedforward_nm, "feedforward_nm")
+        g = np.clip(np.array(gains), self.gain_low, self.gain_high)
         a = 2.0 * np.log(g / self.gain_low) / np.log(self.gain_high / self.gain_low) - 1.0
         if self.feedforward:
-            ff = np.clip(feedforward_nm / self.feedforward_max_nm, 0.0, 1.0) * 2.0 - 1.0
+            ff = np.clip(ff_nm / self.feedforward_max_nm, 0.0, 1.0) * 2.0 - 1.0
             a = np.append(a, ff)
         return np.clip(a, -1.0, 1.0).astype(np.float32)
 
@@ -380,10 +426,11 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
             self._responses and self._responses[-1]["unstable"] > 0
         ):
             raise RuntimeError("PIDTuningEnv.step called after the episode ended; call reset()")
+        action = check_action(action, self._act_shape)  # before anything changes
         metrics, cost = self._run(action)
         self._trials += 1
         self._responses.append(metrics)
-        self._last_action = np.clip(np.asarray(action, dtype=np.float64).reshape(-1), -1, 1)
+        self._last_action = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
         self._last_metrics = metrics
         self._last_cost = cost
         unstable = metrics["unstable"] > 0
@@ -414,20 +461,18 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
     def render(self) -> NDArray[np.uint8] | None:  # type: ignore[override]
         if self.render_mode != "rgb_array" or self._last_response is None:
             return None
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        from medrob_gym.envs._tracking_render import render_series
 
         resp = self._last_response
-        fig, ax = plt.subplots(figsize=(5, 3), dpi=80)
-        ax.plot(resp.t_s, resp.reference_rad, "k--", lw=1, label="setpoint")
-        ax.plot(resp.t_s, resp.theta_rad[0], lw=1.5, label="θ")
-        ax.set_xlabel("t (s)")
-        ax.set_ylabel("angle (rad)")
-        ax.legend(loc="lower right")
-        fig.tight_layout()
-        fig.canvas.draw()
-        img = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()  # type: ignore[attr-defined]
-        plt.close(fig)
-        return img
+        gains, _ = self.action_to_gains(self._last_action)
+        title = (
+            f"MedRob/PIDTuning-v0  trial {self._trials}/{self.iterations}  "
+            f"Kp={gains[0]:.3g} Ki={gains[1]:.3g} Kd={gains[2]:.3g}  cost={self._last_cost:.2f}"
+        )
+        return render_series(
+            resp.t_s,
+            {"setpoint": resp.reference_rad, "θ": resp.theta_rad[0]},
+            title=title,
+            ylabel="angle (rad)",
+            size_px=(480, 300),
+        )

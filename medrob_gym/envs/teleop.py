@@ -11,12 +11,12 @@ from gymnasium import spaces, utils
 from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 from scipy import signal
 
-from medrob_gym._validation import (
-    as_finite_array,
-    check_choice,
-    check_in_range,
-    check_int,
-    check_positive,
+from medrob_gym._validation import check_choice, check_int
+from medrob_gym.envs._checks import (
+    check_action,
+    check_count,
+    check_instance,
+    check_limit,
 )
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.models.dynamics import PlanarArm
@@ -35,6 +35,31 @@ OBS_CLIP = 10.0
 #: home tip position of the replicator in the arm's (x, z) plane (mm); the workspace centre
 HOME_MM = (300.0, -150.0)
 _BLOCK = 1024  # master samples generated at a time
+#: keyword arguments passed on to gymnasium's MujocoEnv (rendering only)
+_MUJOCO_KWARGS = ("default_camera_config", "max_geom", "visual_options")
+#: the scene around the generated arm (assets and world elements): a checker floor under the
+#: arm, a sky gradient, a light from the camera's side, and a mocap marker (a green cross, a
+#: little in front of the arm so that the red tip cannot hide it) at the intended (scaled,
+#: tremor-free) master position; the camera "task" frames the workspace
+_SCENE_ASSETS = """  <asset>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.55 0.65 0.8" rgb2="0.1 0.12 0.16"
+      width="64" height="64"/>
+    <texture name="floor" type="2d" builtin="checker" rgb1="0.32 0.34 0.38" rgb2="0.22 0.24 0.27"
+      width="256" height="256"/>
+    <material name="floor" texture="floor" texrepeat="8 8" reflectance="0.1"/>
+  </asset>
+"""
+_SCENE_BODIES = """    <light name="key" pos="0.3 -1.2 0.6" dir="0 1 -0.5" diffuse="0.7 0.7 0.7"/>
+    <geom name="floor" type="plane" pos="0.2 0.4 -0.5" size="1.5 1.5 0.05" material="floor"
+      contype="0" conaffinity="0"/>
+    <camera name="task" pos="0.16 -0.8 -0.1" xyaxes="1 0 0 0 0 1" fovy="45"/>
+    <body name="intended" mocap="true" pos="0.3 0 -0.15">
+      <site name="intended" pos="0 -0.03 0" size="0.008" rgba="0.1 0.9 0.3 1"/>
+      <site name="intended_h" type="box" pos="0 -0.03 0" size="0.035 0.001 0.002"
+        rgba="0.1 0.9 0.3 1"/>
+      <site name="intended_v" type="box" pos="0 -0.03 0" size="0.002 0.001 0.035"
+        rgba="0.1 0.9 0.3 1"/>
+    </body>"""
 
 
 def replicator_arm(links: int = 2) -> PlanarArm:
@@ -104,6 +129,12 @@ class TeleopEnv(MujocoEnv, utils.EzPickle):
     ``control_mode="torque"``: ``Box(-1, 1, (links,), float32)``, joint torques in units of
     ``torque_limit`` (N·m), no gravity compensation.
 
+    Finite actions outside the box are clipped to it. ``step`` takes an array (or list) of
+    exactly the action shape; another shape or type, and any NaN or ±inf entry, raise
+    :class:`~medrob_gym.errors.InvalidArgumentError` before the env changes (the episode goes
+    on as if the call had not been made). :meth:`prediction_to_action` and
+    :meth:`action_to_prediction` check their inputs the same way.
+
     ## Observation Space
 
     ``Box(-10, 10, (2 * history + 5 + 3 * links,), float32)`` (31 values for 2 links), every
@@ -132,7 +163,8 @@ class TeleopEnv(MujocoEnv, utils.EzPickle):
     ``lag_error_mm`` = ``|s * intended(sent) - s * intended(now)|`` (what a perfect
     tremor-free passthrough of the newest packet would miss because of the delay) and
     ``tremor_error_mm`` = ``|m - s * intended(sent)|`` (tremor + noise in the newest packet),
-    plus ``reward_tracking`` and ``reward_ctrl``.
+    plus ``reward_tracking`` and ``reward_ctrl``. Every array in ``info`` is the caller's own
+    copy.
 
     :meth:`episode_metrics`: ``rmse_mm``, ``relative_rms`` (RMSE / RMSE of holding the newest
     master sample, on the same steps), ``tremor_reduction_pct`` = ``100 (1 - B(tip - s I) /
@@ -160,26 +192,35 @@ class TeleopEnv(MujocoEnv, utils.EzPickle):
     | argument           | default      | meaning                                              |
     |--------------------|--------------|------------------------------------------------------|
     | `delay_ms`         | `100.0`      | fixed one-way delay (ms), 0-500                      |
-    | `jitter_ms`        | `10.0`       | extra delay U(0, jitter_ms) per packet (ms)          |
-    | `loss_prob`        | `0.0`        | packet loss probability (hold-last)                  |
-    | `tremor_um`        | `100.0`      | RMS tremor magnitude at the master (µm)              |
-    | `noise_um`         | `5.0`        | master sensor noise, RMS per axis (µm)               |
-    | `scale`            | `0.2`        | motion scaling replicator / master                   |
+    | `jitter_ms`        | `10.0`       | extra delay U(0, jitter_ms) per packet (ms), 0-500   |
+    | `loss_prob`        | `0.0`        | packet loss probability (hold-last), 0-0.9           |
+    | `tremor_um`        | `100.0`      | RMS tremor magnitude at the master (µm), 0-10000     |
+    | `noise_um`         | `5.0`        | master sensor noise, RMS per axis (µm), 0-10000      |
+    | `scale`            | `0.2`        | motion scaling replicator / master, (0, 2]           |
     | `links`            | `2`          | 2 or 3 (3: tool link held vertical by the IK)        |
     | `control_mode`     | `"setpoint"` | `"setpoint"` or `"torque"`                           |
-    | `sample_rate_hz`   | `200.0`      | control (= master sample = packet) rate (Hz)         |
-    | `frame_skip`       | `2`          | MuJoCo steps per control step                        |
-    | `history`          | `10`         | received master samples in the observation           |
-    | `history_stride`   | `2`          | steps between them                                   |
-    | `action_scale_mm`  | `None`       | mm per action unit; None: max(2, 40 mm/s * (delay + jitter)) |
-    | `torque_limit`     | `20.0`       | motor limit (N·m), also the torque action unit       |
-    | `tracking_weight`  | `1.0`        | weight of the tracking term of the reward            |
-    | `ctrl_cost_weight` | `0.0`        | weight of ``|action|^2``                              |
-    | `max_error_mm`     | `20.0`       | the error at which the tracking term is clipped (mm) |
-    | `master_params`    | `None`       | a full MasterParams (overrides tremor_um, noise_um)  |
+    | `sample_rate_hz`   | `200.0`      | control (= master sample = packet) rate (Hz), 50-2000 |
+    | `frame_skip`       | `2`          | MuJoCo steps per control step, 1-100                 |
+    | `history`          | `10`         | received master samples in the observation, 1-100    |
+    | `history_stride`   | `2`          | steps between them, 1-100                            |
+    | `action_scale_mm`  | `None`       | mm per action unit, (0, 1000]; None: max(2, 40 mm/s * (delay + jitter)) |
+    | `torque_limit`     | `20.0`       | motor limit (N·m), also the torque action unit, (0, 1000] |
+    | `tracking_weight`  | `1.0`        | weight of the tracking term of the reward, 0-1e6     |
+    | `ctrl_cost_weight` | `0.0`        | weight of ``|action|^2``, 0-1e6                       |
+    | `max_error_mm`     | `20.0`       | the error at which the tracking term is clipped (mm), (0, 1e6] |
+    | `master_params`    | `None`       | a full MasterParams (overrides tremor_um, noise_um; the same limits) |
     | `render_mode`      | `None`       | None, `"rgb_array"` (headless with MUJOCO_GL=egl), `"human"` |
-    | `width`            | `480`        | rendered image width (pixels)                        |
-    | `height`           | `480`        | rendered image height (pixels)                       |
+    | `width`            | `480`        | rendered image width (pixels), 1-4096                |
+    | `height`           | `480`        | rendered image height (pixels), 1-4096               |
+
+    Limits: beyond a range above, or with a wrong type (e.g. ``links=2.0``,
+    ``master_params={}``), the constructor raises
+    :class:`~medrob_gym.errors.InvalidArgumentError` naming the argument and its limit; so
+    does an unknown keyword argument (the only extra ones, passed on to gymnasium's
+    ``MujocoEnv``, are ``default_camera_config``, ``max_geom`` and ``visual_options``).
+
+    Rendering (camera ``task``): the arm over a checker floor, lit from the camera's side, the
+    tip in red and a green cross at the intended (scaled, tremor-free) master position.
 
     Also on the unwrapped env: ``sample_rate_hz``, ``latency_steps`` (mean channel delay + 1
     step, rounded), ``action_scale_mm``, ``arm``, ``controller``, ``channel``, ``master``.
@@ -244,30 +285,50 @@ class TeleopEnv(MujocoEnv, utils.EzPickle):
             height,
             **kwargs,
         )
+        # the documented limits (docstring, "Arguments"); the channel and the master check
+        # their own arguments again
         self.control_mode = check_choice(control_mode, "control_mode", ("setpoint", "torque"))
-        self.links = check_choice(links, "links", (2, 3))
-        rate = check_in_range(sample_rate_hz, "sample_rate_hz", 50.0, 2000.0)
+        self.links = check_choice(check_int(links, "links"), "links", (2, 3))
+        check_limit(delay_ms, "delay_ms", 0.0, 500.0, unit="ms")
+        check_limit(jitter_ms, "jitter_ms", 0.0, 500.0, unit="ms")
+        check_limit(loss_prob, "loss_prob", 0.0, 0.9)
+        check_limit(scale, "scale", 0.0, 2.0, open_low=True)
+        rate = check_limit(sample_rate_hz, "sample_rate_hz", 50.0, 2000.0, unit="Hz")
         self.sample_rate_hz = rate
-        frame_skip = check_int(frame_skip, "frame_skip", minimum=1)
-        self.history = check_int(history, "history", minimum=1)
-        self.history_stride = check_int(history_stride, "history_stride", minimum=1)
-        self.torque_limit = check_positive(torque_limit, "torque_limit")
-        self.tracking_weight = check_positive(tracking_weight, "tracking_weight", allow_zero=True)
-        self.ctrl_cost_weight = check_positive(
-            ctrl_cost_weight, "ctrl_cost_weight", allow_zero=True
+        frame_skip = check_count(frame_skip, "frame_skip", 1, 100)
+        self.history = check_count(history, "history", 1, 100)
+        self.history_stride = check_count(history_stride, "history_stride", 1, 100)
+        self.torque_limit = check_limit(
+            torque_limit, "torque_limit", 0.0, 1000.0, unit="N·m", open_low=True
         )
-        self.max_error_mm = check_positive(max_error_mm, "max_error_mm")
+        self.tracking_weight = check_limit(tracking_weight, "tracking_weight", 0.0, 1e6)
+        self.ctrl_cost_weight = check_limit(ctrl_cost_weight, "ctrl_cost_weight", 0.0, 1e6)
+        self.max_error_mm = check_limit(
+            max_error_mm, "max_error_mm", 0.0, 1e6, unit="mm", open_low=True
+        )
+        check_count(width, "width", 1, 4096)
+        check_count(height, "height", 1, 4096)
+        unknown = sorted(set(kwargs) - set(_MUJOCO_KWARGS))
+        if unknown:
+            raise InvalidArgumentError(
+                f"{unknown[0]}: not an argument of TeleopEnv (its extra keyword arguments go "
+                f"to MujocoEnv: {', '.join(_MUJOCO_KWARGS)})"
+            )
+        check_instance(master_params, "master_params", MasterParams)
         if master_params is None:
             master_params = MasterParams(
                 sample_rate_hz=rate,
-                tremor_um=check_positive(tremor_um, "tremor_um", allow_zero=True),
-                noise_um=check_positive(noise_um, "noise_um", allow_zero=True),
+                tremor_um=check_limit(tremor_um, "tremor_um", 0.0, 10_000.0, unit="µm"),
+                noise_um=check_limit(noise_um, "noise_um", 0.0, 10_000.0, unit="µm"),
             )
         elif master_params.sample_rate_hz != rate or master_params.dims != 2:
             raise InvalidArgumentError(
                 "master_params: needs dims=2 and sample_rate_hz equal to the env's "
                 f"({rate} Hz), got dims={master_params.dims}, {master_params.sample_rate_hz} Hz"
             )
+        else:
+            check_limit(master_params.tremor_um, "master_params.tremor_um", 0.0, 10_000.0)
+            check_limit(master_params.noise_um, "master_params.noise_um", 0.0, 10_000.0)
         self.master = MasterSimulator(master_params, seed=0)
         self.channel = TeleopChannel(
             scale=scale,
@@ -281,7 +342,9 @@ class TeleopEnv(MujocoEnv, utils.EzPickle):
             action_scale_mm = max(
                 2.0, 40.0 * (self.channel.delay_ms + self.channel.jitter_ms) / 1e3
             )
-        self.action_scale_mm = check_positive(action_scale_mm, "action_scale_mm")
+        self.action_scale_mm = check_limit(
+            action_scale_mm, "action_scale_mm", 0.0, 1000.0, unit="mm", open_low=True
+        )
         #: steps a compensator must predict: mean channel delay + the one control period
         self.latency_steps = round(self.channel.mean_delay_steps) + 1
         self.workspace_mm = self.scale * master_params.workspace_mm
@@ -291,12 +354,8 @@ class TeleopEnv(MujocoEnv, utils.EzPickle):
             integrator="implicitfast",
             torque_limits=self.torque_limit,
             model_name="teleop_replicator",
-            worldbody_extra=(
-                '    <body name="intended" mocap="true" pos="0 0 0">\n'
-                '      <site name="intended" size="0.004" rgba="0.1 0.8 0.2 0.8"/>\n'
-                "    </body>"
-            ),
-        )
+            worldbody_extra=_SCENE_BODIES,
+        ).replace("  <worldbody>", _SCENE_ASSETS + "  <worldbody>", 1)
         self.metadata = {**type(self).metadata, "render_fps": round(rate)}
         obs_size = 2 * self.history + 5 + 3 * self.links
         observation_space = spaces.Box(-OBS_CLIP, OBS_CLIP, (obs_size,), np.float32)
@@ -309,7 +368,7 @@ class TeleopEnv(MujocoEnv, utils.EzPickle):
             render_mode=render_mode,
             width=width,
             height=height,
-            camera_name="side",
+            camera_name="task",
             **kwargs,
         )
         self._tip_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, "tip")
@@ -336,7 +395,7 @@ class TeleopEnv(MujocoEnv, utils.EzPickle):
 
     def _set_action_space(self) -> spaces.Box:
         n = 2 if self.control_mode == "setpoint" else self.links
-        self._n_act = n
+        self._act_shape = (n,)
         self.action_space = spaces.Box(-1.0, 1.0, (n,), np.float32)
         return self.action_space
 
@@ -452,7 +511,7 @@ class TeleopEnv(MujocoEnv, utils.EzPickle):
         """Action that commands the replicator's tip to ``setpoint_mm`` (x, z) (mm), clipped."""
         if self.control_mode != "setpoint":
             raise InvalidArgumentError("prediction_to_action: only with control_mode='setpoint'")
-        sp = as_finite_array(setpoint_mm, "setpoint_mm", shape=(2,))
+        sp = check_action(setpoint_mm, (2,), "setpoint_mm")
         a = (sp - self._received[self._k]) / self.action_scale_mm
         return np.clip(a, -1.0, 1.0).astype(np.float32)
 
@@ -460,20 +519,16 @@ class TeleopEnv(MujocoEnv, utils.EzPickle):
         """Setpoint (mm) that ``action`` commands at the current step (inverse of the above)."""
         if self.control_mode != "setpoint":
             raise InvalidArgumentError("action_to_prediction: only with control_mode='setpoint'")
-        a = np.clip(as_finite_array(action, "action", shape=(2,)), -1.0, 1.0)
+        a = np.clip(check_action(action, (2,)), -1.0, 1.0)
         return np.asarray(self._received[self._k] + a * self.action_scale_mm)
 
     # -- step -------------------------------------------------------------------------------------
     def step(  # type: ignore[override]
         self, action: Float32Array
     ) -> tuple[Float32Array, float, bool, bool, dict[str, Any]]:
-        # plain floats throughout: numpy's per-call overhead dominates for 2-3 numbers
-        act = [min(1.0, max(-1.0, float(v))) for v in action]
-        if len(act) != self._n_act:
-            raise InvalidArgumentError(
-                f"action: expected {self._n_act} values for control_mode="
-                f"{self.control_mode!r}, got {len(act)}"
-            )
+        # checked before anything changes; then plain floats: numpy's per-call overhead
+        # dominates for 2-3 numbers
+        act = [min(1.0, max(-1.0, v)) for v in check_action(action, self._act_shape).tolist()]
         if self.control_mode == "setpoint":
             m = self._received[self._k]
             s = self.action_scale_mm * 1e-3
@@ -508,11 +563,11 @@ class TeleopEnv(MujocoEnv, utils.EzPickle):
         age_ms, lag, tremor = self._split[k]
         reward_tracking = -self.tracking_weight * min(e, self.max_error_mm)
         reward_ctrl = -self.ctrl_cost_weight * sum(v * v for v in action)
-        info = {
-            "master_mm": self._received[k],
+        info = {  # copies: the caller may write into them
+            "master_mm": self._received[k].copy(),
             "master_age_ms": age_ms,
-            "tip_mm": tip,
-            "intended_mm": intended,
+            "tip_mm": tip.copy(),
+            "intended_mm": intended.copy(),
             "error_mm": err,
             "tracking_error_mm": e,
             "lag_error_mm": lag,
@@ -525,18 +580,22 @@ class TeleopEnv(MujocoEnv, utils.EzPickle):
     def _get_reset_info(self) -> dict[str, Any]:
         k = self._k
         return {
-            "master_mm": self._received[k],
+            "master_mm": self._received[k].copy(),
             "master_age_ms": self._split[k][0],
             "tip_mm": self.tip_mm(),
-            "intended_mm": self._intended[k],
+            "intended_mm": self._intended[k].copy(),
         }
 
     def render(self) -> Any:
+        # the marker at the intended position now; mj_kinematics moves the mocap body (and
+        # the arm to its current joint angles) for the frame only: the next mj_step
+        # recomputes all positions from qpos first, so rendering never changes the numbers
         self.data.mocap_pos[self._mocap] = (
             self._intended[self._k][0] * 1e-3,
             0.0,
             self._intended[self._k][1] * 1e-3,
         )
+        mujoco.mj_kinematics(self.model, self.data)
         return super().render()
 
     # -- pickling (the full state, so that a clone continues the same episode) ---------------

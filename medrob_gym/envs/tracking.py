@@ -12,11 +12,14 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
+from medrob_gym.envs._checks import check_action, check_buffer
+from medrob_gym.envs._time_limit import own_time_limit
 from medrob_gym.envs._tracking_core import (
     TrackingParams,
     check_render_mode,
     episode_metrics_from,
     load_episode_traces,
+    longest_episode,
     make_episode,
     observation,
     prepare_episode,
@@ -26,7 +29,7 @@ from medrob_gym.envs._tracking_core import (
 from medrob_gym.signals.breathing import BreathingModel
 from medrob_gym.typing import Float32Array, FloatArray
 
-__all__ = ["TrackingEnv"]
+__all__ = ["TrackingEnv", "make_env"]
 
 _AXIS_NAMES = ("SI", "AP", "LR")
 
@@ -63,9 +66,14 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
     ``Box(-1, 1, (axes,), float32)``: the predicted target position one latency ahead, as an
     offset from the newest measurement in units of ``scale_mm``:
     ``command_mm = measurement_mm + action * scale_mm``. ``scale_mm`` = ``action_scale_mm``
-    or, by default, ``max(10 mm, latency * 80 mm/s)`` (10 mm at the defaults). Actions are not
-    clipped by ``step``; :meth:`prediction_to_action` clips to the box. The beam moves towards
-    the command by at most ``max_speed_mm_s / sample_rate_hz`` per axis and step.
+    or, by default, ``max(10 mm, latency * 80 mm/s)`` (10 mm at the defaults). Finite actions
+    are not clipped by ``step``; :meth:`prediction_to_action` clips to the box. The beam moves
+    towards the command by at most ``max_speed_mm_s / sample_rate_hz`` per axis and step.
+
+    ``step`` takes an array (or list) of exactly ``(axes,)`` numbers; any other shape or type,
+    and any NaN or ±inf entry, raises :class:`~medrob_gym.errors.InvalidArgumentError` before
+    the env changes (the episode goes on as if the call had not been made). The same holds
+    for :meth:`prediction_to_action` and :meth:`action_to_prediction`.
 
     | Num | Action                                   | Min | Max | Unit         |
     |-----|------------------------------------------|-----|-----|--------------|
@@ -91,7 +99,7 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
     ``info`` holds ``target_mm`` (``(axes,)``), ``abs_error_mm`` (the Euclidean error),
     ``no_prediction_error_mm`` (the error of holding the newest measurement on this step) and
     ``measurement_mm`` (the newest measurement for the *next* decision; at reset: for the
-    first); the beam is ``env.unwrapped.beam_mm``. :meth:`episode_metrics` gives ``rmse_mm``,
+    first); its arrays are the caller's own copies. The beam is ``env.unwrapped.beam_mm``. :meth:`episode_metrics` gives ``rmse_mm``,
     ``relative_rms`` (RMS error / RMS error of no prediction on the same steps), ...
 
     ## Starting State
@@ -102,8 +110,12 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
     ## Episode End
 
     No termination. Truncation after ``episode_s`` seconds (``round(episode_s *
-    sample_rate_hz)`` steps, 1560 at the defaults), or earlier when a real trace ends (the
-    env truncates itself; the registration adds no TimeLimit).
+    sample_rate_hz)`` steps, 1560 at the defaults, ``env.unwrapped.max_episode_steps``), or
+    earlier when a real trace ends: the env truncates itself. ``gym.make`` wraps it in a
+    TimeLimit of exactly that length, so ``env.spec.max_episode_steps`` is right for every
+    ``episode_s`` and ``sample_rate_hz`` (the id registers no fixed number, which would cut
+    longer episodes short; see :mod:`medrob_gym.envs._time_limit`);
+    ``gym.make(..., max_episode_steps=N)`` ends episodes after at most ``N`` steps.
 
     ## Arguments
 
@@ -115,20 +127,29 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
     |------------------|---------------|------------------------------------------------------------|
     | `dataset`        | `"synthetic"` | `"synthetic"`, `"extmarker"`, or path(s) to trace files/folders |
     | `axes`           | `1`           | 1: SI (traces: projected on their principal axis); 3: SI, AP, LR (traces: x, y, z minus mean) |
-    | `latency_ms`     | `115.0`       | system latency (ms), rounded to whole samples              |
-    | `sample_rate_hz` | `26.0`        | measurement and control rate (Hz), one step per sample     |
-    | `noise_mm`       | `0.2`         | std of the Gaussian measurement noise (mm)                 |
-    | `history`        | `16`          | number of older measurements in the observation            |
-    | `max_speed_mm_s` | `200.0`       | robot speed limit per axis (mm/s); None: unlimited         |
-    | `action_scale_mm`| `None`        | mm per action unit; None: max(10, latency_s * 80)          |
-    | `max_error_mm`   | `50.0`        | the error at which the reward is clipped (mm)              |
-    | `episode_s`      | `60.0`        | episode length (s)                                         |
+    | `latency_ms`     | `115.0`       | system latency (ms), rounded to whole samples; 0-2000      |
+    | `sample_rate_hz` | `26.0`        | measurement and control rate (Hz), one step per sample; 1-1000 |
+    | `noise_mm`       | `0.2`         | std of the Gaussian measurement noise (mm); 0-100          |
+    | `history`        | `16`          | number of older measurements in the observation; 1-1000    |
+    | `max_speed_mm_s` | `200.0`       | robot speed limit per axis (mm/s), up to 1e6; None: unlimited |
+    | `action_scale_mm`| `None`        | mm per action unit, 0.01-1e4; None: max(10, latency_s * 80) |
+    | `max_error_mm`   | `50.0`        | the error at which the reward is clipped (mm); up to 1e6   |
+    | `episode_s`      | `60.0`        | episode length (s); at least one sample, at most 86400     |
     | `breathing`      | `None`        | a fixed BreathingModel; None: one drawn per patient/episode |
-    | `synthetic_patients` | `64`      | synthetic: episodes are windows of this many 10-min patients; None: a fresh pattern each episode |
+    | `synthetic_patients` | `64`      | synthetic: episodes are windows of this many (1-1024) 10-min patients; None: a fresh pattern each episode |
     | `render_mode`    | `None`        | None or `"rgb_array"` (target, measurements, beam over time) |
 
+    Limits: each range above is inclusive; beyond it (or with a wrong type, e.g.
+    ``dataset=123``) the constructor raises :class:`~medrob_gym.errors.InvalidArgumentError`
+    naming the argument and its limit. So does a combination whose precomputed arrays would
+    exceed 1 GiB (an episode's observation table, ``(steps + 1) * (history + 1) * axes``
+    float32 values, or the synthetic bank, ``synthetic_patients * max(600 s, episode) *
+    sample_rate_hz * axes`` samples), e.g. ``episode_s=3600, sample_rate_hz=1000,
+    history=1000``. With real traces an episode ends with its trace, so ``episode_s`` may
+    exceed them (``episode_s=86400``: whole traces).
+
     Also available on the unwrapped env: ``sample_rate_hz``, ``latency_steps``, ``scale_mm``,
-    ``params`` (:class:`~medrob_gym.envs._tracking_core.TrackingParams`).
+    ``max_episode_steps``, ``params`` (:class:`~medrob_gym.envs._tracking_core.TrackingParams`).
 
     ## Version History
 
@@ -161,10 +182,20 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
             dataset, self.params, synthetic_patients_n=synthetic_patients, breathing=breathing
         )
         p = self.params
+        longest = longest_episode(p, self._traces)
+        check_buffer(
+            p.episode_bytes(longest),
+            "episode_s",
+            f"an episode of {longest} steps with {p.obs_dim}-value observations",
+            "shorten episode_s or lower sample_rate_hz or history",
+        )
         self.sample_rate_hz = float(p.sample_rate_hz)
         self.latency_steps = p.latency_steps
         self.scale_mm = p.scale_mm
-        self.metadata = {**self.metadata, "render_fps": self.sample_rate_hz}
+        #: steps of a full-length episode (a real trace may end earlier)
+        self.max_episode_steps: int = p.n_steps
+        self.metadata = {**self.metadata, "render_fps": max(1, round(self.sample_rate_hz))}
+        self._act_shape: tuple[int, ...] = (p.axes,)
         self.action_space = spaces.Box(-1.0, 1.0, (p.axes,), np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, (p.obs_dim,), np.float32)
         self._n = 0
@@ -207,9 +238,10 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
         self._abs_err = np.zeros(n)
         self._beam_hist = np.zeros((n, p.axes))
         self._beam = self._newest_u[0].copy()
-        return self._obs[0], {"measurement_mm": self._newest_mm[0]}
+        return self._obs[0], {"measurement_mm": self._newest_mm[0].copy()}
 
     def step(self, action: ArrayLike) -> tuple[Float32Array, float, bool, bool, dict[str, Any]]:
+        action = check_action(action, self._act_shape)  # before anything changes
         i = self._i
         if i >= self._n:
             raise RuntimeError(
@@ -228,9 +260,9 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
         i += 1
         self._i = i
         self._obs_gap[i] = gap
-        info = {
-            "measurement_mm": self._newest_mm[i],
-            "target_mm": self._target_mm[i - 1],
+        info = {  # copies: the caller may write into them
+            "measurement_mm": self._newest_mm[i].copy(),
+            "target_mm": self._target_mm[i - 1].copy(),
             "abs_error_mm": distance,
             "no_prediction_error_mm": self._nopred_list[i - 1],
         }
@@ -272,15 +304,22 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
         """The action that commands ``pred_mm`` (predicted target one latency ahead, mm).
 
         Uses the newest measurement of the current decision; clipped to the action box.
+        ``pred_mm`` must be ``(axes,)`` finite numbers (InvalidArgumentError otherwise).
         """
-        rel = (np.asarray(pred_mm, dtype=np.float64) - self._newest_mm[self._i]) / self.scale_mm
-        return np.clip(rel, -1.0, 1.0).astype(np.float32).reshape(self.action_space.shape)
+        pred = check_action(pred_mm, self._act_shape, "pred_mm")
+        rel = (pred - self._newest_mm[self._i]) / self.scale_mm
+        return np.clip(rel, -1.0, 1.0).astype(np.float32)
 
     def action_to_prediction(self, action: ArrayLike) -> FloatArray:
         """The commanded position (mm) that ``action`` stands for at the current decision."""
-        return self._newest_mm[self._i] + np.asarray(action, dtype=np.float64) * self.scale_mm
+        a = check_action(action, self._act_shape)
+        return self._newest_mm[self._i] + np.asarray(a, dtype=np.float64) * self.scale_mm
 
     def episode_metrics(self) -> dict[str, float]:
         """``rmse_mm``, ``relative_rms``, ``no_prediction_rmse_mm``, ``mean/max/p95_abs_error_mm``,
         ``steps`` of the episode so far (reset clears them)."""
         return episode_metrics_from(self._abs_err[: self._i], self._nopred[: self._i])
+
+
+#: ``gym.make``'s entry point: the env in a TimeLimit of its own episode length
+make_env = own_time_limit(TrackingEnv)

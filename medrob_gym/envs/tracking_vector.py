@@ -20,10 +20,11 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import ArrayLike
 
-from medrob_gym._validation import check_int
+from medrob_gym.envs._checks import check_action, check_buffer, check_count
 from medrob_gym.envs._tracking_core import (
     TrackingParams,
     load_episode_traces,
+    longest_episode,
     make_episode,
     observation,
     reward,
@@ -33,18 +34,30 @@ from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.signals.breathing import BreathingModel
 from medrob_gym.typing import BoolArray, Float32Array, FloatArray
 
-__all__ = ["TrackingVectorEnv"]
+__all__ = ["MAX_NUM_ENVS", "TrackingVectorEnv"]
+
+#: the most sub-envs one vector env runs
+MAX_NUM_ENVS = 65536
 
 
 class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
     """``num_envs`` Tracking-v0 environments batched with NumPy (autoreset: next step).
 
     Takes the keyword arguments of :class:`~medrob_gym.envs.tracking.TrackingEnv` (except
-    ``render_mode``) plus ``num_envs``. Observations ``(num_envs, (history + 1) * axes)``,
-    actions ``(num_envs, axes)``; ``info`` holds ``measurement_mm`` ``(num_envs, axes)``,
-    ``target_mm``, ``abs_error_mm`` and ``no_prediction_error_mm`` ``(num_envs,)`` (with the
-    ``_key`` masks of gymnasium's vector info convention). ``reset(seed=s)`` seeds sub-env
-    ``e`` with ``s + e``.
+    ``render_mode``), with the same limits, plus ``num_envs`` (1-65536, and at most 1 GiB of
+    episode buffers: about 36 bytes per sample, sub-env and axis, 56 kB per sub-env at the
+    defaults) and ``max_episode_steps`` (None: the sub-envs' own episode length; N: every
+    episode is truncated after at most N steps, as ``gym.make``'s TimeLimit does for the
+    single env; ``gym.make_vec(..., max_episode_steps=N)`` passes it).
+    Observations ``(num_envs, (history + 1) * axes)``, actions ``(num_envs, axes)``;
+    ``info`` holds ``measurement_mm`` ``(num_envs, axes)``, ``target_mm``, ``abs_error_mm``
+    and ``no_prediction_error_mm`` ``(num_envs,)`` (with the ``_key`` masks of gymnasium's
+    vector info convention); every array returned (info, masks, rewards, flags) is the
+    caller's own. ``reset(seed=s)`` seeds sub-env ``e`` with ``s + e``.
+
+    ``step`` takes exactly ``(num_envs, axes)`` finite numbers: another shape or type, or a
+    NaN or ±inf anywhere (also in the action of a sub-env that autoresets), raises
+    :class:`~medrob_gym.errors.InvalidArgumentError` before anything changes.
 
     Autoreset follows gymnasium's ``NEXT_STEP`` mode: the step after an episode ended resets
     that sub-env (its action is ignored, its reward is 0).
@@ -74,21 +87,35 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         breathing: BreathingModel | None = None,
         synthetic_patients: int | None = 64,
         render_mode: str | None = None,
+        max_episode_steps: int | None = None,
     ) -> None:
         if render_mode is not None:
             raise InvalidArgumentError(
                 f"render_mode: the vector Tracking env does not render, got {render_mode!r}"
             )
-        self.num_envs = check_int(num_envs, "num_envs", minimum=1)
+        self.num_envs = check_count(num_envs, "num_envs", 1, MAX_NUM_ENVS)
         self.params = p = TrackingParams.pick(locals())
+        #: episodes are truncated after this many steps (a full episode, or max_episode_steps)
+        self.max_episode_steps: int = p.n_steps
+        if max_episode_steps is not None:
+            limit = check_count(max_episode_steps, "max_episode_steps", 1, 2**62)
+            self.max_episode_steps = min(limit, p.n_steps)
         self.breathing = breathing
         self._traces = load_episode_traces(
             dataset, p, synthetic_patients_n=synthetic_patients, breathing=breathing
+        )
+        t_max = p.warmup + longest_episode(p, self._traces) + 2
+        check_buffer(
+            36.0 * self.num_envs * t_max * p.axes,
+            "num_envs",
+            f"{self.num_envs} sub-envs with episodes of {t_max} samples",
+            "lower num_envs, episode_s or sample_rate_hz",
         )
         self.sample_rate_hz = float(p.sample_rate_hz)
         self.latency_steps = p.latency_steps
         self.scale_mm = p.scale_mm
         self.render_mode = None
+        self.metadata = {**self.metadata, "render_fps": max(1, round(self.sample_rate_hz))}
         self.single_action_space = spaces.Box(-1.0, 1.0, (p.axes,), np.float32)
         self.single_observation_space = spaces.Box(-np.inf, np.inf, (p.obs_dim,), np.float32)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -111,7 +138,6 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         #   episode contiguously before the transposing copy into ``_tm``.
         # Sub-env e uses ``warmup + n + 1`` samples (``make_episode``); one more row lets a
         # finished env be read once more (that step is discarded by the autoreset).
-        t_max = p.warmup + p.n_steps + 2
         self._ep = np.zeros((n_env, t_max, 2, d))
         self._tm = np.zeros((t_max, 2, n_env, d))
         self._m32 = np.zeros((t_max, d, n_env), dtype=np.float32)
@@ -121,7 +147,7 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         self._gap = np.zeros((n_env, d))
         self._autoreset = np.zeros(n_env, dtype=bool)
         self._rows = np.arange(n_env)
-        self._mask = np.ones(n_env, dtype=bool)
+        self._act_shape = (n_env, d)
         self._in_step = True  # all envs at the same step (see _decision_rows)
         self._pair = np.arange(2)[:, None]  # a decision's rows (now, next), out of step
         self._win = np.arange(p.history + 1)[:, None]  # window rows, out of step
@@ -143,7 +169,7 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
             t = measured.shape[0]
             ep[e, :t, 0] = measured
             ep[e, : t - lat, 1] = target[lat:]
-            self._n[e] = n
+            self._n[e] = min(n, self.max_episode_steps)
         tm, inv = self._tm, p.inv_scale
         if len(envs) == self.num_envs:  # all of them (the usual case): no index arrays
             np.copyto(tm, ep.transpose(1, 2, 0, 3))
@@ -209,7 +235,7 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         self._autoreset[:] = False
         return self._observation(), {
             "measurement_mm": self._tm[self.params.history, 0].copy(),
-            "_measurement_mm": self._mask,
+            "_measurement_mm": np.ones(self.num_envs, dtype=bool),
         }
 
     def step(  # type: ignore[override]
@@ -221,11 +247,12 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         BoolArray,
         dict[str, Any],
     ]:
+        actions = check_action(actions, self._act_shape, "actions")  # before anything changes
         p = self.params
         # [0]: this decision, [1]: the next one; [:, 0]: newest measurement, [:, 1]: target
         mm = self._decision_rows()
         u = mm * p.inv_scale  # the same in action units (as prepare_episode)
-        beam, gap, error = transition(self._beam, np.asarray(actions), u[0, 0], u[0, 1], u[1, 0], p)
+        beam, gap, error = transition(self._beam, actions, u[0, 0], u[0, 1], u[1, 0], p)
         distance, rew = reward(error, p)
         err = mm[0, 1] - mm[0, 0]  # the error of holding the newest measurement
         nopred = np.sqrt(np.add.reduce(np.multiply(err, err, out=err), axis=-1))
@@ -245,16 +272,19 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
             nopred[reset_now] = 0.0
             newest_mm[envs] = self._tm[p.history, 0, envs]  # the new episodes' first
         truncated = self._i >= self._n
-        self._autoreset = truncated
+        self._autoreset = truncated.copy()  # the caller owns the returned flags
+        # every array the caller's own; one mask per key (as gymnasium's vector info): the
+        # rows of one new block, so writing into one changes no other
+        mask = np.ones((4, self.num_envs), dtype=bool)
         info = {
             "measurement_mm": newest_mm,
-            "_measurement_mm": self._mask,
+            "_measurement_mm": mask[0],
             "target_mm": target_mm,
-            "_target_mm": self._mask,
+            "_target_mm": mask[1],
             "abs_error_mm": distance,
-            "_abs_error_mm": self._mask,
+            "_abs_error_mm": mask[2],
             "no_prediction_error_mm": nopred,
-            "_no_prediction_error_mm": self._mask,
+            "_no_prediction_error_mm": mask[3],
         }
         terminated = np.zeros(self.num_envs, dtype=bool)
         return self._observation(), rew, terminated, truncated, info
@@ -270,13 +300,16 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         self._ep = np.zeros((self.num_envs, *self._tm.shape[:2], self.params.axes))
 
     def prediction_to_action(self, pred_mm: ArrayLike) -> Float32Array:
-        """Actions ``(num_envs, axes)`` that command the predictions ``pred_mm`` (mm)."""
-        rel = (np.asarray(pred_mm, dtype=np.float64) - self._newest()) / self.scale_mm
+        """Actions ``(num_envs, axes)`` that command the predictions ``pred_mm`` (mm,
+        ``(num_envs, axes)`` finite numbers), clipped to the action box."""
+        pred = check_action(pred_mm, self._act_shape, "pred_mm")
+        rel = (pred - self._newest()) / self.scale_mm
         return np.clip(rel, -1.0, 1.0).astype(np.float32)
 
     def action_to_prediction(self, actions: ArrayLike) -> FloatArray:
         """The commanded positions (mm) that ``actions`` stand for at the current decisions."""
-        return self._newest() + np.asarray(actions, dtype=np.float64) * self.scale_mm
+        a = check_action(actions, self._act_shape, "actions")
+        return self._newest() + np.asarray(a, dtype=np.float64) * self.scale_mm
 
     def _newest(self) -> FloatArray:
         """The newest measurement (mm) of every env's current decision, ``(num_envs, axes)``."""

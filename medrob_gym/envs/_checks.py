@@ -1,0 +1,185 @@
+"""Input checks shared by every environment: actions, helper inputs, constructor limits.
+
+One rule for every env, the Tracking vector env and their conversion helpers
+(``prediction_to_action``, ``gains_to_action``, ...): an action must be an array (or a list)
+of numbers of exactly the action space's shape, and every entry must be finite; NaN and
+±inf are refused with :class:`~medrob_gym.errors.InvalidArgumentError` *before* the env
+changes anything, so the env stays usable and a following valid step is unaffected. Finite
+values outside the action box are each env's business (documented per env: clipped or not).
+
+:func:`check_action` runs on ``env.step``'s hot path (a Tracking step costs a few µs), so it
+is hand-written rather than built on :func:`~medrob_gym._validation.as_finite_array`: a
+float ndarray of the right shape is checked in ~0.3 µs (``np.isfinite(a).all()`` alone costs
+~1 µs on a 1-element array) and returned as is, anything else takes the general path. A
+large array (the vector env's) is tested through its sum, which is finite only if every
+entry is (NaN and ±inf propagate), falling back to ``np.isfinite`` only on overflow.
+
+The constructor checks add what :mod:`medrob_gym._validation` lacks for documented limits:
+half-open ranges, one message naming the argument and its limit, and no silent conversion of
+strings or booleans to numbers.
+"""
+
+from __future__ import annotations
+
+import numbers
+from math import isfinite
+from typing import Any
+
+import numpy as np
+
+from medrob_gym._validation import check_int
+from medrob_gym.errors import InvalidArgumentError
+
+__all__ = [
+    "MAX_BUFFER_BYTES",
+    "brief",
+    "check_action",
+    "check_buffer",
+    "check_count",
+    "check_flag",
+    "check_instance",
+    "check_limit",
+    "check_real",
+]
+
+#: the most memory the precomputed arrays of one env (or one vector env) may take (1 GiB)
+MAX_BUFFER_BYTES = 1 << 30
+
+# on a 1-D array this short, a Python loop over tolist() is the fastest exact finite test
+_SHORT = 8
+
+
+def brief(value: Any, width: int = 60) -> str:
+    """``repr(value)`` on one line, cut to ``width`` characters (for one-line messages)."""
+    text = " ".join(repr(value).split())
+    return text if len(text) <= width else text[: width - 3] + "..."
+
+
+def _shape_text(shape: tuple[int, ...]) -> str:
+    return "(" + ", ".join(map(str, shape)) + (",)" if len(shape) == 1 else ")")
+
+
+def check_action(action: Any, shape: tuple[int, ...], name: str = "action") -> Any:
+    """``action`` as a float array of ``shape`` whose entries are all finite.
+
+    A float ndarray of the right shape is returned unchanged (no copy: callers must not
+    write into it); anything else (lists, integer arrays) is converted to a new float64
+    array. Raises InvalidArgumentError, naming ``name`` and the expected shape, for a wrong
+    shape or type (a string, None, a nested or ragged list) and for NaN or ±inf.
+    """
+    if type(action) is np.ndarray and action.shape == shape and action.dtype.kind == "f":
+        if len(shape) == 1 and shape[0] <= _SHORT:
+            for v in action.tolist():
+                if not isfinite(v):
+                    raise _not_finite(action, name)
+            return action
+        # a finite sum means every entry is finite; on an overflow, the exact test
+        if isfinite(np.add.reduce(action, axis=None)) or np.isfinite(action).all():
+            return action
+        raise _not_finite(action, name)
+    return _convert(action, shape, name)
+
+
+def _not_finite(arr: Any, name: str) -> InvalidArgumentError:
+    arr = np.asarray(arr)
+    bad = ~np.isfinite(arr)
+    first = tuple(int(i) for i in np.argwhere(bad)[0])
+    where = first[0] if len(first) == 1 else first
+    return InvalidArgumentError(
+        f"{name}: must be finite (NaN and ±inf are refused); {int(bad.sum())} of {arr.size} "
+        f"entries are not, the first at index {where}: {arr[first]}"
+    )
+
+
+def _convert(value: Any, shape: tuple[int, ...], name: str) -> Any:
+    want = _shape_text(shape)
+    if value is None or isinstance(value, str | bytes):
+        raise InvalidArgumentError(
+            f"{name}: expected an array of {want} numbers, got {type(value).__name__} {brief(value, 40)}"
+        )
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError) as exc:  # ragged lists, objects numpy cannot read
+        raise InvalidArgumentError(
+            f"{name}: expected an array of {want} numbers, got {brief(value, 60)}"
+        ) from exc
+    if arr.dtype.kind not in "iuf":
+        raise InvalidArgumentError(
+            f"{name}: expected an array of {want} numbers, got {arr.dtype} values {brief(value, 60)}"
+        )
+    if arr.shape != shape:
+        raise InvalidArgumentError(f"{name}: expected shape {want}, got shape {arr.shape}")
+    out = arr.astype(np.float64)
+    if not np.isfinite(out).all():
+        raise _not_finite(out, name)
+    return out
+
+
+def _interval(low: float, high: float, open_low: bool) -> str:
+    return f"{'(' if open_low else '['}{low:g}, {high:g}]"
+
+
+def check_limit(
+    value: Any, name: str, low: float, high: float, *, unit: str = "", open_low: bool = False
+) -> float:
+    """``value`` as a float in ``[low, high]`` (``(low, high]`` with ``open_low``).
+
+    Refuses non-numbers (strings, booleans, None) and NaN/inf; the message names the
+    argument and its documented limit, e.g. ``"latency_ms: must be in [0, 2000] ms, got 1e9"``.
+    """
+    x = check_real(value, name, finite=False)
+    inside = (low < x if open_low else low <= x) and x <= high
+    if not (isfinite(x) and inside):
+        suffix = f" {unit}" if unit else ""
+        raise InvalidArgumentError(
+            f"{name}: must be in {_interval(low, high, open_low)}{suffix}, got {brief(value)}"
+        )
+    return x
+
+
+def check_real(value: Any, name: str, *, finite: bool = True) -> float:
+    """``value`` as a float: a real number (not a string, a bool or None), finite by default."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise InvalidArgumentError(f"{name}: expected a number, got {brief(value, 60)}")
+    x = float(value)
+    if finite and not isfinite(x):
+        raise InvalidArgumentError(f"{name}: must be finite (NaN and ±inf are refused), got {x}")
+    return x
+
+
+def check_count(value: Any, name: str, low: int, high: int) -> int:
+    """``value`` as an int in ``[low, high]`` (booleans and floats refused)."""
+    n = check_int(value, name, minimum=low)
+    if n > high:
+        raise InvalidArgumentError(f"{name}: must be at most {high}, got {brief(value)}")
+    return n
+
+
+def check_flag(value: Any, name: str) -> bool:
+    """``value`` if it is a bool (NumPy's included); InvalidArgumentError otherwise."""
+    if not isinstance(value, bool | np.bool_):
+        raise InvalidArgumentError(f"{name}: expected True or False, got {brief(value, 60)}")
+    return bool(value)
+
+
+def check_instance(value: Any, name: str, cls: type, *, optional: bool = True) -> Any:
+    """``value`` if it is a ``cls`` (or None when ``optional``); InvalidArgumentError otherwise."""
+    if (value is None and optional) or isinstance(value, cls):
+        return value
+    want = f"a {cls.__name__}" + (" or None" if optional else "")
+    raise InvalidArgumentError(
+        f"{name}: expected {want}, got {type(value).__name__} {brief(value, 40)}"
+    )
+
+
+def check_buffer(nbytes: float, name: str, what: str, fix: str) -> None:
+    """Refuse a configuration whose precomputed arrays would exceed :data:`MAX_BUFFER_BYTES`.
+
+    ``what`` describes the arrays (e.g. ``"an episode of 1560 steps"``), ``fix`` how to
+    shrink them; the message starts with ``name``, the argument most likely to blame.
+    """
+    if nbytes > MAX_BUFFER_BYTES:
+        raise InvalidArgumentError(
+            f"{name}: {what} needs {nbytes / 2**20:,.0f} MiB of precomputed arrays, more "
+            f"than the limit of {MAX_BUFFER_BYTES / 2**20:,.0f} MiB; {fix}"
+        )
