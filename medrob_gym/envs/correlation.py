@@ -129,7 +129,8 @@ class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
       ``xray_history_surrogate_mm`` ``(initial_xrays, surrogate_axes)``: the initial X-rays,
       oldest first (fit your first model on them), and ``reference_mm``.
 
-    Every array in ``info`` is the caller's own copy.
+    The arrays in ``info`` are the caller's: rows of per-episode copies made for info alone,
+    so writing into one changes nothing the env does or reports.
 
     On the unwrapped env: ``sample_rate_hz``, ``latency_steps``, ``xray_delay_steps``,
     ``reference_mm``, ``scale_mm``, :meth:`prediction_to_action`, :meth:`action_to_prediction`.
@@ -321,6 +322,11 @@ class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
             "history_mm": xr[:m],
             "history_surrogate_mm": xs[:m],
             "nopred": np.sqrt(np.add.reduce(err * err, axis=-1)),
+            # info hands out rows of the tables below, each row once per episode, and nothing
+            # in the env reads them (a copy per step would cost ~0.8 µs of a ~6 µs step):
+            # writing into an info array changes nothing the env does or reports
+            "info_surrogate_mm": s[pre - lat : pre - lat + n + 1].copy(),
+            "info_target_mm": target.copy(),
             "xray_t_s": (acq - pre) * p.dt_s,
             "xray_all_mm": xr,
             "abs_err": np.zeros(n),
@@ -348,11 +354,11 @@ class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
 
     def _xray_info(self, i: int) -> dict[str, Any]:
         ep = self._episode
-        return {  # copies: the caller may write into them
-            "surrogate_mm": ep["surrogate_mm"][i].copy(),
+        return {  # rows of info-only tables (see _draw_episode)
+            "surrogate_mm": ep["info_surrogate_mm"][i],
             "xray_new": bool(ep["xray_new"][i]),
-            "xray_mm": ep["xray_mm"][i].copy(),
-            "xray_surrogate_mm": ep["xray_surrogate_mm"][i].copy(),
+            "xray_mm": ep["xray_mm"][i],
+            "xray_surrogate_mm": ep["xray_surrogate_mm"][i],
             "xray_age_s": ep["xray_age_s"][i],
         }
 
@@ -377,7 +383,7 @@ class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
         self._i = i
         self._obs_gap[i] = gap
         info = self._xray_info(i)
-        info["target_mm"] = ep["target_mm"][i - 1].copy()
+        info["target_mm"] = ep["info_target_mm"][i - 1]
         info["abs_error_mm"] = distance
         info["no_prediction_error_mm"] = self._nopred_list[i - 1]
         rew = -distance if distance < p.max_error_mm else p.max_error_mm_neg

@@ -99,7 +99,9 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
     ``info`` holds ``target_mm`` (``(axes,)``), ``abs_error_mm`` (the Euclidean error),
     ``no_prediction_error_mm`` (the error of holding the newest measurement on this step) and
     ``measurement_mm`` (the newest measurement for the *next* decision; at reset: for the
-    first); its arrays are the caller's own copies. The beam is ``env.unwrapped.beam_mm``. :meth:`episode_metrics` gives ``rmse_mm``,
+    first). Its arrays are the caller's: rows of per-episode copies made for info alone, so
+    writing into one changes nothing the env does or reports. The beam is
+    ``env.unwrapped.beam_mm``. :meth:`episode_metrics` gives ``rmse_mm``,
     ``relative_rms`` (RMS error / RMS error of no prediction on the same steps), ...
 
     ## Starting State
@@ -206,8 +208,8 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
 
     def _empty(self) -> None:
         d = self.params.axes
-        self._target_mm = np.zeros((1, d))
-        self._newest_mm = np.zeros((2, d))
+        self._target_mm = self._info_target = np.zeros((1, d))
+        self._newest_mm = self._info_newest = np.zeros((2, d))
         self._target_u = np.zeros((1, d))
         self._newest_u = np.zeros((2, d))
         self._nopred = np.zeros(1)
@@ -230,6 +232,11 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
         self._i = 0
         self._target_mm, self._target_u = ep.target_mm, ep.target_u
         self._newest_mm, self._newest_u = ep.newest_mm, ep.newest_u
+        # info hands out rows of these copies, made once per episode (a copy per step costs
+        # ~0.4 µs of a ~5 µs step): each row is handed out once, and nothing in the env reads
+        # them, so writing into an info array changes nothing the env does or reports
+        self._info_target = ep.target_mm.copy()
+        self._info_newest = ep.newest_mm.copy()
         self._nopred = ep.no_prediction_mm
         self._nopred_list = self._nopred.tolist()
         win = windows(ep.measured_f32, p)[: n + 1]
@@ -238,7 +245,7 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
         self._abs_err = np.zeros(n)
         self._beam_hist = np.zeros((n, p.axes))
         self._beam = self._newest_u[0].copy()
-        return self._obs[0], {"measurement_mm": self._newest_mm[0].copy()}
+        return self._obs[0], {"measurement_mm": self._info_newest[0]}
 
     def step(self, action: ArrayLike) -> tuple[Float32Array, float, bool, bool, dict[str, Any]]:
         action = check_action(action, self._act_shape)  # before anything changes
@@ -260,9 +267,9 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
         i += 1
         self._i = i
         self._obs_gap[i] = gap
-        info = {  # copies: the caller may write into them
-            "measurement_mm": self._newest_mm[i].copy(),
-            "target_mm": self._target_mm[i - 1].copy(),
+        info = {  # rows of the per-episode info copies (see reset)
+            "measurement_mm": self._info_newest[i],
+            "target_mm": self._info_target[i - 1],
             "abs_error_mm": distance,
             "no_prediction_error_mm": self._nopred_list[i - 1],
         }
