@@ -220,6 +220,27 @@ def test_conversion_helpers_refuse_bad_input(target: str) -> None:
         twins.step()
 
 
+@pytest.mark.parametrize("target", TARGETS)
+def test_float32_and_float64_actions_give_identical_results(target: str) -> None:
+    """The check hands float32 arrays on unconverted (no copy on the hot path), so the env must
+    not compute in float32 with them: a float32 action and its exact float64 copy give the
+    same steps and conversions, bit for bit. Bug caught: PIDTuning's gains computed in
+    float32 (``a + 1.0`` stays float32), which moved the leaderboard's ITAE in the 7th digit.
+    """
+    twins = Twins(target, **SHORT[target])
+    u, v = twins.a.unwrapped, twins.b.unwrapped
+    for _ in range(PAST_END[target]):
+        a32 = twins.action()
+        if hasattr(u, "action_to_gains"):
+            assert same(u.action_to_gains(a32), v.action_to_gains(a32.astype(np.float64)))
+        elif target != "MedRob/Teleop-v0" or u.control_mode == "setpoint":
+            assert same(u.action_to_prediction(a32), v.action_to_prediction(a32.astype(float)))
+        ra, rb = twins.a.step(a32), twins.b.step(a32.astype(np.float64))
+        assert same(ra, rb)
+        if target != VECTOR and (ra[2] or ra[3]):
+            twins.reset()
+
+
 # -- constructor arguments -----------------------------------------------------------------
 
 #: (target, kwargs, the argument the error must name, text the message must hold: the limit)

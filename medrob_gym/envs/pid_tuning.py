@@ -299,7 +299,8 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
         ``action``: the action shape's finite numbers (InvalidArgumentError otherwise),
         clipped to [-1, 1].
         """
-        a = np.clip(check_action(action, self._act_shape), -1.0, 1.0)
+        # float64 before any arithmetic: a float32 action would compute the gains in float32
+        a = np.clip(np.asarray(check_action(action, self._act_shape), np.float64), -1.0, 1.0)
         u = (a[:3] + 1.0) / 2.0
         gains = self.gain_low * (self.gain_high / self.gain_low) ** u
         ff = float((a[3] + 1.0) / 2.0 * self.feedforward_max_nm) if self.feedforward else 0.0

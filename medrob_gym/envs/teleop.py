@@ -519,7 +519,7 @@ class TeleopEnv(MujocoEnv, utils.EzPickle):
         """Setpoint (mm) that ``action`` commands at the current step (inverse of the above)."""
         if self.control_mode != "setpoint":
             raise InvalidArgumentError("action_to_prediction: only with control_mode='setpoint'")
-        a = np.clip(check_action(action, (2,)), -1.0, 1.0)
+        a = np.clip(np.asarray(check_action(action, (2,)), np.float64), -1.0, 1.0)
         return np.asarray(self._received[self._k] + a * self.action_scale_mm)
 
     # -- step -------------------------------------------------------------------------------------
