@@ -18,6 +18,7 @@ the same recordings), so two rows can be compared episode by episode:
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -55,14 +56,19 @@ def bootstrap_ci(
     mean = float(np.mean(x))
     if x.size < 2 or np.ptp(x) == 0.0:
         return mean, mean
-    res = stats.bootstrap(
-        (x,),
-        np.mean,
-        confidence_level=confidence,
-        n_resamples=N_RESAMPLES,
-        method="BCa",
-        rng=np.random.default_rng(seed),
-    )
+    with warnings.catch_warnings():
+        # BCa's acceleration is 0/0 on near-degenerate data (e.g. two distinct values); scipy
+        # warns and returns NaN, and the percentile interval below is used instead
+        warnings.simplefilter("ignore", RuntimeWarning)
+        warnings.simplefilter("ignore", stats.DegenerateDataWarning)
+        res = stats.bootstrap(
+            (x,),
+            np.mean,
+            confidence_level=confidence,
+            n_resamples=N_RESAMPLES,
+            method="BCa",
+            rng=np.random.default_rng(seed),
+        )
     low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
     if not (np.isfinite(low) and np.isfinite(high)):  # BCa degenerates on near-constant data
         res = stats.bootstrap(
