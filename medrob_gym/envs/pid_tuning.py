@@ -49,7 +49,7 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
     """
     ## Description
 
-    A robot joint — the pendulum of the lecture notes, (m l² + J) θ̈ + b θ̇ + m g l sin θ = τ,
+    A robot joint — the pendulum of Schweikard & Ernst (Medical Robotics, 2015), (m l² + J) θ̈ + b θ̇ + m g l sin θ = τ,
     with a geared motor (reflected inertia J, viscous damping b), torque saturation, a motor
     (transport) delay and a noisy angle sensor — is controlled by a discrete PID at 1 kHz.
     Each episode is one randomised joint; the agent has ``iterations`` closed-loop trials to tune
