@@ -30,6 +30,7 @@ from medrob_gym.pid.metrics import (
 )
 from medrob_gym.pid.plant import GRAVITY_MPS2, JointParams, sample_joint_params
 from medrob_gym.pid.simulate import StepScenario, simulate_closed_loop
+from medrob_gym.signals.splits import SPLITS, split_rng
 from medrob_gym.typing import Float32Array, FloatArray
 
 __all__ = ["PIDTuningEnv"]
@@ -166,6 +167,7 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
     | overshoot_weight      | 1.0            | cost per 100 % overshoot, 0 … 1e6               |
     | saturation_weight     | 1.0            | cost per 100 % of samples saturated, 0 … 1e6    |
     | unstable_penalty      | 1.0            | reward of an unstable trial is −this, 0 … 1e6   |
+    | split                 | None           | None, "train" or "test": disjoint plant draws   |
     | render_mode           | None           | None or "rgb_array" (plot of the last response) |
 
     Limits: each gain range is a pair (low, high) with 0 < low < high ≤ 1e9; a response has
@@ -173,9 +175,15 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
     (``kp_range=(1,)``, ``feedforward="yes"``), the constructor raises
     :class:`~medrob_gym.errors.InvalidArgumentError` naming the argument and its limit.
 
+    ``split`` (:mod:`medrob_gym.signals.splits`): with ``"train"`` or ``"test"`` the plant and its
+    identification experiments of the episode reset with seed ``s`` are drawn from that split's
+    own seed stream (``split_rng(split, s)``; an unseeded reset draws ``s`` from the env's
+    generator), so no train plant is ever a test plant. ``None`` keeps the original draws.
+    Tune and train on ``"train"``; the leaderboard scores ``"test"``.
+
     ## Version History
 
-    * v0: initial version.
+    * v0: initial version (``split`` added later; its default keeps every v0 number).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}  # noqa: RUF012 (gymnasium API)
@@ -200,12 +208,14 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
         overshoot_weight: float = 1.0,
         saturation_weight: float = 1.0,
         unstable_penalty: float = 1.0,
+        split: str | None = None,
         render_mode: str | None = None,
     ) -> None:
         # the documented limits (docstring, "Arguments"); StepScenario checks its own too
         self.iterations = check_int(iterations, "iterations", minimum=1)
         self.feedforward = check_flag(feedforward, "feedforward")
         self.randomise = check_flag(randomise, "randomise")
+        self.split = None if split is None else check_choice(split, "split", SPLITS)
         self.body = check_choice(body, "body", tuple(GRAVITY_MPS2))
         duration_s = check_limit(duration_s, "duration_s", 0.0, 60.0, unit="s", open_low=True)
         dt_s = check_limit(dt_s, "dt_s", 1e-5, 1e-3, unit="s")
@@ -376,6 +386,11 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
     ) -> tuple[Float32Array, dict[str, Any]]:
         super().reset(seed=seed)
         opts = options or {}
+        # the episode's draws: the split's own stream, or (split=None) the env's generator
+        draws = self.np_random
+        if self.split is not None:
+            index = seed if seed is not None else int(self.np_random.integers(2**62))
+            draws = split_rng(self.split, index)
         if "plant" in opts:
             plant = opts["plant"]
             if not isinstance(plant, JointParams):
@@ -383,7 +398,7 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
             self.plant = plant
         elif self.randomise:
             self.plant = sample_joint_params(
-                self.np_random, body=self.body, torque_limit_nm=self.torque_limit_nm
+                draws, body=self.body, torque_limit_nm=self.torque_limit_nm
             )
         else:
             lo, hi = GRAVITY_MPS2[self.body]
@@ -398,7 +413,7 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
             self.plant,
             step_torque_nm=0.5 * g_mid / 9.81,
             dt_s=self.scenario.dt_s,
-            rng=self.np_random,
+            rng=draws,
         )
         self._reset_episode()
         initial = self.gains_to_action(*np.sqrt(self.gain_low * self.gain_high))

@@ -20,6 +20,7 @@ from medrob_gym.envs._checks import (
 )
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.models.dynamics import PlanarArm
+from medrob_gym.signals.splits import SPLITS, split_rng
 from medrob_gym.teleop.channel import TeleopChannel
 from medrob_gym.teleop.controller import ReplicatorController
 from medrob_gym.teleop.master import MasterParams, MasterSimulator
@@ -209,6 +210,7 @@ class TeleopEnv(MujocoEnv, utils.EzPickle):
     | `ctrl_cost_weight` | `0.0`        | weight of ``|action|^2``, 0-1e6                       |
     | `max_error_mm`     | `20.0`       | the error at which the tracking term is clipped (mm), (0, 1e6] |
     | `master_params`    | `None`       | a full MasterParams (overrides tremor_um, noise_um; the same limits) |
+    | `split`            | `None`       | None, `"train"` or `"test"`: disjoint master, tremor and channel draws |
     | `render_mode`      | `None`       | None, `"rgb_array"` (headless with MUJOCO_GL=egl), `"human"` |
     | `width`            | `480`        | rendered image width (pixels), 1-4096                |
     | `height`           | `480`        | rendered image height (pixels), 1-4096               |
@@ -225,9 +227,14 @@ class TeleopEnv(MujocoEnv, utils.EzPickle):
     Also on the unwrapped env: ``sample_rate_hz``, ``latency_steps`` (mean channel delay + 1
     step, rounded), ``action_scale_mm``, ``arm``, ``controller``, ``channel``, ``master``.
 
+    ``split`` (:mod:`medrob_gym.signals.splits`): with ``"train"`` or ``"test"`` the master motion,
+    tremor and channel of the episode reset with seed ``s`` are drawn from that split's own seed
+    stream (``split_rng(split, s)``; an unseeded reset draws ``s`` from the env's generator), so
+    no train draw is ever a test draw. ``None`` keeps the original draws.
+
     ## Version History
 
-    * v0: initial version.
+    * v0: initial version (``split`` added later; its default keeps every v0 number).
     """
 
     metadata = {  # noqa: RUF012 (the gymnasium convention: a class attribute)
@@ -255,6 +262,7 @@ class TeleopEnv(MujocoEnv, utils.EzPickle):
         ctrl_cost_weight: float = 0.0,
         max_error_mm: float = 20.0,
         master_params: MasterParams | None = None,
+        split: str | None = None,
         render_mode: str | None = None,
         width: int = 480,
         height: int = 480,
@@ -280,11 +288,14 @@ class TeleopEnv(MujocoEnv, utils.EzPickle):
             ctrl_cost_weight,
             max_error_mm,
             master_params,
+            split,
             render_mode,
             width,
             height,
             **kwargs,
         )
+        self.split = None if split is None else check_choice(split, "split", SPLITS)
+        self._reset_seed: int | None = None
         # the documented limits (docstring, "Arguments"); the channel and the master check
         # their own arguments again
         self.control_mode = check_choice(control_mode, "control_mode", ("setpoint", "torque"))
@@ -451,8 +462,19 @@ class TeleopEnv(MujocoEnv, utils.EzPickle):
         self._feat = np.concatenate([self._feat, feat.astype(np.float32)])
         self._split = self._split + split.tolist()
 
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Float32Array, dict[str, Any]]:
+        self._reset_seed = seed  # reset_model draws the episode from the split's stream of it
+        return super().reset(seed=seed, options=options)  # type: ignore[no-any-return]
+
     def reset_model(self) -> Float32Array:  # type: ignore[override]
-        seeds = self.np_random.integers(0, 2**63 - 1, size=2)
+        draws = self.np_random
+        if self.split is not None:
+            seed = self._reset_seed
+            index = seed if seed is not None else int(self.np_random.integers(2**62))
+            draws = split_rng(self.split, index)
+        seeds = draws.integers(0, 2**63 - 1, size=2)
         self.master.reset(int(seeds[0]))
         self.channel.reset(int(seeds[1]))
         self._reset_buffers()
