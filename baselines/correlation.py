@@ -9,7 +9,7 @@ the internal target ``info["xray_mm"]`` with the surrogate at its acquisition ti
    (:mod:`medrob_gym.predictors`, ``horizon = latency_steps``);
 2. keeps the last ``max_pairs`` (surrogate, target) pairs and refits the correlation model
    (:mod:`medrob_gym.predictors.correlation`) whenever a new X-ray arrives;
-3. commands ``model(predicted surrogate)`` through ``env.unwrapped.prediction_to_action``.
+3. commands ``model(predicted surrogate)`` through the task's ``prediction_to_action``.
 
 The first model is fitted on the X-rays taken before the episode (reset info
 ``xray_history_mm`` / ``xray_history_surrogate_mm``). The surrogate velocity (for the
@@ -29,11 +29,11 @@ from __future__ import annotations
 from collections import deque
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from medrob_gym.baselines.agent import Agent
 from medrob_gym.baselines.registry import register_agent
 
+from medrob_gym.envs.task import Task
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.predictors import Predictor, make_predictor
 from medrob_gym.predictors.correlation import Correlator, make_correlation_model
@@ -72,15 +72,15 @@ class CorrelationAgent(Agent):
         self.match_window_s = match_window_s
         self.model_params = dict(model_params or {})
         self.predictor_params = dict(predictor_params or {})
-        self._env: Any = None
+        self._task: Task | None = None
         self._pred: Predictor | None = None
         self._corr: Correlator | None = None
 
-    def reset(self, env: gym.Env[Any, Any], *, seed: int | None = None) -> None:
-        u: Any = env.unwrapped
-        self._env = u
-        self._fs = float(u.sample_rate_hz)
-        self._latency = int(u.latency_steps)
+    def reset(self, task: Task, *, seed: int | None = None) -> None:
+        self._task = task
+        self._reference: np.ndarray | None = None  # reference_mm of the reset info
+        self._fs = float(task.sample_rate_hz)
+        self._latency = int(task.latency_steps)
         self._pred = make_predictor(
             self.predictor, max(1, self._latency), self._fs, **self.predictor_params
         )
@@ -88,7 +88,7 @@ class CorrelationAgent(Agent):
         #: difference would swamp the breathing velocity)
         self._lag = max(1, round(0.2 * self._fs))
         # where the X-ray's acquisition sample sits in our (latency-delayed) surrogate stream
-        delay = getattr(u, "xray_delay_steps", None)
+        delay = task.params.get("xray_delay_steps")
         self._xray_offset = None if delay is None else int(delay) - self._latency
         n_keep = max(3, round(self.match_window_s * self._fs), (self._xray_offset or 0) + 2)
         self._stream: deque[np.ndarray] = deque(maxlen=n_keep + self._lag)
@@ -146,8 +146,10 @@ class CorrelationAgent(Agent):
             pass
 
     def act(self, observation: Any, info: dict[str, Any]) -> np.ndarray:
-        if self._pred is None:
-            raise RuntimeError("CorrelationAgent.act called before reset(env)")
+        if self._pred is None or self._task is None:
+            raise RuntimeError("CorrelationAgent.act called before reset(task)")
+        if self._reference is None and "reference_mm" in info:
+            self._reference = np.asarray(info["reference_mm"], dtype=np.float64)
         s = np.asarray(info["surrogate_mm"], dtype=np.float64).ravel()
         self._stream.append(s)
         self._axis = None  # the stream changed: its main axis is recomputed on first use
@@ -183,8 +185,9 @@ class CorrelationAgent(Agent):
         elif self._last_xray is not None:
             target = self._last_xray
         else:
-            return np.zeros(self._env.action_space.shape, dtype=np.float32)
-        return np.asarray(self._env.prediction_to_action(target))
+            return np.zeros(self._task.action_space.shape or (1,), dtype=np.float32)
+        assert self._reference is not None, "the reset info holds reference_mm"
+        return self._task.prediction_to_action(target, self._reference)
 
 
 #: name -> (correlation model, its hyperparameters, description). The polynomial agent uses

@@ -29,13 +29,13 @@ from __future__ import annotations
 
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from medrob_gym.baselines.agent import Agent
 from medrob_gym.baselines.registry import register_agent
 from scipy.optimize import minimize
 
 from medrob_gym._validation import check_choice
+from medrob_gym.envs.task import Task
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.pid.greybox import GreyBoxModel, fit_grey_box
 from medrob_gym.pid.metrics import response_cost, response_metrics
@@ -48,11 +48,10 @@ __all__ = ["FeatureRuleTuner", "ModelSearchTuner"]
 ENV_ID = "MedRob/PIDTuning-v0"
 
 
-def _pid_env(env: gym.Env[Any, Any]) -> Any:
-    u = env.unwrapped
-    if not hasattr(u, "gains_to_action") or not hasattr(u, "scenario"):
-        raise InvalidArgumentError(f"env: {type(u).__name__} is not a PIDTuningEnv")
-    return u
+def _pid_task(task: Task) -> Task:
+    if "gain_map" not in task.params or "scenario" not in task.params:
+        raise InvalidArgumentError(f"task: {task.env_id} is not a PIDTuning task")
+    return task
 
 
 class FeatureRuleTuner(Agent):
@@ -67,8 +66,8 @@ class FeatureRuleTuner(Agent):
         self._env: Any = None
         self._action: Float32Array | None = None
 
-    def reset(self, env: gym.Env[Any, Any], *, seed: int | None = None) -> None:
-        self._env = _pid_env(env)
+    def reset(self, task: Task, *, seed: int | None = None) -> None:
+        self._env = _pid_task(task)
         if self.feedforward and not self._env.feedforward:
             raise InvalidArgumentError(
                 f"{self.rule}+gravity-ff: the env was made with feedforward=False; "
@@ -84,10 +83,10 @@ class FeatureRuleTuner(Agent):
 
     def act(self, observation: Any, info: dict[str, Any]) -> Float32Array:
         if self._env is None:
-            raise RuntimeError(f"{type(self).__name__}.act called before reset(env)")
+            raise RuntimeError(f"{type(self).__name__}.act called before reset(task)")
         if self._action is None:
             g, ff = self.gains(info)
-            self._action = self._env.gains_to_action(*g, feedforward_nm=ff)
+            self._action = self._env.gain_map.gains_to_action(*g, feedforward_nm=ff)
         return self._action
 
 
@@ -117,8 +116,8 @@ class ModelSearchTuner(Agent):
         self.extra_delays_s = extra_delays_s
         self._env: Any = None
 
-    def reset(self, env: gym.Env[Any, Any], *, seed: int | None = None) -> None:
-        self._env = _pid_env(env)
+    def reset(self, task: Task, *, seed: int | None = None) -> None:
+        self._env = _pid_task(task)
         if self.feedforward and not self._env.feedforward:
             raise InvalidArgumentError(
                 "search+gravity-ff: the env was made with feedforward=False; "
@@ -138,7 +137,9 @@ class ModelSearchTuner(Agent):
             model = fit_grey_box(info["identification_records"], feats, env.torque_limit_nm)
         except InvalidArgumentError:
             # the records do not support a model (e.g. no clean limit cycle): fall back to Z–N
-            return env.gains_to_action(*rule_gains("ziegler-nichols", feats), feedforward_nm=ff)  # type: ignore[no-any-return]
+            return env.gain_map.gains_to_action(
+                *rule_gains("ziegler-nichols", feats), feedforward_nm=ff
+            )  # type: ignore[no-any-return]
         self.model_ = model
         i_s, d_s = np.meshgrid(self.inertia_scales, self.extra_delays_s)
         plants = model.plants(
@@ -149,11 +150,13 @@ class ModelSearchTuner(Agent):
 
         def cost(x: FloatArray) -> float:
             full = np.append(x, -1.0) if env.feedforward else x
-            gains, _ = env.action_to_gains(full)
+            gains, _ = env.gain_map.action_to_gains(full)
             resp = simulate_closed_loop(plants, gains, sc, feedforward_nm=ff)
             return float(np.max(response_cost(response_metrics(resp, sc), sc, weights)))
 
-        z = env.gains_to_action(*rule_gains("ziegler-nichols", feats))[:3].astype(np.float64)
+        z = env.gain_map.gains_to_action(*rule_gains("ziegler-nichols", feats))[:3].astype(
+            np.float64
+        )
         res = minimize(
             cost,
             z,
@@ -162,13 +165,14 @@ class ModelSearchTuner(Agent):
             options={"maxfev": self.maxfev, "xatol": 1e-3, "fatol": 1e-4},
         )
         x = res.x if res.fun <= cost(z) else z
-        return env.gains_to_action(
-            *env.action_to_gains(np.append(x, -1.0) if env.feedforward else x)[0], feedforward_nm=ff
+        return env.gain_map.gains_to_action(
+            *env.gain_map.action_to_gains(np.append(x, -1.0) if env.feedforward else x)[0],
+            feedforward_nm=ff,
         )
 
     def act(self, observation: Any, info: dict[str, Any]) -> Float32Array:
         if self._env is None:
-            raise RuntimeError("ModelSearchTuner.act called before reset(env)")
+            raise RuntimeError("ModelSearchTuner.act called before reset(task)")
         if self.best_action_ is None and self._pending is None:
             self._pending = self._optimise(info)
             return self._pending

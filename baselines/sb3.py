@@ -25,10 +25,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from medrob_gym.baselines.agent import Agent
 
+from medrob_gym.envs.task import Task
 from medrob_gym.errors import ConfigError, InvalidArgumentError
 
 __all__ = [
@@ -180,20 +180,20 @@ class SB3Agent(Agent):
         self._policy: Any = None
         self.metadata_: dict[str, Any] | None = None
 
-    def reset(self, env: gym.Env[Any, Any], *, seed: int | None = None) -> None:
+    def reset(self, task: Task, *, seed: int | None = None) -> None:
         if self._policy is None:
             model, meta = load_agent(self.path)
             norm = meta.get("obs_normalization")
             self._policy = sb3_policy(model, ObsNormalizer.from_dict(norm) if norm else None)
             self.metadata_ = meta
         assert self.metadata_ is not None
-        env_id = env.spec.id if env.spec is not None else None
-        if env_id is not None and env_id != self.metadata_["env_id"]:
+        env_id = task.env_id
+        if env_id != self.metadata_["env_id"]:
             raise InvalidArgumentError(
                 f"agent: {self.path.name} was trained on {self.metadata_['env_id']}, not {env_id}"
             )
 
     def act(self, observation: Any, info: dict[str, Any]) -> np.ndarray:
         if self._policy is None:
-            raise RuntimeError("SB3Agent.act called before reset(env)")
+            raise RuntimeError("SB3Agent.act called before reset(task)")
         return np.asarray(self._policy(observation))

@@ -4,7 +4,7 @@ Every agent is one pipeline on the newest received (delayed, scaled) master samp
 ``info["master_mm"]`` -- the only master measurement a real replicator has -- plus the packet's
 timestamp age ``info["master_age_ms"]``::
 
-    m  --[canceller]-->  m_f  --[compensator]-->  setpoint  --> env.unwrapped.prediction_to_action
+    m  --[canceller]-->  m_f  --[compensator]-->  setpoint  --> task.prediction_to_action
 
 Cancellers (:mod:`medrob_gym.teleop.tremor`): ``lowpass`` (causal Butterworth), ``wflc`` (Riviere et al.
 1998), ``bmflc`` (Veluvolu et al.). Compensators predict the intended motion ``h`` steps ahead,
@@ -25,11 +25,11 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from medrob_gym.baselines.agent import Agent
 from medrob_gym.baselines.registry import register_agent
 
+from medrob_gym.envs.task import Task
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.predictors import PREDICTORS, Predictor, make_predictor
 from medrob_gym.teleop.compensators import JitterBuffer, MinJerkCompensator, SmithCompensator
@@ -98,7 +98,7 @@ class TeleopAgent(Agent):
         self.compensator_params = compensator_params
         self.extra_steps = int(extra_steps)
         self.dejitter = (canceller or compensator) is not None if dejitter is None else dejitter
-        self._env: Any = None
+        self._task: Task | None = None
         self._buffer: JitterBuffer | None = None
         self._cancel: TremorEstimator | None = None
         self._pred: Predictor | None = None
@@ -106,10 +106,14 @@ class TeleopAgent(Agent):
         self._minjerk: MinJerkCompensator | None = None
         self._origin: np.ndarray | None = None
 
-    def reset(self, env: gym.Env[Any, Any], *, seed: int | None = None) -> None:
-        u: Any = env.unwrapped
-        self._env = u
-        rate = float(u.sample_rate_hz)
+    def reset(self, task: Task, *, seed: int | None = None) -> None:
+        if task.params.get("control_mode", "setpoint") != "setpoint":
+            raise InvalidArgumentError(
+                f"{self.name or 'teleop agent'}: needs control_mode='setpoint' (the agents "
+                "command tip setpoints)"
+            )
+        self._task = task
+        rate = float(task.sample_rate_hz)
         self._rate = rate
         self._cancel = None
         if self.canceller is not None:
@@ -117,9 +121,9 @@ class TeleopAgent(Agent):
             params = defaults if self.canceller_params is None else self.canceller_params
             self._cancel = cls(rate, **params)
         self._buffer = None
-        latency = int(u.latency_steps)
+        latency = int(task.latency_steps)
         if self.dejitter:
-            self._buffer = JitterBuffer(int(u.channel.max_delay_steps))
+            self._buffer = JitterBuffer(int(task.channel_max_delay_steps))
             latency = self._buffer.delay_steps + 1
         self._latency = latency
         self._lead = 1.0 + self.extra_steps  # the control period (+ extra), beyond the age
@@ -157,9 +161,9 @@ class TeleopAgent(Agent):
         return np.asarray(y + self._origin)
 
     def act(self, observation: Any, info: dict[str, Any]) -> np.ndarray:
-        if self._env is None:
-            raise RuntimeError("TeleopAgent.act called before reset(env)")
-        return np.asarray(self._env.prediction_to_action(self.setpoint(info)))
+        if self._task is None:
+            raise RuntimeError("TeleopAgent.act called before reset(task)")
+        return self._task.prediction_to_action(self.setpoint(info), info["master_mm"])
 
 
 def _describe(canceller: str | None, compensator: str | None) -> str:

@@ -3,7 +3,7 @@
 The agent sees only what a real tracking system sees: the newest (delayed) measurement
 ``info["measurement_mm"]`` and, at the first decision of an episode, the older measurements in
 the observation. It feeds them to an online predictor with ``horizon = latency_steps`` and
-commands the prediction through ``env.unwrapped.prediction_to_action``::
+commands the prediction through the task's ``prediction_to_action``::
 
     agent = make_agent("MedRob/Tracking-v0", "fast-lane")
 
@@ -15,11 +15,11 @@ from __future__ import annotations
 
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from medrob_gym.baselines.agent import Agent
 from medrob_gym.baselines.registry import register_agent
 
+from medrob_gym.envs.task import Task
 from medrob_gym.predictors import PREDICTORS, Predictor, make_predictor
 
 __all__ = ["PredictorAgent"]
@@ -42,33 +42,33 @@ class PredictorAgent(Agent):
         self.predictor = predictor
         self.warm_start = warm_start
         self.params = params
-        self._env: Any = None
+        self._task: Task | None = None
         self._pred: Predictor | None = None
         self._first = True
 
-    def reset(self, env: gym.Env[Any, Any], *, seed: int | None = None) -> None:
-        u: Any = env.unwrapped
-        self._env = u
-        self._latency = int(u.latency_steps)
+    def reset(self, task: Task, *, seed: int | None = None) -> None:
+        self._task = task
+        self._latency = int(task.latency_steps)
         self._pred = make_predictor(
-            self.predictor, max(1, self._latency), float(u.sample_rate_hz), **self.params
+            self.predictor, max(1, self._latency), float(task.sample_rate_hz), **self.params
         )
         self._first = True
 
     def _history(self, observation: Any, newest: np.ndarray) -> np.ndarray:
         """The older measurements (mm, oldest first) encoded in the first observation."""
-        u = self._env
+        task = self._task
+        assert task is not None
         obs = np.asarray(observation, dtype=np.float64).ravel()
         d = newest.shape[0]
-        n_hist = int(getattr(getattr(u, "params", None), "history", 0) or 0)
+        n_hist = int(task.params.get("history", 0) or 0)
         if n_hist <= 0 or obs.size < (n_hist + 1) * d:
             return np.zeros((0, d))
         rel = obs[: n_hist * d].reshape(n_hist, d)  # relative to newest, scale_mm units
-        return np.asarray(newest + rel * float(u.scale_mm))
+        return np.asarray(newest + rel * float(task.scale_mm))
 
     def act(self, observation: Any, info: dict[str, Any]) -> np.ndarray:
-        if self._pred is None:
-            raise RuntimeError("PredictorAgent.act called before reset(env)")
+        if self._pred is None or self._task is None:
+            raise RuntimeError("PredictorAgent.act called before reset(task)")
         y = np.asarray(info["measurement_mm"], dtype=np.float64)
         if self._first:
             self._first = False
@@ -78,7 +78,7 @@ class PredictorAgent(Agent):
         pred = self._pred.update(y)
         if self._latency < 1:  # no latency: the newest measurement is the target
             pred = y
-        return np.asarray(self._env.prediction_to_action(pred))
+        return self._task.prediction_to_action(pred, y)
 
 
 _DESCRIPTIONS = {

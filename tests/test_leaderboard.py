@@ -25,6 +25,7 @@ from medrob_gym.baselines import registry
 from medrob_gym.baselines.agent import Agent, RandomAgent
 
 from medrob_gym import cli
+from medrob_gym.envs.task import Task
 from medrob_gym.errors import DataError, InvalidArgumentError
 from medrob_gym.leaderboard import PROFILES, run_leaderboard
 from medrob_gym.leaderboard.cache import CellCache, cell_key, code_fingerprint
@@ -56,6 +57,8 @@ class WalkEnv(gym.Env[np.ndarray, np.ndarray]):
             raise DataError(f"{path / 'broken.csv'}: line 2: not a number")
         self.start_mm = float(len(list(path.iterdir()))) if path.is_dir() else float(len(dataset))
         self.slow_ms = slow_ms
+        #: the task description an agent receives (a foreign env's own, see envs.task)
+        self.task_params = {"slow_ms": slow_ms}
         self.observation_space = gym.spaces.Box(-1e6, 1e6, (1,), np.float64)
         self.action_space = gym.spaces.Box(-1e6, 1e6, (1,), np.float64)
 
@@ -98,8 +101,8 @@ class CrashAgent(Agent):
 
 
 class SlowAgent(HoldAgent):
-    def reset(self, env: gym.Env[Any, Any], *, seed: int | None = None) -> None:
-        self._sleep_s = env.unwrapped.slow_ms * 1e-3  # type: ignore[attr-defined]
+    def reset(self, task: Task, *, seed: int | None = None) -> None:
+        self._sleep_s = task.slow_ms * 1e-3
 
     def act(self, observation: Any, info: dict[str, Any]) -> np.ndarray:
         time.sleep(self._sleep_s)

@@ -8,6 +8,7 @@ from medrob_gym.baselines.pid import fit_grey_box
 from medrob_gym.baselines.registry import agents_for, make_agent
 
 from medrob_gym.envs.pid_tuning import PIDTuningEnv
+from medrob_gym.envs.task import task_of
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.pid import (
     JointParams,
@@ -53,17 +54,18 @@ def test_every_tuner_is_registered() -> None:
 def _episode(env: PIDTuningEnv, name: str, seed: int, **reset_kw: object) -> dict[str, float]:
     agent = make_agent(ENV_ID, name)
     obs, info = env.reset(seed=seed, **reset_kw)  # type: ignore[arg-type]
-    agent.reset(env, seed=seed)
+    task = task_of(env)
+    agent.reset(task, seed=seed)
     # the first action comes from observation/info only: hide the plant while it is computed
     plant, env.plant = env.plant, None  # type: ignore[assignment]
-    action = agent.act(obs, info)
+    action = agent.act(obs, task.measurements(info))
     env.plant = plant
     while True:
         assert env.action_space.contains(action), name
         obs, _, term, trunc, info = env.step(action)
         if term or trunc:
             break
-        action = agent.act(obs, info)
+        action = agent.act(obs, task.measurements(info))
     return env.episode_metrics()
 
 
@@ -100,7 +102,7 @@ def test_feedforward_tuners_need_a_feedforward_env() -> None:
     env.reset(seed=0)
     for name in ("pid+gravity-ff", "search+gravity-ff"):
         with pytest.raises(InvalidArgumentError, match="feedforward"):
-            make_agent(ENV_ID, name).reset(env)
+            make_agent(ENV_ID, name).reset(task_of(env))
     # the others work on the 3-gain env
     m = _episode(env, "ziegler-nichols", seed=0)
     assert m["unstable_fraction"] == 0.0

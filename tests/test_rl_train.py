@@ -16,6 +16,7 @@ from medrob_gym.baselines.rl import shipped_agents
 
 from medrob_gym.cli import main
 from medrob_gym.envs import ENV_IDS
+from medrob_gym.envs.task import task_of
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.rl.config import ALGOS, OFF_POLICY, read_config_file
 from medrob_gym.rl.evaluate import evaluate_agent, read_metadata, same_score
@@ -226,10 +227,11 @@ def test_committed_agents_are_leaderboard_agents_reproducing_their_score(zip_pat
     env = gym.make(meta["env_id"], **meta["env_kwargs"])
     seed = meta["evaluation"]["seed"]  # the first episode of the stored evaluation
     obs, info = env.reset(seed=seed)
-    agent.reset(env, seed=seed)
+    task = task_of(env)
+    agent.reset(task, seed=seed)
     total, done = 0.0, False
     while not done:
-        obs, reward, terminated, truncated, info = env.step(agent.act(obs, info))
+        obs, reward, terminated, truncated, info = env.step(agent.act(obs, task.measurements(info)))
         total += float(reward)
         done = terminated or truncated
     assert same_score(total, meta["evaluation"]["returns"][0])

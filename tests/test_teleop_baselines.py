@@ -15,6 +15,7 @@ from medrob_gym.baselines.teleop import (
 )
 
 import medrob_gym  # noqa: F401
+from medrob_gym.envs.task import task_of
 from medrob_gym.errors import InvalidArgumentError
 
 ENV_ID = "MedRob/Teleop-v0"
@@ -23,10 +24,11 @@ ENV_ID = "MedRob/Teleop-v0"
 def _episode(agent, seed: int = 0, steps: int | None = None, **kwargs) -> dict[str, float]:
     env = gym.make(ENV_ID, **kwargs)
     obs, info = env.reset(seed=seed)
-    agent.reset(env, seed=seed)
+    task = task_of(env)
+    agent.reset(task, seed=seed)
     n = 0
     while True:
-        action = agent.act(obs, info)
+        action = agent.act(obs, task.measurements(info))
         assert env.action_space.contains(action)
         obs, _, term, trunc, info = env.step(action)
         n += 1

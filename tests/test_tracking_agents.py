@@ -7,21 +7,18 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
+from medrob_gym.baselines.agent import play_episode
 from medrob_gym.baselines.registry import agents_for, make_agent
 
 import medrob_gym  # noqa: F401
+from medrob_gym.envs.task import task_of
 from medrob_gym.predictors import PREDICTORS
 
 TRACKING = "MedRob/Tracking-v0"
 
 
 def run_episode(env: gym.Env[Any, Any], agent: Any, seed: int) -> dict[str, float]:
-    obs, info = env.reset(seed=seed)
-    agent.reset(env, seed=seed)
-    while True:
-        obs, _, terminated, truncated, info = env.step(agent.act(obs, info))
-        if terminated or truncated:
-            return dict(env.unwrapped.episode_metrics())
+    return play_episode(env, agent, seed).metrics
 
 
 def test_every_predictor_is_registered_on_tracking() -> None:
@@ -59,12 +56,12 @@ def test_agent_commands_the_predictor_output() -> None:
     env = gym.make(TRACKING, episode_s=8.0, latency_ms=150.0, max_speed_mm_s=None, axes=3)
     obs, info = env.reset(seed=0)
     agent = PredictorAgent("nlms", warm_start=False, mu=0.2)
-    agent.reset(env, seed=0)
+    agent.reset(task_of(env), seed=0)
     u = env.unwrapped
     ref = make_predictor("nlms", u.latency_steps, u.sample_rate_hz, mu=0.2)
     checked = 0
     for _ in range(150):
-        action = agent.act(obs, info)
+        action = agent.act(obs, {"measurement_mm": info["measurement_mm"]})
         expected = ref.update(info["measurement_mm"])  # only the measurement is used
         if np.all(np.abs(action) < 1.0):  # not clipped to the action box
             np.testing.assert_allclose(u.action_to_prediction(action), expected, atol=1e-4)
@@ -78,9 +75,13 @@ CORRELATION = "MedRob/Correlation-v0"
 
 
 class ContractCorrelationEnv(gym.Env[np.ndarray, np.ndarray]):
-    """A minimal env with exactly the Correlation-v0 info contract (surrogate_mm, xray_new,
-    xray_mm, xray_surrogate_mm, latency_steps, sample_rate_hz, prediction_to_action): the
-    agent logic is tested against the contract, independently of the real env's physics."""
+    """A minimal env with exactly the Correlation-v0 agent contract (measurements surrogate_mm,
+    xray_new, xray_mm, xray_surrogate_mm, reference_mm; task sample_rate_hz, latency_steps,
+    scale_mm): the agent logic is tested against the contract, independently of the real env's
+    physics."""
+
+    measurement_keys = ("surrogate_mm", "xray_new", "xray_mm", "xray_surrogate_mm", "reference_mm")
+    task_params = {"sample_rate_hz": 10.0, "latency_steps": 2, "scale_mm": 20.0}  # noqa: RUF012
 
     def __init__(self, hysteresis_mm: float = 3.0) -> None:
         self.sample_rate_hz = 10.0
@@ -109,7 +110,7 @@ class ContractCorrelationEnv(gym.Env[np.ndarray, np.ndarray]):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):  # type: ignore[override]
         super().reset(seed=seed)
         self._k, self._err, self._ref = 0, [], []
-        return np.zeros(1, np.float32), self._info()
+        return np.zeros(1, np.float32), {**self._info(), "reference_mm": np.zeros(1)}
 
     def prediction_to_action(self, pred_mm: Any) -> np.ndarray:
         return np.clip(np.asarray(pred_mm, dtype=np.float64) / 20.0, -1, 1).astype(np.float32)

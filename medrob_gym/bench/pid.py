@@ -124,6 +124,7 @@ def tuner_scores(n_plants: int = 100, *, seed0: int = 0, progress: bool = True) 
     from tqdm import tqdm
 
     import medrob_gym  # noqa: F401
+    from medrob_gym.baselines.agent import play_episode
     from medrob_gym.baselines.registry import agents_for
 
     env = gym.make(ENV_ID)
@@ -132,14 +133,7 @@ def tuner_scores(n_plants: int = 100, *, seed0: int = 0, progress: bool = True) 
     for name, spec in specs.items():
         rows = []
         for seed in tqdm(range(seed0, seed0 + n_plants), desc=name, disable=not progress):
-            agent = spec.make()
-            obs, info = env.reset(seed=seed)
-            agent.reset(env, seed=seed)
-            while True:
-                obs, _, term, trunc, info = env.step(agent.act(obs, info))
-                if term or trunc:
-                    break
-            rows.append(env.unwrapped.episode_metrics())  # type: ignore[attr-defined]
+            rows.append(play_episode(env, spec.make(), seed).metrics)
         itae = np.array([r["itae"] for r in rows])
         out[name] = {
             "mean_itae": float(itae.mean()),
@@ -179,6 +173,7 @@ def plot_nominal_responses(path: Path) -> None:
 
     import medrob_gym  # noqa: F401
     from medrob_gym.baselines.registry import agents_for
+    from medrob_gym.envs.task import task_of
     from medrob_gym.io import atomic_path
     from medrob_gym.pid import simulate_closed_loop
 
@@ -190,10 +185,11 @@ def plot_nominal_responses(path: Path) -> None:
             continue
         agent = spec.make()
         obs, info = env.reset(seed=0)
-        agent.reset(env, seed=0)
+        task = task_of(env)
+        agent.reset(task, seed=0)
         best: tuple[float, Any] = (np.inf, None)
         while True:
-            a = agent.act(obs, info)
+            a = agent.act(obs, task.measurements(info))
             obs, _, term, trunc, info = env.step(a)
             if info["cost"] < best[0]:
                 best = (info["cost"], a)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
@@ -44,6 +45,42 @@ MAX_RESPONSE_SAMPLES = 1_000_000
 #: space, which is float32: larger weights would make it infinite)
 _MAX_GAIN = 1e9
 _MAX_WEIGHT = 1e6
+
+
+@dataclass(frozen=True)
+class GainMap:
+    """The action <-> PID gains map: log-uniform gains in their ranges, linear feed-forward.
+
+    ``a_j = 2 log(K_j / K_low) / log(K_high / K_low) - 1`` for K_p, K_i, K_d, and (with
+    ``feedforward``) ``a_3 = 2 G / G_max - 1``; every component clipped to [-1, 1].
+    """
+
+    gain_low: FloatArray
+    gain_high: FloatArray
+    feedforward: bool
+    feedforward_max_nm: float
+
+    def action_to_gains(self, action: Any) -> tuple[FloatArray, float]:
+        """(gains (K_p, K_i, K_d), feed-forward gain G in N·m) of a checked action."""
+        # float64 before any arithmetic: a float32 action would compute the gains in float32
+        a = np.clip(np.asarray(action, np.float64).reshape(-1), -1.0, 1.0)
+        u = (a[:3] + 1.0) / 2.0
+        gains = self.gain_low * (self.gain_high / self.gain_low) ** u
+        ff = float((a[3] + 1.0) / 2.0 * self.feedforward_max_nm) if self.feedforward else 0.0
+        return gains, ff
+
+    def gains_to_action(
+        self, kp: float, ki: float, kd: float, feedforward_nm: float = 0.0
+    ) -> Float32Array:
+        """The action for the gains (clipped to the ranges) and feed-forward gain G (N·m)."""
+        gains = [check_real(v, n) for n, v in (("kp", kp), ("ki", ki), ("kd", kd))]
+        ff_nm = check_real(feedforward_nm, "feedforward_nm")
+        g = np.clip(np.array(gains), self.gain_low, self.gain_high)
+        a = 2.0 * np.log(g / self.gain_low) / np.log(self.gain_high / self.gain_low) - 1.0
+        if self.feedforward:
+            ff = np.clip(ff_nm / self.feedforward_max_nm, 0.0, 1.0) * 2.0 - 1.0
+            a = np.append(a, ff)
+        return np.clip(a, -1.0, 1.0).astype(np.float32)
 
 
 class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
@@ -309,12 +346,7 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
         ``action``: the action shape's finite numbers (InvalidArgumentError otherwise),
         clipped to [-1, 1].
         """
-        # float64 before any arithmetic: a float32 action would compute the gains in float32
-        a = np.clip(np.asarray(check_action(action, self._act_shape), np.float64), -1.0, 1.0)
-        u = (a[:3] + 1.0) / 2.0
-        gains = self.gain_low * (self.gain_high / self.gain_low) ** u
-        ff = float((a[3] + 1.0) / 2.0 * self.feedforward_max_nm) if self.feedforward else 0.0
-        return gains, ff
+        return self.gain_map.action_to_gains(check_action(action, self._act_shape))
 
     def gains_to_action(
         self, kp: float, ki: float, kd: float, feedforward_nm: float = 0.0
@@ -323,14 +355,12 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
 
         Each argument must be a finite number (InvalidArgumentError otherwise).
         """
-        gains = [check_real(v, n) for n, v in (("kp", kp), ("ki", ki), ("kd", kd))]
-        ff_nm = check_real(feedforward_nm, "feedforward_nm")
-        g = np.clip(np.array(gains), self.gain_low, self.gain_high)
-        a = 2.0 * np.log(g / self.gain_low) / np.log(self.gain_high / self.gain_low) - 1.0
-        if self.feedforward:
-            ff = np.clip(ff_nm / self.feedforward_max_nm, 0.0, 1.0) * 2.0 - 1.0
-            a = np.append(a, ff)
-        return np.clip(a, -1.0, 1.0).astype(np.float32)
+        return self.gain_map.gains_to_action(kp, ki, kd, feedforward_nm)
+
+    @property
+    def gain_map(self) -> GainMap:
+        """The action <-> gains map of this env (a frozen value: safe to hand to an agent)."""
+        return GainMap(self.gain_low, self.gain_high, self.feedforward, self.feedforward_max_nm)
 
     # ------------------------------------------------------------------ episode
 

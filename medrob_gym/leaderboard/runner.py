@@ -41,6 +41,7 @@ def run_cell(cell: Cell) -> dict[str, Any]:
     import gymnasium as gym
 
     import medrob_gym  # noqa: F401  (registers the envs)
+    from medrob_gym.baselines.agent import play_episode
     from medrob_gym.baselines.registry import make_agent
     from medrob_gym.leaderboard.cache import code_fingerprint
 
@@ -54,26 +55,11 @@ def run_cell(cell: Cell) -> dict[str, Any]:
         agent = make_agent(cell.env_id, cell.agent)
         if "torch" in sys.modules:
             sys.modules["torch"].set_num_threads(1)
-        obs, info = env.reset(seed=cell.seed)
-        agent.reset(env, seed=cell.seed)
-        total = 0.0
-        rewards: list[float] = []
-        act_ns = 0
-        while True:
-            t0 = time.perf_counter_ns()
-            action = agent.act(obs, info)
-            act_ns += time.perf_counter_ns() - t0
-            obs, reward, terminated, truncated, info = env.step(action)
-            r = float(reward)
-            total += r
-            rewards.append(r)
-            if terminated or truncated:
-                break
-            if len(rewards) >= MAX_STEPS:
-                raise RuntimeError(f"{cell.env_id}: no episode end after {MAX_STEPS} steps")
-        metrics = env.unwrapped.episode_metrics()  # type: ignore[attr-defined]
+        # the agent sees the task description and the measurements only (play_episode)
+        rec = play_episode(env, agent, cell.seed, max_steps=MAX_STEPS)
     finally:
         env.close()
+    rewards, metrics, act_ns, total = rec.rewards, rec.metrics, rec.act_ns, rec.total
     return {
         "cell": cell.as_dict(),
         "return": total,
