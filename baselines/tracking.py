@@ -1,4 +1,4 @@
-"""Motion predictors as policies for ``MedRob/Tracking-v0``.
+"""Motion predictors as policies for ``MedRob/Tracking-v0`` and ``MedRob/Tracking-v1``.
 
 The agent sees only what a real tracking system sees: the newest (delayed) measurement
 ``info["measurement_mm"]`` and, at the first decision of an episode, the older measurements in
@@ -8,7 +8,9 @@ commands the prediction through ``env.unwrapped.prediction_to_action``::
     agent = make_agent("MedRob/Tracking-v0", "fast-lane")
 
 Registered: ``none`` (reference), ``mulin``, ``lms``, ``nlms``, ``rls``, ``kalman``, ``svr``,
-``fast-lane`` — each with the default hyperparameters of :mod:`medrob_gym.predictors`.
+``fast-lane`` — each with the default hyperparameters of :mod:`medrob_gym.predictors`, on
+both ids (v1's observation has one more entry, the measurement age, after the ones the agent
+reads; trained RL agents are registered only on the id they were trained on).
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ from medrob_gym.predictors import PREDICTORS, Predictor, make_predictor
 __all__ = ["PredictorAgent"]
 
 ENV_ID = "MedRob/Tracking-v0"
+#: every id the predictor agents are registered on
+ENV_IDS = (ENV_ID, "MedRob/Tracking-v1")
 
 
 class PredictorAgent(Agent):
@@ -93,12 +97,13 @@ _DESCRIPTIONS = {
     "fast-lane": "fast lane over nLMS and MULIN lanes (Ernst et al. 2008)",
 }
 
-for _name in PREDICTORS:
-    register_agent(
-        ENV_ID,
-        _name,
-        PredictorAgent,
-        _DESCRIPTIONS.get(_name, _name),
-        kind="reference" if _name == "none" else "classical",
-        predictor=_name,
-    )
+for _env_id in ENV_IDS:
+    for _name in PREDICTORS:
+        register_agent(
+            _env_id,
+            _name,
+            PredictorAgent,
+            _DESCRIPTIONS.get(_name, _name),
+            kind="reference" if _name == "none" else "classical",
+            predictor=_name,
+        )

@@ -26,6 +26,7 @@ ENV_IDS = list(medrob_gym.ENV_IDS)
 #: the physical metrics each env must report from episode_metrics() (the leaderboard's columns)
 REQUIRED_METRICS: dict[str, set[str]] = {
     "MedRob/Tracking-v0": {"rmse_mm", "relative_rms"},
+    "MedRob/Tracking-v1": {"rmse_mm", "relative_rms"},
     "MedRob/Correlation-v0": {"rmse_mm", "relative_rms"},
     "MedRob/Teleop-v0": {"rmse_mm", "tremor_reduction_pct"},
     "MedRob/PIDTuning-v0": {"itae", "overshoot_pct", "unstable_fraction"},
@@ -62,7 +63,7 @@ def _same(a: list[tuple[Any, ...]], b: list[tuple[Any, ...]]) -> bool:
     )
 
 
-def test_registry_lists_the_four_ids() -> None:
+def test_registry_lists_the_five_ids() -> None:
     assert set(ENV_IDS) == set(REQUIRED_METRICS)
 
 
@@ -189,6 +190,7 @@ def test_vector_tracking_env_takes_the_single_envs_arguments() -> None:
 #: short episodes, so that a few dozen steps cross an episode end
 _SHORT: dict[str, dict[str, Any]] = {
     "MedRob/Tracking-v0": {"episode_s": 1.0},
+    "MedRob/Tracking-v1": {"episode_s": 1.0},
     "MedRob/Correlation-v0": {"episode_s": 1.0},
     "MedRob/Teleop-v0": {"max_episode_steps": 20},
     "MedRob/PIDTuning-v0": {"iterations": 3},
@@ -297,6 +299,7 @@ _LENGTHS: dict[str, list[tuple[dict[str, Any], int]]] = {
         ({"episode_s": 90.0}, 2340),
         ({"sample_rate_hz": 52.0}, 3120),
     ],
+    "MedRob/Tracking-v1": [({}, 1560), ({"episode_s": 90.0}, 2340)],
     "MedRob/Correlation-v0": [({}, 1560), ({"episode_s": 90.0}, 2340)],
     "MedRob/Teleop-v0": [({}, 2000), ({"sample_rate_hz": 400.0}, 2000)],
 }
@@ -327,7 +330,12 @@ def test_max_episode_steps_is_the_episode_length_for_every_argument(env_id: str)
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_render_fps_is_an_int(env_id: str) -> None:
     """Video writers want an integer frame rate (Tracking reported 26.0, a float)."""
-    rate = {"MedRob/Tracking-v0": 25.4, "MedRob/Correlation-v0": 25.4, "MedRob/Teleop-v0": 250.0}
+    rate = {
+        "MedRob/Tracking-v0": 25.4,
+        "MedRob/Tracking-v1": 25.4,
+        "MedRob/Correlation-v0": 25.4,
+        "MedRob/Teleop-v0": 250.0,
+    }
     for kwargs in ({}, {"sample_rate_hz": rate[env_id]} if env_id in rate else {}):
         env = gym.make(env_id, **kwargs)
         fps = env.unwrapped.metadata["render_fps"]

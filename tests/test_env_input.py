@@ -28,6 +28,7 @@ N_VEC = 3
 #: short episodes, so that a few dozen steps cross an episode end (and a reset)
 SHORT: dict[str, dict[str, Any]] = {
     "MedRob/Tracking-v0": {"episode_s": 1.0},
+    "MedRob/Tracking-v1": {"episode_s": 1.0},
     "MedRob/Correlation-v0": {"episode_s": 1.0},
     "MedRob/Teleop-v0": {"max_episode_steps": 20},
     "MedRob/PIDTuning-v0": {"iterations": 3},
@@ -36,6 +37,7 @@ SHORT: dict[str, dict[str, Any]] = {
 #: valid steps that cross one episode end of SHORT (26 steps of 1 s at 26 Hz, ...)
 PAST_END = {
     "MedRob/Tracking-v0": 28,
+    "MedRob/Tracking-v1": 28,
     "MedRob/Correlation-v0": 28,
     "MedRob/Teleop-v0": 22,
     "MedRob/PIDTuning-v0": 4,
@@ -314,6 +316,7 @@ BAD_ARGUMENTS: list[tuple[str, dict[str, Any], str, str]] = [
     ("MedRob/Tracking-v0", {"axes": True}, "axes", "integer"),
     ("MedRob/Tracking-v0", {"latency_ms": "115"}, "latency_ms", "number"),
     ("MedRob/Tracking-v0", {"breathing": "slow"}, "breathing", "BreathingModel"),
+    ("MedRob/Tracking-v1", {"causal": "yes"}, "causal", "True or False"),
     ("MedRob/Correlation-v0", {"correlation": 1}, "correlation", "CorrelationModel"),
     ("MedRob/Correlation-v0", {"surrogate_axes": 1.0}, "surrogate_axes", "integer"),
     ("MedRob/Teleop-v0", {"links": 2.0}, "links", "integer"),

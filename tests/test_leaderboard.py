@@ -201,7 +201,10 @@ def test_builtin_profiles_cover_every_env_with_fixed_seeds() -> None:
 
     for name in ("quick", "full"):
         prof = PROFILES[name]
-        assert [p.env_id for p in prof.envs] == list(medrob_gym.ENV_IDS)
+        # every id but Tracking-v1: the leaderboard scores Tracking-v0 (its numbers are the
+        # gate's contract); v1 differs only in its measurements from recordings
+        scored = [e for e in medrob_gym.ENV_IDS if e != "MedRob/Tracking-v1"]
+        assert [p.env_id for p in prof.envs] == scored
         assert all(len(p.seeds) >= 3 and len(set(p.seeds)) == len(p.seeds) for p in prof.envs)
         assert prof.plan("MedRob/Tracking-v0").datasets == ("synthetic", "extmarker")
     assert len(PROFILES["full"].envs[0].seeds) > len(PROFILES["quick"].envs[0].seeds)

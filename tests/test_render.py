@@ -19,6 +19,7 @@ ENV_IDS = list(medrob_gym.ENV_IDS)
 #: task to have moved (Teleop: a 2 s reach at 200 Hz; PIDTuning: one more trial)
 STEPS = {
     "MedRob/Tracking-v0": (30, 60),
+    "MedRob/Tracking-v1": (30, 60),
     "MedRob/Correlation-v0": (30, 60),
     "MedRob/Teleop-v0": (10, 400),
     "MedRob/PIDTuning-v0": (1, 1),

@@ -194,8 +194,8 @@ def test_synthetic_patients_are_shared_and_episodes_vary() -> None:
     a = TrackingEnv()
     b = TrackingEnv()
     assert a._traces is b._traces and len(a._traces) == 64  # one cached bank per process
-    assert all(t.duration_s >= 600.0 for t in a._traces)
-    periods = {round(float(np.ptp(t.position_mm)), 3) for t in a._traces}
+    assert all(t.target.duration_s >= 600.0 for t in a._traces)
+    periods = {round(float(np.ptp(t.target.position_mm)), 3) for t in a._traces}
     assert len(periods) == 64  # every patient breathes differently
     a.reset(seed=0)
     b.reset(seed=1)
@@ -213,7 +213,7 @@ def test_extmarker_episodes_end_with_their_trace() -> None:
     for seed in range(4):
         env.reset(seed=seed)
         lengths.add(u._n)
-    longest = max(len(t.t_s) for t in u._traces)
+    longest = max(len(t.target.t_s) for t in u._traces)
     assert max(lengths) < longest and len(lengths) > 1
 
 

@@ -16,17 +16,26 @@ from medrob_gym.envs.tracking_vector import TrackingVectorEnv
 from medrob_gym.errors import InvalidArgumentError
 
 
-def _compare(kwargs: dict[str, Any], n_envs: int = 3, steps: int = 200, seed: int = 10) -> None:
-    venv = gym.make_vec(
-        "MedRob/Tracking-v0", num_envs=n_envs, vectorization_mode="vector_entry_point", **kwargs
-    )
+def _compare(
+    kwargs: dict[str, Any],
+    n_envs: int = 3,
+    steps: int = 200,
+    seed: int = 10,
+    env_id: str = "MedRob/Tracking-v0",
+) -> None:
+    """Sub-env e of the vector env of ``env_id`` equals a single env of it seeded ``seed + e``."""
+    venv = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **kwargs)
     assert isinstance(venv.unwrapped, TrackingVectorEnv)
-    singles = [gym.make("MedRob/Tracking-v0", **kwargs) for _ in range(n_envs)]
+    singles = [gym.make(env_id, **kwargs) for _ in range(n_envs)]
+    causal = env_id != "MedRob/Tracking-v0"
     obs_v, info_v = venv.reset(seed=seed)
     for e, env in enumerate(singles):
         obs, info = env.reset(seed=seed + e)
         np.testing.assert_array_equal(obs, obs_v[e])
         np.testing.assert_array_equal(info["measurement_mm"], info_v["measurement_mm"][e])
+        assert ("measurement_age_ms" in info) == causal == ("measurement_age_ms" in info_v)
+        if causal:
+            assert info["measurement_age_ms"] == info_v["measurement_age_ms"][e]
     rng = np.random.default_rng(0)
     ended = [False] * n_envs
     resets = 0
@@ -47,6 +56,10 @@ def _compare(kwargs: dict[str, Any], n_envs: int = 3, steps: int = 200, seed: in
             assert rew == pytest.approx(rew_v[e], rel=1e-12, abs=1e-12)
             assert (term, trunc) == (term_v[e], trunc_v[e])
             np.testing.assert_array_equal(info["measurement_mm"], info_v["measurement_mm"][e])
+            if causal:  # the age of the next decision's measurement (a new episode's first)
+                assert info["measurement_age_ms"] == pytest.approx(
+                    info_v["measurement_age_ms"][e], rel=1e-12
+                ), f"step {t} env {e}"
     assert resets > 0  # the comparison went through autoresets
 
 

@@ -8,6 +8,7 @@ The ids (contracts; never rename):
 
 ==========================  ==================================================
 ``MedRob/Tracking-v0``      respiratory target tracking under latency
+``MedRob/Tracking-v1``      the same with causal measurements from recordings (their age observed)
 ``MedRob/Correlation-v0``   surrogate -> internal target correlation
 ``MedRob/Teleop-v0``        master-replicator teleoperation with tremor and lag
 ``MedRob/PIDTuning-v0``     PID tuning of a robot joint
@@ -22,7 +23,7 @@ import gymnasium as gym
 #:
 #: Episodes that end by a time limit have one on their spec (``gym.make(id).spec
 #: .max_episode_steps``). Teleop-v0's length is fixed (2000 steps), so it is registered.
-#: Tracking-v0 and Correlation-v0 truncate themselves after a number of steps that follows
+#: Tracking-v0/v1 and Correlation-v0 truncate themselves after a number of steps that follows
 #: their arguments (``episode_s * sample_rate_hz``): a registered number would silently cut a
 #: longer episode, so their entry point (``make_env``, :mod:`medrob_gym.envs._time_limit`)
 #: wraps each env in a TimeLimit of exactly its own length instead. PIDTuning-v0 has none:
@@ -31,6 +32,13 @@ ENV_SPECS: dict[str, dict[str, object]] = {
     "MedRob/Tracking-v0": {
         "entry_point": "medrob_gym.envs.tracking:make_env",
         "vector_entry_point": "medrob_gym.envs.tracking_vector:TrackingVectorEnv",
+    },
+    # v1: causal measurements (held recorded samples, no interpolation into the future) and
+    # their age as one more observation entry; the same classes with ``causal=True``
+    "MedRob/Tracking-v1": {
+        "entry_point": "medrob_gym.envs.tracking:make_env",
+        "vector_entry_point": "medrob_gym.envs.tracking_vector:TrackingVectorEnv",
+        "kwargs": {"causal": True},
     },
     "MedRob/Correlation-v0": {
         "entry_point": "medrob_gym.envs.correlation:make_env",

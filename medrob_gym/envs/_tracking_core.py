@@ -17,6 +17,13 @@ measurement delay plus actuation delay does (only the sum matters for the error 
 and each reward belongs to the action that caused it (no delayed credit). An oracle commanding
 ``y[k]`` (the target one latency ahead of the newest measurement) gets reward 0; holding the
 newest measurement at ``L = 0`` without noise is exact.
+
+Recorded traces (``causal``, Tracking-v1): the target ``y`` is the recording interpolated onto
+the env grid (ground truth for scoring only), but the measurement base at grid time ``t`` is
+the newest *recorded* sample at or before ``t`` (:func:`medrob_gym.signals.causal.hold`), so a
+measurement never blends in a sample recorded after its own time. Its age at the decision is
+``L * dt`` plus the hold age ``t - t_sample``. Without ``causal`` (Tracking-v0) the
+measurement base is the interpolated target itself (hold age 0), as in version 0.1.
 """
 
 from __future__ import annotations
@@ -38,11 +45,13 @@ from medrob_gym.envs._checks import (
     brief,
     check_buffer,
     check_count,
+    check_flag,
     check_instance,
     check_limit,
 )
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.signals.breathing import BreathingModel
+from medrob_gym.signals.causal import hold
 from medrob_gym.signals.datasets import DATASETS, load_dataset
 from medrob_gym.signals.loaders import load_traces
 from medrob_gym.signals.trace import Trace, project_1d, resample
@@ -50,11 +59,13 @@ from medrob_gym.typing import Float32Array, FloatArray
 
 __all__ = [
     "Episode",
+    "EpisodeTrace",
     "TrackingParams",
     "episode_metrics_from",
     "load_episode_traces",
     "longest_episode",
     "make_episode",
+    "measurement_age_steps",
     "observation",
     "prepare_episode",
     "reward",
@@ -87,6 +98,8 @@ class TrackingParams:
     action_scale_mm: float | None = None
     max_error_mm: float = 50.0
     episode_s: float = 60.0
+    #: causal measurements from recordings and the measurement age in the observation (v1)
+    causal: bool = False
 
     def __post_init__(self) -> None:
         # the documented limits (env docstrings, "Arguments"): beyond them an episode cannot
@@ -102,6 +115,7 @@ class TrackingParams:
             check_limit(self.action_scale_mm, "action_scale_mm", 0.01, 1e4, unit="mm")
         check_limit(self.max_error_mm, "max_error_mm", 0.0, 1e6, unit="mm", open_low=True)
         check_limit(self.episode_s, "episode_s", 0.0, MAX_EPISODE_S, unit="s", open_low=True)
+        object.__setattr__(self, "causal", check_flag(self.causal, "causal"))
         self._derive()
         if self.n_steps < 1:
             raise InvalidArgumentError(
@@ -158,7 +172,8 @@ class TrackingParams:
             "n_steps": round(self.episode_s * rate),
             # samples before the first decision (history + latency)
             "warmup": self.history + lat,
-            "obs_dim": (self.history + 1) * self.axes,
+            # v1 (causal) appends the newest measurement's age (sample periods)
+            "obs_dim": (self.history + 1) * self.axes + (1 if self.causal else 0),
         }
         step_units = derived["max_step_mm"] / scale  # the speed limit in action units
         derived["step_lo"] = np.full(self.axes, -step_units)
@@ -225,17 +240,26 @@ def observation(
     window: Float32Array,
     gap: FloatArray,
     params: TrackingParams,
+    age_steps: FloatArray | None = None,
 ) -> Float32Array:
     """Observation from the last ``history + 1`` measurements (oldest first) and the gap.
 
     ``window``: ``(..., history + 1, d)`` float32 measurements in action units
     (mm / ``scale_mm``); ``gap``: ``(..., d)`` = beam - newest measurement (action units).
     Returns float32 ``(..., (history + 1) * d)``: the ``history`` older measurements minus the
-    newest, then the gap (row-major: entry ``i * d + j`` is sample ``i``, axis ``j``).
+    newest, then the gap (row-major: entry ``i * d + j`` is sample ``i``, axis ``j``). With
+    ``params.causal`` one more entry: ``age_steps`` ``(...,)``, the newest measurement's age in
+    env sample periods (``latency_steps`` plus its hold age times ``sample_rate_hz``).
     """
     rel = window - window[..., -1:, :]
     rel[..., -1, :] = gap
-    return rel.reshape((*rel.shape[:-2], params.obs_dim))
+    flat = rel.reshape((*rel.shape[:-2], (params.history + 1) * params.axes))
+    if not params.causal:
+        return flat
+    if age_steps is None:
+        raise InvalidArgumentError("age_steps: a causal observation needs the measurement age")
+    age = np.asarray(age_steps, dtype=np.float32)[..., None]
+    return np.concatenate([flat, age], axis=-1)
 
 
 #: length of each synthetic patient's breathing recording (s), if episodes are shorter
@@ -265,19 +289,56 @@ def synthetic_patients(
     return tuple(bank)
 
 
+class EpisodeTrace(NamedTuple):
+    """A trace episodes are cut from, on the env grid (``T`` samples at ``sample_rate_hz``)."""
+
+    #: the ground truth that scores the beam: the recording interpolated onto the grid
+    target: Trace
+    #: the measurement base ``(T, d)`` mm: causal, the newest recorded sample at or before each
+    #: grid time (sample-and-hold); otherwise (v0, synthetic) ``target.position_mm`` itself
+    held_mm: FloatArray
+    #: ``(T,)`` s: grid time minus the recorded time of ``held_mm`` (0 when not held)
+    hold_age_s: FloatArray
+
+    @property
+    def n_samples(self) -> int:
+        return self.target.n_samples
+
+    @classmethod
+    def on_grid(cls, tr: Trace) -> EpisodeTrace:
+        """A trace sampled at the env rate itself (synthetic): measurements are its samples."""
+        return cls(tr, tr.position_mm, np.zeros(tr.n_samples))
+
+
+@lru_cache(maxsize=16)
+def _synthetic_bank(
+    n_patients: int,
+    sample_rate_hz: float,
+    axes: int,
+    duration_s: float,
+    breathing: BreathingModel | None,
+) -> tuple[EpisodeTrace, ...]:
+    """:func:`synthetic_patients` as episode traces (cached too: envs share one bank)."""
+    bank = synthetic_patients(n_patients, sample_rate_hz, axes, duration_s, breathing)
+    return tuple(EpisodeTrace.on_grid(tr) for tr in bank)
+
+
 def load_episode_traces(
     dataset: str | Path | Sequence[str | Path],
     params: TrackingParams,
     *,
     synthetic_patients_n: int | None = None,
     breathing: BreathingModel | None = None,
-) -> tuple[Trace, ...] | None:
+) -> tuple[EpisodeTrace, ...] | None:
     """The traces episodes are cut from, resampled to the env rate.
 
     ``"synthetic"``: None (a fresh breathing pattern per episode) or, with
     ``synthetic_patients_n``, that many cached :func:`synthetic_patients`. Real traces:
     ``axes=1`` projects each trace on its principal axis; ``axes=3`` needs 3-D traces and
     removes each trace's mean. Traces too short for one step raise InvalidArgumentError.
+    ``params.causal``: each grid time also gets the newest recorded sample at or before it and
+    its age (:class:`EpisodeTrace`); synthetic traces are sampled at the env rate, so there the
+    held value is the sample itself (age 0).
     """
     check_instance(breathing, "breathing", BreathingModel)
     if synthetic_patients_n is not None:
@@ -294,7 +355,7 @@ def load_episode_traces(
             f"a bank of {n} synthetic patients of {duration:.0f} s at {params.sample_rate_hz:g} Hz",
             "lower synthetic_patients, sample_rate_hz or episode_s",
         )
-        return synthetic_patients(n, params.sample_rate_hz, params.axes, duration, breathing)
+        return _synthetic_bank(n, params.sample_rate_hz, params.axes, duration, breathing)
     if isinstance(dataset, str) and dataset in DATASETS:
         raw: Sequence[Trace] = load_dataset(dataset)
     elif isinstance(dataset, str | Path) and not Path(dataset).exists():
@@ -322,13 +383,17 @@ def load_episode_traces(
                 tr.source,
                 tr.repairs,
             )
-        tr = resample(tr, params.sample_rate_hz)
-        if tr.n_samples < params.warmup + 2:
+        grid = resample(tr, params.sample_rate_hz)
+        if grid.n_samples < params.warmup + 2:
             raise InvalidArgumentError(
-                f"dataset: trace {tr.source or tr.name} lasts {tr.duration_s:.2f} s, too short "
-                f"for history={params.history} and latency {params.latency_ms} ms"
+                f"dataset: trace {grid.source or grid.name} lasts {grid.duration_s:.2f} s, too "
+                f"short for history={params.history} and latency {params.latency_ms} ms"
             )
-        out.append(tr)
+        if params.causal:
+            held, age = hold(tr.t_s, tr.position_mm, grid.t_s)
+            out.append(EpisodeTrace(grid, held, age))
+        else:
+            out.append(EpisodeTrace.on_grid(grid))
     return tuple(out)
 
 
@@ -348,7 +413,7 @@ def _check_dataset_type(dataset: Any) -> None:
     )
 
 
-def longest_episode(params: TrackingParams, traces: tuple[Trace, ...] | None) -> int:
+def longest_episode(params: TrackingParams, traces: tuple[EpisodeTrace, ...] | None) -> int:
     """The most steps an episode can have: ``n_steps``, or fewer if every trace is shorter."""
     if traces is None:
         return params.n_steps
@@ -357,16 +422,19 @@ def longest_episode(params: TrackingParams, traces: tuple[Trace, ...] | None) ->
 
 def make_episode(
     params: TrackingParams,
-    traces: tuple[Trace, ...] | None,
+    traces: tuple[EpisodeTrace, ...] | None,
     rng: np.random.Generator,
     breathing: BreathingModel | None = None,
-) -> tuple[FloatArray, FloatArray, int]:
-    """Draw one episode: ``(target_mm, measured_mm, n_steps)``, arrays ``(warmup+n_steps+1, d)``.
+) -> tuple[FloatArray, FloatArray, int, FloatArray]:
+    """Draw one episode: ``(target_mm, measured_mm, n_steps, hold_age_s)``, arrays
+    ``(warmup + n_steps + 1, ...)``.
 
     Decision ``i`` (0-based) targets sample ``warmup + i``; the extra last sample serves only
     the final observation. Synthetic: a breathing model (``breathing`` or one drawn from the
     literature ranges) sampled with time 0 at the first decision. Traces: one trace and a
-    start offset drawn by ``rng``; the episode is shorter if the trace is.
+    start offset drawn by ``rng``; the episode is shorter if the trace is. ``measured_mm`` is
+    the trace's measurement base (:attr:`EpisodeTrace.held_mm`) plus noise, ``hold_age_s`` its
+    hold age per sample (0 unless causal).
     """
     w = params.warmup
     if traces is None:
@@ -375,14 +443,19 @@ def make_episode(
         t = (np.arange(total) - w) * params.dt_s
         pattern = model.pattern(params.episode_s, rng, margin_s=w * params.dt_s + 1.0)
         target = model.positions(pattern, t, params.axes)
+        base = target
         n = params.n_steps
+        age = np.zeros(total)
     else:
-        tr = traces[int(rng.integers(len(traces)))]
-        n = min(params.n_steps, tr.n_samples - w - 1)
-        start = int(rng.integers(tr.n_samples - (w + n + 1) + 1))
-        target = np.array(tr.position_mm[start : start + w + n + 1])
-    measured = target + params.noise_mm * rng.standard_normal(target.shape)
-    return target, measured, n
+        src = traces[int(rng.integers(len(traces)))]
+        n = min(params.n_steps, src.n_samples - w - 1)
+        start = int(rng.integers(src.n_samples - (w + n + 1) + 1))
+        cut = slice(start, start + w + n + 1)
+        target = np.array(src.target.position_mm[cut])
+        base = src.held_mm[cut]
+        age = np.array(src.hold_age_s[cut])
+    measured = base + params.noise_mm * rng.standard_normal(target.shape)
+    return target, measured, n, age
 
 
 def windows(measured: NDArray[Any], params: TrackingParams) -> NDArray[Any]:
@@ -406,10 +479,23 @@ class Episode(NamedTuple):
     measured_f32: Float32Array
     #: error of holding the newest measurement at decision i (mm), ``(n,)``
     no_prediction_mm: FloatArray
+    #: age of the newest measurement at decision i (row n: after the last step), in env
+    #: sample periods: ``latency_steps`` + hold age * ``sample_rate_hz``, ``(n + 1,)``
+    age_steps: FloatArray
+
+
+def measurement_age_steps(hold_age_s: FloatArray, params: TrackingParams) -> FloatArray:
+    """The age (env sample periods) of measurements with these hold ages (s) at their decision:
+    the latency ``latency_steps`` plus the hold age (0 for synthetic or v0 measurements)."""
+    return params.latency_steps + hold_age_s * params.sample_rate_hz
 
 
 def prepare_episode(
-    target: FloatArray, measured: FloatArray, n: int, params: TrackingParams
+    target: FloatArray,
+    measured: FloatArray,
+    n: int,
+    hold_age_s: FloatArray,
+    params: TrackingParams,
 ) -> Episode:
     """Cut the arrays of :func:`make_episode` into what a step reads (computed once at reset)."""
     w, h = params.warmup, params.history
@@ -425,6 +511,7 @@ def prepare_episode(
         newest_u=measured_u[h : h + n + 1],
         measured_f32=measured_u.astype(np.float32),
         no_prediction_mm=np.sqrt(np.add.reduce(err * err, axis=-1)),
+        age_steps=measurement_age_steps(hold_age_s[h : h + n + 1], params),
     )
 
 

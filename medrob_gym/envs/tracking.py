@@ -1,4 +1,4 @@
-"""``MedRob/Tracking-v0``: keep a radiotherapy beam on a breathing target despite latency."""
+"""``MedRob/Tracking-v0`` / ``-v1``: keep a radiotherapy beam on a breathing target despite latency."""
 
 from __future__ import annotations
 
@@ -54,6 +54,19 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
     reset costs little; ``synthetic_patients=None`` synthesises a fresh pattern each episode
     instead. Measurements add Gaussian noise ``noise_mm``.
 
+    Causal measurements (``causal=True``, the default of ``MedRob/Tracking-v1``): what the
+    robot sees at time ``t`` is the newest *recorded* sample whose timestamp is at or before
+    ``t - latency`` (sample-and-hold at the recording's own rate, ~10 Hz for ExtMarker;
+    :func:`medrob_gym.signals.causal.hold`), never a value interpolated towards a later
+    sample. Its true age, ``latency_steps / sample_rate_hz`` plus the time since that sample,
+    is the observation's last entry and ``info["measurement_age_ms"]``. The ground truth that
+    scores the beam stays the recording interpolated onto the env grid. Synthetic breathing
+    is sampled at the env rate, so there the held value is the sample itself and the age is
+    exactly the (rounded) latency. With ``causal=False`` (``MedRob/Tracking-v0``) a recording
+    is interpolated onto the grid and measured there: an interpolated point uses the later
+    recorded sample (up to one recording period after its time), so the effective latency
+    is shorter than nominal and scores on recordings are optimistic.
+
     Timing (``L = latency_steps``; ``y`` target, ``m = y + noise`` measurements, ``b`` beam):
     the decision of step ``k`` sees ``m[k-L-history .. k-L]`` (newest: ``m[k-L]``,
     ``info["measurement_mm"]``), its command moves the beam to ``b[k]`` and the reward compares
@@ -89,8 +102,12 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
     |----------------------|----------------------------------------------|----------|
     | (i, j), i < history  | ``m[k-L-history+i] - m[k-L]`` on axis j (oldest first) | scale_mm |
     | (history, j)         | robot (beam) position ``b[k-1] - m[k-L]`` on axis j   | scale_mm |
+    | last (causal only)   | age of ``m[k-L]`` at the decision                      | sample periods (``1 / sample_rate_hz``) |
 
-    Flattened row-major: index ``i * axes + j``.
+    Flattened row-major: index ``i * axes + j``; with ``causal=True`` one more entry at the
+    end (index ``(history + 1) * axes``): the newest measurement's age in env sample periods,
+    ``latency_steps`` + (time since its recorded sample) ``* sample_rate_hz`` (3.0 for
+    synthetic breathing at the defaults; 3 to ~5.6 for ExtMarker at 26 Hz).
 
     ## Rewards
 
@@ -99,7 +116,7 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
     ``info`` holds ``target_mm`` (``(axes,)``), ``abs_error_mm`` (the Euclidean error),
     ``no_prediction_error_mm`` (the error of holding the newest measurement on this step) and
     ``measurement_mm`` (the newest measurement for the *next* decision; at reset: for the
-    first). Its arrays are the caller's: rows of per-episode copies made for info alone, so
+    first) and, with ``causal=True``, ``measurement_age_ms`` (that measurement's age, ms). Its arrays are the caller's: rows of per-episode copies made for info alone, so
     writing into one changes nothing the env does or reports. The beam is
     ``env.unwrapped.beam_mm``. :meth:`episode_metrics` gives ``rmse_mm``,
     ``relative_rms`` (RMS error / RMS error of no prediction on the same steps), ...
@@ -139,6 +156,7 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
     | `episode_s`      | `60.0`        | episode length (s); at least one sample, at most 86400     |
     | `breathing`      | `None`        | a fixed BreathingModel; None: one drawn per patient/episode |
     | `synthetic_patients` | `64`      | synthetic: episodes are windows of this many (1-1024) 10-min patients; None: a fresh pattern each episode |
+    | `causal`         | `False`       | v1 (registered with `True`): measurements are held recorded samples; their age is observed |
     | `render_mode`    | `None`        | None or `"rgb_array"` (target, measurements, beam over time) |
 
     Limits: each range above is inclusive; beyond it (or with a wrong type, e.g.
@@ -155,6 +173,11 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
 
     ## Version History
 
+    * v1: causal measurements from recorded traces (sample-and-hold of the newest recorded
+      sample at or before the measurement time instead of interpolation, which looked up to
+      one recording period into the future); the observation gains the measurement age (one
+      entry, sample periods) and ``info`` gains ``measurement_age_ms`` (``causal=True``).
+      Synthetic episodes are the same as v0 apart from the extra observation entry.
     * v0: initial version.
     """
 
@@ -175,6 +198,7 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
         breathing: BreathingModel | None = None,
         synthetic_patients: int | None = 64,
         render_mode: str | None = None,
+        causal: bool = False,
     ) -> None:
         self.params = TrackingParams.pick(locals())
         self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
@@ -203,6 +227,9 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
         self._n = 0
         self._i = 0
         self._kd = p.history * p.axes
+        self._causal = p.causal
+        #: the id this env's behaviour is registered under
+        self.version_id = "MedRob/Tracking-v1" if p.causal else "MedRob/Tracking-v0"
         self._record = render_mode == "rgb_array"  # keep the beam history only for rendering
         self._empty()
 
@@ -217,8 +244,9 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
         self._abs_err = np.zeros(1)
         self._beam_hist = np.zeros((1, d))
         self._beam = np.zeros(d)
+        self._age_ms: list[float] = [0.0, 0.0]
         self._obs = np.zeros((2, self.params.obs_dim), np.float32)
-        self._obs_gap = self._obs[:, self._kd :]
+        self._obs_gap = self._obs[:, self._kd : self._kd + d]
 
     # -- gymnasium API ---------------------------------------------------------------------
     def reset(
@@ -240,12 +268,17 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
         self._nopred = ep.no_prediction_mm
         self._nopred_list = self._nopred.tolist()
         win = windows(ep.measured_f32, p)[: n + 1]
-        self._obs = observation(win, np.zeros((n + 1, p.axes)), p)  # gaps: written per step
-        self._obs_gap = self._obs[:, self._kd :]
+        # gaps: written per step
+        self._obs = observation(win, np.zeros((n + 1, p.axes)), p, ep.age_steps)
+        self._obs_gap = self._obs[:, self._kd : self._kd + p.axes]
+        self._age_ms = (ep.age_steps * (1e3 * p.dt_s)).tolist()
         self._abs_err = np.zeros(n)
         self._beam_hist = np.zeros((n, p.axes))
         self._beam = self._newest_u[0].copy()
-        return self._obs[0], {"measurement_mm": self._info_newest[0]}
+        info: dict[str, Any] = {"measurement_mm": self._info_newest[0]}
+        if self._causal:
+            info["measurement_age_ms"] = self._age_ms[0]
+        return self._obs[0], info
 
     def step(self, action: ArrayLike) -> tuple[Float32Array, float, bool, bool, dict[str, Any]]:
         action = check_action(action, self._act_shape)  # before anything changes
@@ -273,6 +306,8 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
             "abs_error_mm": distance,
             "no_prediction_error_mm": self._nopred_list[i - 1],
         }
+        if self._causal:
+            info["measurement_age_ms"] = self._age_ms[i]
         rew = -distance if distance < p.max_error_mm else p.max_error_mm_neg
         return self._obs[i], rew, False, i >= self._n, info
 
@@ -298,13 +333,13 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
             f"beam {ax}": self._beam_hist[lo:i, 0] * self.scale_mm,
         }
         m = self.episode_metrics()
-        title = f"MedRob/Tracking-v0  t={i * dt:.1f} s  RMSE={m['rmse_mm']:.2f} mm"
+        title = f"{self.version_id}  t={i * dt:.1f} s  RMSE={m['rmse_mm']:.2f} mm"
         return render_series(t, series, title=title)
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         # pickling copies numpy views as separate arrays: rebuild the views into the tables
         self.__dict__.update(state)
-        self._obs_gap = self._obs[:, self._kd :]
+        self._obs_gap = self._obs[:, self._kd : self._kd + self.params.axes]
 
     # -- contracts ---------------------------------------------------------------------
     def prediction_to_action(self, pred_mm: ArrayLike) -> Float32Array:

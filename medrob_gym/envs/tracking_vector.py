@@ -26,6 +26,7 @@ from medrob_gym.envs._tracking_core import (
     load_episode_traces,
     longest_episode,
     make_episode,
+    measurement_age_steps,
     observation,
     reward,
     transition,
@@ -41,7 +42,8 @@ MAX_NUM_ENVS = 65536
 
 
 class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
-    """``num_envs`` Tracking-v0 environments batched with NumPy (autoreset: next step).
+    """``num_envs`` Tracking-v0 (or, ``causal=True``, Tracking-v1) environments batched with
+    NumPy (autoreset: next step).
 
     Takes the keyword arguments of :class:`~medrob_gym.envs.tracking.TrackingEnv` (except
     ``render_mode``), with the same limits, plus ``num_envs`` (1-65536, and at most 1 GiB of
@@ -51,7 +53,8 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
     single env; ``gym.make_vec(..., max_episode_steps=N)`` passes it).
     Observations ``(num_envs, (history + 1) * axes)``, actions ``(num_envs, axes)``;
     ``info`` holds ``measurement_mm`` ``(num_envs, axes)``, ``target_mm``, ``abs_error_mm``
-    and ``no_prediction_error_mm`` ``(num_envs,)`` (with the ``_key`` masks of gymnasium's
+    and ``no_prediction_error_mm`` ``(num_envs,)``, with ``causal=True`` also
+    ``measurement_age_ms`` ``(num_envs,)`` and the observation's age entry (with the ``_key`` masks of gymnasium's
     vector info convention); every array returned (info, masks, rewards, flags) is the
     caller's own. ``reset(seed=s)`` seeds sub-env ``e`` with ``s + e``.
 
@@ -88,6 +91,7 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         synthetic_patients: int | None = 64,
         render_mode: str | None = None,
         max_episode_steps: int | None = None,
+        causal: bool = False,
     ) -> None:
         if render_mode is not None:
             raise InvalidArgumentError(
@@ -141,6 +145,10 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         self._ep = np.zeros((n_env, t_max, 2, d))
         self._tm = np.zeros((t_max, 2, n_env, d))
         self._m32 = np.zeros((t_max, d, n_env), dtype=np.float32)
+        # causal: the age (env sample periods) of measurement k of env e, sample-major as _tm
+        # (``_age``) and env-major for resets (``_age_ep``)
+        self._age_ep = np.zeros((n_env, t_max))
+        self._age = np.zeros((t_max, n_env))
         self._n = np.zeros(n_env, dtype=np.intp)
         self._i = np.zeros(n_env, dtype=np.intp)
         self._beam = np.zeros((n_env, d))
@@ -165,14 +173,20 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         p = self.params
         lat, h, ep = p.latency_steps, p.history, self._ep
         for e in envs:
-            target, measured, n = make_episode(p, self._traces, self._rngs[e], self.breathing)
+            target, measured, n, hold_age = make_episode(
+                p, self._traces, self._rngs[e], self.breathing
+            )
             t = measured.shape[0]
             ep[e, :t, 0] = measured
             ep[e, : t - lat, 1] = target[lat:]
+            if p.causal:
+                self._age_ep[e, :t] = measurement_age_steps(hold_age, p)
             self._n[e] = min(n, self.max_episode_steps)
         tm, inv = self._tm, p.inv_scale
         if len(envs) == self.num_envs:  # all of them (the usual case): no index arrays
             np.copyto(tm, ep.transpose(1, 2, 0, 3))
+            if p.causal:
+                np.copyto(self._age, self._age_ep.T)
             np.multiply(tm[:, 0].transpose(0, 2, 1), inv, out=self._m32)
             self._i[:] = 0
             np.multiply(tm[h, 0], inv, out=self._beam)
@@ -180,6 +194,8 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
             return
         idx = np.asarray(envs, dtype=np.intp)
         tm[:, :, idx] = ep[idx].transpose(1, 2, 0, 3)
+        if p.causal:
+            self._age[:, idx] = self._age_ep[idx].T
         self._m32[:, :, idx] = (tm[:, 0, idx] * inv).transpose(0, 2, 1)
         self._i[idx] = 0
         self._beam[idx] = tm[h, 0, idx] * inv
@@ -208,7 +224,11 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
             win = self._m32[k : k + p.history + 1].transpose(2, 0, 1)  # a contiguous block
         else:  # gather (history + 1, env, axes)
             win = self._m32[self._i + self._win, :, self._rows].transpose(1, 0, 2)
-        return observation(win, self._gap, p)
+        return observation(win, self._gap, p, self._age_now() if p.causal else None)
+
+    def _age_now(self) -> FloatArray:
+        """The age (env sample periods) of every env's newest measurement, ``(num_envs,)``."""
+        return self._age[self.params.history + self._i, self._rows]
 
     def reset(
         self,
@@ -233,10 +253,14 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         self._reset_envs(range(self.num_envs))
         self._in_step = True
         self._autoreset[:] = False
-        return self._observation(), {
+        info = {
             "measurement_mm": self._tm[self.params.history, 0].copy(),
             "_measurement_mm": np.ones(self.num_envs, dtype=bool),
         }
+        if self.params.causal:
+            info["measurement_age_ms"] = self._age_now() * (1e3 * self.params.dt_s)
+            info["_measurement_age_ms"] = np.ones(self.num_envs, dtype=bool)
+        return self._observation(), info
 
     def step(  # type: ignore[override]
         self, actions: ArrayLike
@@ -286,6 +310,9 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
             "no_prediction_error_mm": nopred,
             "_no_prediction_error_mm": mask[3],
         }
+        if p.causal:  # after the resets: the next decision's newest measurement
+            info["measurement_age_ms"] = self._age_now() * (1e3 * p.dt_s)
+            info["_measurement_age_ms"] = np.ones(self.num_envs, dtype=bool)
         terminated = np.zeros(self.num_envs, dtype=bool)
         return self._observation(), rew, terminated, truncated, info
 
@@ -293,11 +320,13 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         # _ep is scratch space of _reset_envs (rewritten before it is read): not pickled
         state = self.__dict__.copy()
         state["_ep"] = None
+        state["_age_ep"] = None
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self._ep = np.zeros((self.num_envs, *self._tm.shape[:2], self.params.axes))
+        self._age_ep = np.zeros((self.num_envs, self._tm.shape[0]))
 
     def prediction_to_action(self, pred_mm: ArrayLike) -> Float32Array:
         """Actions ``(num_envs, axes)`` that command the predictions ``pred_mm`` (mm,
