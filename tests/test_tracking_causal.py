@@ -157,38 +157,23 @@ def test_no_prediction_error_on_a_ramp_is_slope_times_the_measurement_age(
     t, _ = _recording(5, n=80)
     path = _write(tmp_path / "ramp.csv", t, slope * t)
     lat = round(latency_ms * 1e-3 * RATE_HZ)
-    env = gym.make(
-        V1,
-        dataset=path,
-        episode_s=86400.0,
-        noise_mm=0.0,
-        max_speed_mm_s=None,
-        latency_ms=latency_ms,
-        history=4,
-    )
-    _, info = env.reset(seed=0)
+    ramp = {"dataset": path, "episode_s": 86400.0, "noise_mm": 0.0, "max_speed_mm_s": None}
+    ramp.update(latency_ms=latency_ms, history=4)
+    env = gym.make(V1, **ramp)
+    obs, info = env.reset(seed=0)
     zero = np.zeros(1, np.float32)
     done, i = False, 0
     while not done:
         t_meas = t[0] + (4 + i) / RATE_HZ
         age_s = lat / RATE_HZ + _held_age_s(t, t_meas)
         assert info["measurement_age_ms"] == pytest.approx(1e3 * age_s, rel=1e-9, abs=1e-9)
-        obs = env.unwrapped._obs[i]
         assert obs[-1] == pytest.approx(age_s * RATE_HZ, rel=1e-6)  # the observed age
-        _, _, _, done, info = env.step(zero)  # hold the newest measurement
+        obs, _, _, done, info = env.step(zero)  # hold the newest measurement
         assert info["no_prediction_error_mm"] == pytest.approx(slope * age_s, rel=1e-9, abs=1e-9)
         assert info["abs_error_mm"] == pytest.approx(slope * age_s, rel=1e-9, abs=1e-9)
         i += 1
     assert i > 20
-    v0 = gym.make(
-        V0,
-        dataset=path,
-        episode_s=86400.0,
-        noise_mm=0.0,
-        max_speed_mm_s=None,
-        latency_ms=latency_ms,
-        history=4,
-    )
+    v0 = gym.make(V0, **ramp)
     v0.reset(seed=0)
     *_, info0 = v0.step(zero)
     assert info0["abs_error_mm"] == pytest.approx(slope * lat / RATE_HZ, abs=1e-9)

@@ -14,6 +14,7 @@ import os
 import sys
 import time
 import traceback
+import warnings
 from typing import Any
 
 from medrob_gym.errors import MedRobError
@@ -49,7 +50,10 @@ def run_cell(cell: Cell) -> dict[str, Any]:
     if "torch" in sys.modules:  # same numbers in every worker: one intra-op thread
         sys.modules["torch"].set_num_threads(1)
     start = time.perf_counter()
-    env = gym.make(cell.env_id, **cell.env_kwargs)
+    with warnings.catch_warnings():
+        # the leaderboard scores Tracking-v0 on purpose: not gymnasium's "v1 exists" notice
+        warnings.filterwarnings("ignore", ".*is out of date", DeprecationWarning)
+        env = gym.make(cell.env_id, **cell.env_kwargs)
     try:
         agent = make_agent(cell.env_id, cell.agent)
         if "torch" in sys.modules:
