@@ -25,8 +25,8 @@ $(STAMP): pyproject.toml
 	@touch $@
 
 lint: $(STAMP)
-	$(BIN)/ruff check medrob_gym baselines configs tests
-	$(BIN)/ruff format --check medrob_gym baselines configs tests
+	$(BIN)/ruff check medrob_gym baselines configs tests docs/scripts
+	$(BIN)/ruff format --check medrob_gym baselines configs tests docs/scripts
 
 # mypy cannot follow pyproject's package-dir mapping (baselines/ -> medrob_gym.baselines,
 # configs/ -> medrob_gym.configs), so it checks a tree of symlinks laid out as the wheel is

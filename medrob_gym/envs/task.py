@@ -12,8 +12,9 @@ A :class:`Task` holds no reference to the env: numbers, copies of the spaces, fr
 =====================  ===========================================================  ==========
 env                    ``params``                                                   measurements
 =====================  ===========================================================  ==========
-Tracking               sample_rate_hz, latency_steps, latency_ms, scale_mm,         measurement_mm
-                       history, axes
+Tracking               sample_rate_hz, latency_steps, latency_ms, scale_mm,         measurement_mm,
+                       history, axes                                                measurement_age_ms
+                                                                                    (v1)
 Correlation            sample_rate_hz, latency_steps, xray_delay_steps, scale_mm,   surrogate_mm,
                        axes                                                         xray_* ,
                                                                                     reference_mm
@@ -45,7 +46,7 @@ ALL_KEYS: tuple[str, ...] = ("*",)
 
 #: env name (id without version) -> the info keys that are measurements
 MEASUREMENT_KEYS: dict[str, tuple[str, ...]] = {
-    "MedRob/Tracking": ("measurement_mm",),
+    "MedRob/Tracking": ("measurement_mm", "measurement_age_ms"),
     "MedRob/Correlation": (
         "surrogate_mm",
         "xray_mm",
