@@ -4,9 +4,11 @@ Subject: ``predict_trace`` of a 3-axis synthetic breathing trace at 10 Hz with a
 (the causal per-sample recursion over the whole trace), in µs per sample. Anchor, in the same
 run: one :class:`filterpy.kalman.KalmanFilter` (constant velocity, one axis)
 ``predict()`` + ``update(z)`` per sample. The targets are absolute: every predictor but
-``svr`` ≤ 38 µs per sample (1000× real time at 26 Hz), ``svr`` ≤ 1.3 ms; each figure's note
-says whether it is met. The per-sample :meth:`~medrob_gym.predictors.base.Predictor.update`
-path (what an env adapter calls) is measured for ``nlms`` and ``kalman`` too.
+``svr`` and ``gru`` ≤ 38 µs per sample (1000× real time at 26 Hz), ``svr`` ≤ 1.3 ms; ``gru``'s
+target is relative, at most 10× the anchor's time per sample (speed ratio ≥ 0.1); each
+figure's note says whether it is met. The per-sample
+:meth:`~medrob_gym.predictors.base.Predictor.update` path (what an env adapter calls) is
+measured for ``nlms``, ``kalman`` and ``gru`` too.
 """
 
 from __future__ import annotations
@@ -21,6 +23,8 @@ from medrob_gym.signals import synthetic_trace
 
 TARGET_US = {"svr": 1300.0}
 DEFAULT_TARGET_US = 38.0
+#: predictors whose target is relative to the anchor instead: speed ratio (subject / anchor) ≥
+TARGET_RATIO = {"gru": 0.1}
 
 
 def _anchor(Z: np.ndarray):  # type: ignore[no-untyped-def]
@@ -48,6 +52,23 @@ def _note_target(fig: Figure, target_us: float) -> None:
     print(f"    note: {fig.note}", flush=True)
 
 
+def _note_ratio(fig: Figure, target_ratio: float) -> None:
+    """Note (and print) whether ``fig`` meets a target relative to its anchor."""
+    times = 1.0 / target_ratio
+    fig.note = (
+        f"target ≤ {times:g}× the anchor per sample: {'met' if fig.ok else 'NOT met'} "
+        f"({fig.subject_s / fig.anchor_s:.1f}×)"
+    )
+    print(f"    note: {fig.note}", flush=True)
+
+
+def _note(fig: Figure, name: str) -> None:
+    if name in TARGET_RATIO:
+        _note_ratio(fig, TARGET_RATIO[name])
+    else:
+        _note_target(fig, TARGET_US.get(name, DEFAULT_TARGET_US))
+
+
 def run(bench: Bench) -> None:
     quick = bench.rounds <= 2
     n = 400 if quick else 2000
@@ -71,9 +92,10 @@ def run(bench: Bench) -> None:
             items_per_call=m,
             anchor_items_per_call=n,
             unit="samples",
+            target_ratio=TARGET_RATIO.get(name),
         )
-        _note_target(fig, TARGET_US.get(name, DEFAULT_TARGET_US))
-    for name in ("nlms", "kalman"):
+        _note(fig, name)
+    for name in ("nlms", "kalman", "gru"):
         p = make_predictor(name, 4, 10.0)
 
         def per_sample(p: Predictor = p) -> None:
@@ -89,5 +111,6 @@ def run(bench: Bench) -> None:
             anchor,
             items_per_call=n,
             unit="samples",
+            target_ratio=TARGET_RATIO.get(name),
         )
-        _note_target(fig, DEFAULT_TARGET_US)
+        _note(fig, name)

@@ -20,6 +20,7 @@ from medrob_gym._validation import check_int, check_positive
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.predictors.base import Predictor
 from medrob_gym.predictors.fast_lane import FastLanePredictor
+from medrob_gym.predictors.gru import GRUPredictor
 from medrob_gym.predictors.kalman import KalmanPredictor
 from medrob_gym.predictors.lms import LMSPredictor, NLMSPredictor, RLSPredictor
 from medrob_gym.predictors.ridge import RidgePredictor
@@ -29,6 +30,7 @@ from medrob_gym.predictors.svr import SVRPredictor
 __all__ = [
     "PREDICTORS",
     "FastLanePredictor",
+    "GRUPredictor",
     "KalmanPredictor",
     "LMSPredictor",
     "MulinPredictor",
@@ -52,6 +54,7 @@ PREDICTORS: dict[str, type[Predictor]] = {
     "kalman": KalmanPredictor,
     "svr": SVRPredictor,
     "fast-lane": FastLanePredictor,
+    "gru": GRUPredictor,
 }
 
 

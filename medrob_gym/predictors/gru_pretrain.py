@@ -1,0 +1,376 @@
+"""Pre-training of the ``gru`` predictor's network (PyTorch, CPU, deterministic).
+
+Reproduce the shipped weights (about 4 minutes of one CPU core for both files)::
+
+    python -m medrob_gym.predictors.gru_pretrain --out medrob_gym/predictors/weights
+
+which writes ``gru-10hz.npz`` and ``gru-26hz.npz`` from :data:`CONFIGS` (or
+``--rate-hz 10`` for one of them; ``--rate-hz 30 --out gru-30hz.npz`` for a new rate, with
+the 26 Hz settings scaled to that rate). From Python: ``pretrain(CONFIGS[10.0]).save(path)``.
+
+**Data: the train split only.** Each axis of each signal is one training sequence (the network
+is shared by the axes):
+
+- synthetic patients: :meth:`BreathingModel.draw` and :meth:`BreathingModel.sample` with
+  ``split_rng("train", k)``, ``k = 0..n_synthetic-1`` (3 axes, ``synthetic_s`` seconds,
+  Gaussian noise ~ U(0.05, 0.3) mm, each axis's sign flipped at random);
+- the 12 train recordings ``split_traces(load_dataset("extmarker"), "train")`` on the
+  ``medrob predict`` grid at 10 Hz (:func:`~medrob_gym.predictors.protocol.uniform`), or
+  resampled linearly to other rates as ``Tracking-v0`` does, plus ``recording_noise_mm`` of
+  Gaussian noise (the env's measurement noise). ``sessions`` restricts them to some train
+  sessions (cross-validation); the test sessions are refused.
+
+**Objective.** Windows of ``window_s`` seconds start at random samples; the network (state 0 at
+the window's start) sees the causal inputs of :func:`~medrob_gym.predictors.gru.causal_features`
+(computed over the whole signal, as online) and predicts the normalised increments
+``(y[n+k] - y[n]) / s[n]`` for ``k = 1..max_horizon``. The loss is their mean squared error
+after the first ``burn_in_s`` seconds of the window, each horizon weighted by 1 / (its target
+variance), so long and short horizons count alike. Adam with a cosine learning-rate decay,
+gradients clipped at norm 1.
+
+**Determinism.** ``torch.set_num_threads(1)``, ``torch.use_deterministic_algorithms(True)``,
+``torch.manual_seed(seed)`` and a NumPy generator seeded with ``seed`` for the data: the same
+config gives the same weights with the same PyTorch build and CPU (tested on a tiny config;
+the shipped files record the torch version in their ``meta``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from medrob_gym._validation import check_int, check_positive
+from medrob_gym.errors import InvalidArgumentError, MedRobError
+from medrob_gym.predictors.gru import (
+    SHIPPED_WEIGHTS,
+    TARGET_CLIP,
+    GRUWeights,
+    causal_features,
+)
+from medrob_gym.predictors.protocol import uniform
+from medrob_gym.signals import BreathingModel, Trace, load_dataset, recording_of, resample
+from medrob_gym.signals.splits import EXTMARKER_SESSIONS, split_rng, split_traces
+from medrob_gym.typing import Float32Array, FloatArray
+
+__all__ = [
+    "CONFIGS",
+    "PretrainConfig",
+    "config_for",
+    "main",
+    "pretrain",
+    "train_recordings",
+    "training_signals",
+]
+
+
+@dataclass(frozen=True)
+class PretrainConfig:
+    """Everything that determines a pre-trained network (see the module docstring).
+
+    Attributes:
+        sample_rate_hz: Sample rate (Hz) of the training signals and of the network.
+        max_horizon: Longest horizon (samples) of the multi-horizon head.
+        hidden: GRU units.
+        n_synthetic: Synthetic train patients.
+        synthetic_s: Length (s) of each synthetic patient's signal.
+        real_fraction: Share of the training windows cut from the train recordings.
+        recording_noise_mm: Gaussian noise (mm) added to the resampled recordings.
+        time_warps: Each recording is also used resampled at ``f_s · w`` for each ``w`` and
+            read at ``f_s`` (breathing ``w`` times slower): more breathing rates.
+        flip_recordings: Also use each recording axis with its sign flipped.
+        sessions: Train sessions whose recordings are used (``None``: all four).
+        window_s: Length (s) of a training window.
+        burn_in_s: Leading seconds of a window left out of the loss.
+        batch: Windows per optimiser step.
+        steps: Optimiser steps.
+        lr: Initial learning rate of Adam.
+        scale_tau_s: Time constant (s) of the inputs' running RMS values.
+        mean_tau_s: Time constant (s) of the running mean of the position input.
+        seed: Seed of the network initialisation and of the data.
+    """
+
+    sample_rate_hz: float = 10.0
+    max_horizon: int = 10
+    hidden: int = 64
+    n_synthetic: int = 200
+    synthetic_s: float = 120.0
+    real_fraction: float = 0.5
+    recording_noise_mm: float = 0.0
+    time_warps: tuple[float, ...] = (0.8, 1.0, 1.25)
+    flip_recordings: bool = True
+    sessions: tuple[str, ...] | None = None
+    window_s: float = 30.0
+    burn_in_s: float = 5.0
+    batch: int = 128
+    steps: int = 1000
+    lr: float = 3e-3
+    scale_tau_s: float = 30.0
+    mean_tau_s: float = 10.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        check_positive(self.sample_rate_hz, "sample_rate_hz")
+        for name in ("max_horizon", "hidden", "batch", "steps"):
+            check_int(getattr(self, name), name, minimum=1)
+        check_int(self.n_synthetic, "n_synthetic", minimum=0)
+        for name in ("synthetic_s", "window_s", "lr", "scale_tau_s", "mean_tau_s"):
+            check_positive(getattr(self, name), name)
+        if not self.time_warps:
+            raise InvalidArgumentError("time_warps: needs at least one factor, e.g. (1.0,)")
+        for w in self.time_warps:
+            check_positive(w, "time_warps")
+        check_positive(self.recording_noise_mm, "recording_noise_mm", allow_zero=True)
+        check_positive(self.burn_in_s, "burn_in_s", allow_zero=True)
+        if not 0.0 <= self.real_fraction <= 1.0:
+            raise InvalidArgumentError(
+                f"real_fraction: must be in [0, 1], got {self.real_fraction!r}"
+            )
+        if self.sessions is not None:
+            bad = sorted(set(self.sessions) - set(EXTMARKER_SESSIONS["train"]))
+            if bad:
+                raise InvalidArgumentError(
+                    f"sessions: {', '.join(bad)} not train sessions (never pre-train on test "
+                    f"recordings); choose from {', '.join(EXTMARKER_SESSIONS['train'])}"
+                )
+        if self.n_synthetic == 0 and self.real_fraction < 1.0:
+            raise InvalidArgumentError(
+                "real_fraction: must be 1 without synthetic patients (n_synthetic=0)"
+            )
+
+
+#: the configs of the shipped weights, by sample rate (Hz)
+CONFIGS: dict[float, PretrainConfig] = {
+    10.0: PretrainConfig(),
+    # Tracking-v0's rate: a smaller network and shorter windows (its horizon is ~3 samples)
+    26.0: PretrainConfig(
+        sample_rate_hz=26.0,
+        max_horizon=26,
+        hidden=32,
+        recording_noise_mm=0.2,
+        window_s=20.0,
+        steps=800,
+    ),
+}
+
+
+def train_recordings(config: PretrainConfig) -> tuple[Trace, ...]:
+    """The ExtMarker recordings of the train split (of ``config.sessions``) that are used."""
+    return tuple(
+        tr
+        for tr in split_traces(load_dataset("extmarker"), "train")
+        if config.sessions is None or recording_of(tr) in config.sessions
+    )
+
+
+def training_signals(config: PretrainConfig) -> tuple[list[FloatArray], list[FloatArray]]:
+    """The train recordings and the synthetic patients, as ``(T, 3)`` arrays (mm)."""
+    fs = float(config.sample_rate_hz)
+    noise_rng = np.random.default_rng([config.seed, 1])
+    real = []
+    for tr in train_recordings(config):
+        for warp in config.time_warps:
+            rate = fs * float(warp)
+            same = abs(tr.sample_rate_hz - rate) < 1e-6
+            Y = np.asarray((uniform(tr) if same else resample(tr, rate)).position_mm)
+            if config.recording_noise_mm > 0:
+                Y = Y + config.recording_noise_mm * noise_rng.standard_normal(Y.shape)
+            real.append(Y)
+            if config.flip_recordings:
+                real.append(-Y)
+    synthetic = []
+    for k in range(config.n_synthetic):
+        rng = split_rng("train", k)
+        model = BreathingModel.draw(rng)
+        noise = float(rng.uniform(0.05, 0.3))
+        trace = model.sample(config.synthetic_s, fs, rng, axes=3, noise_mm=noise)
+        sign = rng.choice(np.array([-1.0, 1.0]), size=3)
+        synthetic.append(np.asarray(trace.position_mm) * sign)
+    return real, synthetic
+
+
+def _sequences(
+    signals: Sequence[FloatArray], config: PretrainConfig
+) -> list[tuple[Float32Array, Float32Array]]:
+    """Per axis: the inputs ``(T, 2)`` and the clipped normalised targets ``(T, K)`` (NaN: none).
+
+    float32, what the network is trained in (a quarter of the memory of float64).
+    """
+    K = config.max_horizon
+    by_length: dict[int, list[int]] = {}
+    for i, Y in enumerate(signals):  # signals of one length share one causal_features pass
+        by_length.setdefault(Y.shape[0], []).append(i)
+    out: dict[int, list[tuple[Float32Array, Float32Array]]] = {}
+    for T, members in by_length.items():
+        stack = np.stack([signals[i] for i in members], axis=1)  # (T, n, d)
+        X, S = causal_features(stack, config.sample_rate_hz, config.scale_tau_s, config.mean_tau_s)
+        for j, i in enumerate(members):
+            tgt = np.full((T, stack.shape[2], K), np.nan)
+            for k in range(1, min(K, T - 1) + 1):
+                tgt[: T - k, :, k - 1] = (stack[k:, j] - stack[: T - k, j]) / S[: T - k, j]
+            np.clip(tgt, -TARGET_CLIP, TARGET_CLIP, out=tgt)
+            out[i] = [
+                (X[:, j, a].astype(np.float32), tgt[:, a].astype(np.float32))
+                for a in range(stack.shape[2])
+            ]
+    return [seq for i in range(len(signals)) for seq in out[i]]
+
+
+def pretrain(config: PretrainConfig, *, verbose: bool = False) -> GRUWeights:
+    """Train the network of ``config`` (module docstring) and return its weights."""
+    import torch  # the library never imports torch at import time; pre-training needs it
+
+    t_start = time.perf_counter()
+    real, synthetic = training_signals(config)
+    seqs = _sequences(real, config) + _sequences(synthetic, config)
+    n_real = sum(Y.shape[1] for Y in real)
+    if not seqs or (n_real == 0 and config.real_fraction > 0):
+        raise InvalidArgumentError("sessions: no training recordings selected")
+    fs = float(config.sample_rate_hz)
+    L = max(2, round(config.window_s * fs))
+    burn = min(round(config.burn_in_s * fs), L - 1)
+    lens = np.array([x.shape[0] for x, _ in seqs], dtype=np.float64)
+    # window draws: in proportion to the length within each group, real_fraction for the real
+    weight = lens.copy()
+    if 0 < n_real < len(seqs):
+        weight[:n_real] *= config.real_fraction / lens[:n_real].sum()
+        weight[n_real:] *= (1.0 - config.real_fraction) / lens[n_real:].sum()
+    elif n_real == len(seqs):
+        weight /= weight.sum()
+    else:
+        weight[:] = lens / lens.sum()
+    weight /= weight.sum()
+    # the mean square of each horizon's targets over all sequences (NaN: no target)
+    sum_sq = sum(np.nansum(np.square(t, dtype=np.float64), axis=0) for _, t in seqs)
+    count = sum(np.sum(~np.isnan(t), axis=0) for _, t in seqs)
+    var = np.asarray(sum_sq) / np.maximum(np.asarray(count), 1)
+    loss_weight = 1.0 / np.maximum(var, 1e-12)
+
+    torch.set_num_threads(1)
+    torch.use_deterministic_algorithms(True)
+    torch.manual_seed(config.seed)
+    rng = np.random.default_rng(config.seed)
+    gru = torch.nn.GRU(2, config.hidden, batch_first=True)
+    head = torch.nn.Linear(config.hidden, config.max_horizon)
+    params = [*gru.parameters(), *head.parameters()]
+    opt = torch.optim.Adam(params, lr=config.lr)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, config.steps)
+    w_k = torch.tensor(loss_weight, dtype=torch.float32)
+    loss_value = float("nan")
+    for step in range(config.steps):
+        idx = rng.choice(len(seqs), size=config.batch, p=weight)
+        n_win = int(min(L, lens[idx].min()))
+        xb = np.empty((config.batch, n_win, 2), dtype=np.float32)
+        tb = np.empty((config.batch, n_win, config.max_horizon), dtype=np.float32)
+        for j, i in enumerate(idx):
+            start = int(rng.integers(0, int(lens[i]) - n_win + 1))
+            x, t = seqs[i]
+            xb[j] = x[start : start + n_win]
+            tb[j] = t[start : start + n_win]
+        mask = ~np.isnan(tb)
+        mask[:, :burn] = False
+        tb = np.where(mask, tb, 0.0)
+        out, _ = gru(torch.from_numpy(xb))
+        pred = head(out)
+        m = torch.from_numpy(mask.astype(np.float32))
+        loss = ((pred - torch.from_numpy(tb)) ** 2 * m * w_k).sum() / m.sum().clamp(min=1.0)
+        opt.zero_grad()
+        loss.backward()  # type: ignore[no-untyped-call]
+        torch.nn.utils.clip_grad_norm_(params, 1.0)
+        opt.step()
+        sched.step()
+        loss_value = float(loss.detach())
+        if verbose and (step % 100 == 0 or step == config.steps - 1):
+            print(
+                f"  {fs:g} Hz step {step:5d}  loss {loss_value:.4f}  "
+                f"{time.perf_counter() - t_start:6.1f} s",
+                flush=True,
+            )
+
+    def arr(t: Any) -> FloatArray:
+        return np.asarray(t.detach().numpy(), dtype=np.float64)
+
+    meta = {
+        "config": asdict(config),
+        "final_loss": loss_value,
+        "train_seconds": round(time.perf_counter() - t_start, 1),
+        "torch": torch.__version__,
+        "numpy": np.__version__,
+        "data": {
+            "recordings": [tr.name for tr in train_recordings(config)],
+            "recording_signals": len(real),
+            "synthetic_patients": len(synthetic),
+            "split": "train",
+        },
+    }
+    return GRUWeights(
+        W_ih=arr(gru.weight_ih_l0),
+        W_hh=arr(gru.weight_hh_l0),
+        b_ih=arr(gru.bias_ih_l0),
+        b_hh=arr(gru.bias_hh_l0),
+        W_out=arr(head.weight),
+        b_out=arr(head.bias),
+        sample_rate_hz=fs,
+        scale_tau_s=config.scale_tau_s,
+        mean_tau_s=config.mean_tau_s,
+        meta=meta,
+    ).check("pretrain")
+
+
+def config_for(rate_hz: float) -> PretrainConfig:
+    """The shipped config of ``rate_hz``, or the 26 Hz one with its horizons scaled to 1 s."""
+    rate = float(check_positive(rate_hz, "rate_hz"))
+    if rate in CONFIGS:
+        return CONFIGS[rate]
+    return replace(CONFIGS[26.0], sample_rate_hz=rate, max_horizon=max(1, round(rate)))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m medrob_gym.predictors.gru_pretrain",
+        description="pre-train the gru predictor's network on the train split (CPU, seeded)",
+    )
+    parser.add_argument(
+        "--rate-hz",
+        type=float,
+        nargs="+",
+        default=sorted(SHIPPED_WEIGHTS),
+        help="sample rates to train (default: the shipped ones, 10 26)",
+    )
+    parser.add_argument(
+        "--out",
+        required=True,
+        help="folder (files named gru-<rate>hz.npz) or, with one rate, a .npz file",
+    )
+    parser.add_argument("--steps", type=int, help="optimiser steps (default: the config's)")
+    parser.add_argument("--seed", type=int, help="seed (default: the config's)")
+    args = parser.parse_args(argv)
+    try:
+        out = Path(args.out)
+        if out.suffix == ".npz" and len(args.rate_hz) != 1:
+            raise InvalidArgumentError("--out: a .npz file needs exactly one --rate-hz")
+        for rate in args.rate_hz:
+            config = config_for(rate)
+            changes = {
+                k: v for k, v in (("steps", args.steps), ("seed", args.seed)) if v is not None
+            }
+            config = replace(config, **changes)
+            path = out if out.suffix == ".npz" else out / f"gru-{rate:g}hz.npz"
+            print(f"pre-training gru at {rate:g} Hz -> {path}", flush=True)
+            weights = pretrain(config, verbose=True)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            weights.save(path)
+    except MedRobError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,227 @@
+"""The ``gru`` predictor: its network, its online adaptation, its weights and their pre-training."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, replace
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from test_predictors import ar2_increments  # increments d[n] = a1 d[n-1] + a2 d[n-2] + w[n]
+
+from medrob_gym.errors import DataError, InvalidArgumentError
+from medrob_gym.predictors import make_predictor
+from medrob_gym.predictors.gru import (
+    SHIPPED_WEIGHTS,
+    GRUPredictor,
+    GRUWeights,
+    causal_features,
+    load_weights,
+)
+from medrob_gym.predictors.gru_pretrain import (
+    CONFIGS,
+    PretrainConfig,
+    main,
+    pretrain,
+    train_recordings,
+    training_signals,
+)
+from medrob_gym.predictors.metrics import score_prediction
+from medrob_gym.signals import load_dataset, synthetic_trace
+from medrob_gym.signals.splits import split_traces
+
+MARKERS = ("LAC", "LAR", "UAR")
+TINY = PretrainConfig(
+    max_horizon=3,
+    hidden=4,
+    n_synthetic=2,
+    synthetic_s=30.0,
+    sessions=("201205111055",),
+    window_s=8.0,
+    burn_in_s=1.0,
+    batch=4,
+    steps=3,
+)
+
+
+# ------------------------------------------------------------------------------ the network
+def test_numpy_cell_equals_torch_gru() -> None:
+    # catches a swapped gate order (r, z, n), (1 - z) and z exchanged, r applied outside W_hn h
+    torch.manual_seed(3)
+    gru = torch.nn.GRU(2, 8, batch_first=True).double()
+    x = torch.randn(5, 40, 2, dtype=torch.float64)
+    ref, _ = gru(x)
+    p = {k: v.detach().numpy() for k, v in gru.named_parameters()}
+    net = GRUWeights(
+        W_ih=p["weight_ih_l0"],
+        W_hh=p["weight_hh_l0"],
+        b_ih=p["bias_ih_l0"],
+        b_hh=p["bias_hh_l0"],
+        W_out=np.zeros((2, 8)),
+        b_out=np.zeros(2),
+        sample_rate_hz=10.0,
+        scale_tau_s=30.0,
+        mean_tau_s=10.0,
+    )
+    h = np.zeros((5, 8))
+    xs = x.numpy()
+    for t in range(40):
+        h = net.step(xs[:, t], h)
+        np.testing.assert_allclose(h, ref[:, t].detach().numpy(), rtol=0, atol=1e-12)
+
+
+def test_inputs_are_scale_and_offset_free() -> None:
+    # catches a normalisation by the wrong running value (e.g. the position's RMS for the
+    # increments) or an offset that leaks through: the inputs of a·y + c equal those of y
+    Y = synthetic_trace(60.0, 10.0, axes=3, seed=2, noise_mm=0.1).position_mm
+    X, S = causal_features(Y, 10.0, 30.0, 10.0)
+    X2, S2 = causal_features(7.5 * Y + 300.0, 10.0, 30.0, 10.0)
+    np.testing.assert_allclose(X2, X, atol=1e-8)
+    np.testing.assert_allclose(S2[1:], 7.5 * S[1:], rtol=1e-10)  # S[0]: the floor (no increment)
+    # the first increment is 0 (the signal "held" its first value), so is the first deviation
+    np.testing.assert_array_equal(X[0], 0.0)
+    # a 1 m tracking glitch is clipped to 10 (in RMS units), not fed to the network as is
+    jump = Y.copy()
+    jump[300:] += 1000.0
+    Xj, _ = causal_features(jump, 10.0, 30.0, 10.0)
+    assert Xj[300, 0, 0] == 10.0 and np.abs(Xj).max() == 10.0
+
+
+# ------------------------------------------------------------------------------ adaptation
+def test_beats_none_on_a_known_ar2_process_after_adaptation() -> None:
+    # increments AR(2): the best one-step predictor's error is the innovation (std 0.1), the
+    # increments' std is 0.192 (γ0 = σ²(1 - a2) / ((1 + a2)((1 - a2)² - a1²))), so the best
+    # relative RMS at h = 1 is 0.52. The pre-trained network alone has never seen such a
+    # signal (it scores ~1); the online ridge must learn it. A pair misaligned by a sample, a
+    # flipped residual sign or a target scaled by the wrong RMS leaves it near or above 1.
+    a1, a2 = 1.2, -0.5
+    y = ar2_increments(4000, a1, a2)
+    best = 0.1 / np.sqrt(0.01 * (1 - a2) / ((1 + a2) * ((1 - a2) ** 2 - a1**2)))
+    assert best == pytest.approx(0.52, abs=0.01)
+    start = 2000
+
+    def rel(**params: object) -> float:
+        pred = make_predictor("gru", 1, 10.0, **params).predict_trace(y)
+        return score_prediction(y, pred, 1, start).relative_rms
+
+    frozen = rel(alphas=(1e12,))  # ~ no correction: the network alone
+    default = rel()  # regularised towards the network (the prior): measured 0.61
+    weak = rel(alphas=(0.01,))  # nearly unregularised: the least-squares optimum
+    assert frozen > 0.95
+    assert default < 0.7
+    assert weak < best + 0.03
+
+
+def test_same_input_gives_identical_output() -> None:
+    # no hidden randomness and no state surviving reset() (e.g. shared weight arrays changed
+    # in place by a run)
+    Y = synthetic_trace(40.0, 10.0, axes=3, seed=4, noise_mm=0.1).position_mm
+    p = make_predictor("gru", 4, 10.0)
+    a = p.predict_trace(Y)
+    b = make_predictor("gru", 4, 10.0).predict_trace(Y)
+    p.reset()
+    c = np.array([p.update(y) for y in Y])
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(a, c)
+    assert not p.network().W_hh.flags.writeable
+
+
+# ------------------------------------------------------------------------------ weights
+@pytest.mark.parametrize("rate", sorted(SHIPPED_WEIGHTS))
+def test_shipped_weights_load_from_package_data(rate: float) -> None:
+    ref = resources.files("medrob_gym.predictors").joinpath("weights", SHIPPED_WEIGHTS[rate])
+    assert ref.is_file()
+    net = load_weights(ref)
+    assert net.sample_rate_hz == rate
+    assert net.max_horizon >= round(rate)  # 1 s: the longest horizon medrob predict uses
+    # made by the documented config, on the train split
+    cfg = json_like(asdict(CONFIGS[rate]))
+    assert net.meta["config"] == cfg
+    assert net.meta["data"]["split"] == "train"
+    # the predictor built for the rate uses exactly this file
+    used = GRUPredictor(horizon=1, sample_rate_hz=rate).network()
+    np.testing.assert_array_equal(used.W_hh, net.W_hh)
+
+
+def json_like(d: dict[str, object]) -> dict[str, object]:
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+
+
+def test_horizons_and_rates_without_weights_are_refused() -> None:
+    make_predictor("gru", 10, 10.0)  # 1000 ms at ExtMarker's rate
+    make_predictor("gru", 3, 26.0)  # Tracking-v0: 115 ms at 26 Hz
+    make_predictor("gru", 3, 10.1)  # within 2 % of 10 Hz
+    with pytest.raises(InvalidArgumentError, match=r"^horizon: .* up to 10 samples"):
+        make_predictor("gru", 11, 10.0)
+    with pytest.raises(InvalidArgumentError, match=r"^sample_rate_hz: .*10 Hz, 26 Hz.*30"):
+        make_predictor("gru", 3, 30.0)
+    with pytest.raises(InvalidArgumentError, match="alphas"):
+        make_predictor("gru", 3, 10.0, alphas=(0.0,))
+
+
+def test_weights_file_round_trip_and_bad_files(tmp_path: Path) -> None:
+    net = load_weights(resources.files("medrob_gym.predictors").joinpath("weights", "gru-10hz.npz"))
+    path = net.save(tmp_path / "w.npz")
+    again = load_weights(str(path))
+    np.testing.assert_array_equal(again.W_out, net.W_out)
+    assert again.meta == net.meta
+    Y = synthetic_trace(30.0, 10.0, seed=1).position_mm
+    np.testing.assert_array_equal(
+        make_predictor("gru", 2, 10.0, weights=str(path)).predict_trace(Y),
+        make_predictor("gru", 2, 10.0).predict_trace(Y),
+    )
+    # a file re-written at the same path is read again (not served from the cache)
+    replace(net, W_out=2.0 * net.W_out).save(path)
+    np.testing.assert_array_equal(load_weights(str(path)).W_out, 2.0 * net.W_out)
+    with pytest.raises(InvalidArgumentError, match="trained at 10 Hz"):
+        make_predictor("gru", 2, 26.0, weights=str(path))
+    (tmp_path / "bad.npz").write_bytes(b"not a zip file")
+    with pytest.raises(DataError, match="not a gru weights file"):
+        make_predictor("gru", 2, 10.0, weights=str(tmp_path / "bad.npz"))
+    with pytest.raises(DataError, match="no such"):
+        make_predictor("gru", 2, 10.0, weights=str(tmp_path / "missing.npz"))
+
+
+# ------------------------------------------------------------------------------ pre-training
+def test_pretraining_is_deterministic_and_seeded() -> None:
+    a, b = pretrain(TINY), pretrain(TINY)
+    for name in ("W_ih", "W_hh", "b_ih", "b_hh", "W_out", "b_out"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    c = pretrain(replace(TINY, seed=1))
+    assert not np.array_equal(a.W_hh, c.W_hh)  # the seed is used
+    assert a.max_horizon == 3 and a.hidden == 4
+    # session 201205111055: three markers, each at 3 time warps and with both signs
+    assert a.meta["data"]["recordings"] == [f"201205111055-{m}-1-N-117-6" for m in MARKERS]
+    assert a.meta["data"]["recording_signals"] == 3 * 3 * 2
+
+
+def test_pretraining_uses_the_train_split_only() -> None:
+    # all four train sessions (12 recordings), never a test session
+    cfg = replace(CONFIGS[10.0], n_synthetic=0, real_fraction=1.0)
+    names = {tr.name for tr in train_recordings(cfg)}
+    test_names = {tr.name for tr in split_traces(load_dataset("extmarker"), "test")}
+    assert len(names) == 12 and not names & test_names
+    real, synthetic = training_signals(cfg)
+    per_recording = len(cfg.time_warps) * (2 if cfg.flip_recordings else 1)
+    assert len(real) == 12 * per_recording and synthetic == []
+    with pytest.raises(InvalidArgumentError, match=r"^sessions: 201205101522 not train"):
+        PretrainConfig(sessions=("201205101522",))
+
+
+def test_pretrain_command_reports_bad_arguments(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["--rate-hz", "10", "26", "--out", "one.npz"]) == 2
+    assert "--out: a .npz file needs exactly one --rate-hz" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("rate", sorted(SHIPPED_WEIGHTS))
+def test_shipped_weights_are_reproduced_by_their_config(rate: float) -> None:
+    shipped = load_weights(
+        resources.files("medrob_gym.predictors").joinpath("weights", SHIPPED_WEIGHTS[rate])
+    )
+    again = pretrain(CONFIGS[rate])
+    # bit-identical with the same torch build and CPU; float32 storage
+    np.testing.assert_allclose(again.W_hh, shipped.W_hh, atol=1e-6)
+    np.testing.assert_allclose(again.W_out, shipped.W_out, atol=1e-6)
