@@ -95,6 +95,7 @@ _DESCRIPTIONS = {
     "kalman": "Kalman predictor (filterpy; constant velocity model)",
     "svr": "SVRpred: sklearn SVR on lagged increments, retrained online",
     "fast-lane": "fast lane over nLMS and MULIN lanes (Ernst et al. 2008)",
+    "gru": "GRU pre-trained on the train split + causal online ridge readout",
 }
 
 for _env_id in ENV_IDS:

@@ -182,3 +182,21 @@ def test_uniform_grid_keeps_the_recorded_samples_of_the_majority_phase() -> None
     # the first stretch (minority phase) holds the sample before each grid point, never blends in
     # the next one (recorded 83 ms after the grid point)
     np.testing.assert_array_equal(u.position_mm[:5], pos[:5])
+
+
+def test_the_default_predictor_list_skips_a_predictor_without_weights_for_the_rate(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # a 20 Hz trace: gru ships weights for 10 and 26 Hz only; the default run skips it with a
+    # note instead of failing, and asking for it explicitly is a one-line error
+    t = np.arange(0, 60, 0.05)
+    (tmp_path / "a.csv").write_text(
+        "time,x\n" + "\n".join(f"{ti:.3f},{5 * np.sin(2 * np.pi * ti / 4):.4f}" for ti in t)
+    )
+    from medrob_gym import cli
+
+    args = ["predict", "--data", str(tmp_path / "a.csv"), "--horizon-ms", "400", "--no-progress"]
+    assert cli.main(args) == 0
+    out = capsys.readouterr()
+    assert "gru skipped on" in out.err and "| nlms |" in out.out and "| gru |" not in out.out
+    assert cli.main([*args, "--predictor", "gru"]) == 2

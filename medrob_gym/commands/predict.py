@@ -54,9 +54,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--predictor",
         nargs="+",
-        default=list(PREDICTORS),
+        default=None,
         metavar="NAME",
-        help=f"predictors to run (default: all: {', '.join(PREDICTORS)})",
+        help=f"predictors to run (default: all: {', '.join(PREDICTORS)}; by default a predictor "
+        "that cannot serve a trace, e.g. gru at a sample rate it has no weights for, is skipped "
+        "on that trace with a note)",
     )
     parser.add_argument(
         "--warmup-s",
@@ -210,6 +212,9 @@ def run(args: argparse.Namespace) -> int:
         uniform,
     )
 
+    skip_unsupported = args.predictor is None
+    if args.predictor is None:
+        args.predictor = list(PREDICTORS)
     unknown = [n for n in args.predictor if n not in PREDICTORS]
     if unknown:
         raise InvalidArgumentError(
@@ -241,6 +246,8 @@ def run(args: argparse.Namespace) -> int:
             args.warmup_s,
             keep_predictions=args.plot is not None,
             progress=bar,
+            skip_unsupported=skip_unsupported,
+            on_skip=lambda msg: tqdm.write(f"medrob predict: note: {msg}", file=sys.stderr),
         )
     print(format_table(results))
     print(format_summary(results))

@@ -21,7 +21,7 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -147,10 +147,15 @@ def evaluate(
     *,
     keep_predictions: bool = False,
     progress: Iterable[Any] | None = None,
+    skip_unsupported: bool = False,
+    on_skip: Callable[[str], None] | None = None,
 ) -> list[EvalResult]:
     """Run the protocol (module docstring) on ``traces``; one :class:`EvalResult` per run.
 
     ``progress``: an optional tqdm-like object with ``update(n)`` called after each run.
+    ``skip_unsupported``: a predictor that refuses a trace's rate or horizon (e.g. ``gru``
+    without weights for that rate) is skipped on it, and ``on_skip`` gets the reason; otherwise
+    its :class:`InvalidArgumentError` is raised.
     """
     for name in predictors:
         if name not in PREDICTORS:
@@ -167,7 +172,16 @@ def evaluate(
             h = horizon_samples(hms, fs)
             start = check_trace(trace, warmup_s, h)
             for name in predictors:
-                predictor = make_predictor(name, h, fs)
+                try:
+                    predictor = make_predictor(name, h, fs)
+                except InvalidArgumentError as exc:
+                    if not skip_unsupported:
+                        raise
+                    if on_skip is not None:
+                        on_skip(f"{name} skipped on {trace.name} ({hms:g} ms): {exc}")
+                    if progress is not None:
+                        progress.update(1)  # type: ignore[attr-defined]
+                    continue
                 t0 = time.perf_counter()
                 pred = predictor.predict_trace(Y)
                 elapsed = time.perf_counter() - t0
