@@ -9,7 +9,6 @@ only adds sorting by any column (click a column header; click again to reverse).
 from __future__ import annotations
 
 import html
-import json
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -145,17 +144,37 @@ def _figure(src: str, alt: str, caption: str) -> str:
 
 def _protocol(document: Mapping[str, Any]) -> str:
     proto = document.get("protocol")
-    items = [("profile", document.get("profile", ""))]
+    items: list[tuple[str, Any]] = [("profile", document.get("profile", ""))]
+    envs_table = ""
     if isinstance(proto, Mapping):
-        items += [(k, v) for k, v in proto.items()]
+        items.append(("protocol version", proto.get("version", "")))
+        items += [(k, proto[k]) for k in ("ranking", "intervals", "ties") if k in proto]
+        envs = proto.get("envs")
+        if isinstance(envs, Mapping):
+            body = []
+            for env, e in envs.items():
+                ds = e.get("datasets", {}) if isinstance(e, Mapping) else {}
+                cells = "; ".join(
+                    ("" if k == "-" else f"{k}: ")
+                    + f"{v.get('episodes')} episodes (seeds {', '.join(map(str, v.get('seeds', [])))})"
+                    for k, v in ds.items()
+                )
+                body.append(
+                    f'<tr><th scope="row">{_e(env)}</th><td>{_e(e.get("primary_metric") or "return")}'
+                    f"</td><td>{_e(e.get('split') or 'all (unsplit)')}</td><td>{_e(cells)}</td></tr>"
+                )
+            envs_table = (
+                '<table class="protocol"><caption>What each table scores</caption><thead><tr>'
+                '<th scope="col">env</th><th scope="col">primary metric</th>'
+                '<th scope="col">split</th><th scope="col">episodes</th></tr></thead><tbody>'
+                + "".join(body)
+                + "</tbody></table>"
+            )
     items.append(
         ("versions", ", ".join(f"{k} {v}" for k, v in (document.get("versions") or {}).items()))
     )
-    body = "".join(
-        f"<dt>{_e(k)}</dt><dd>{_e(v if isinstance(v, str) else json.dumps(v))}</dd>"
-        for k, v in items
-    )
-    return f'<dl class="protocol">{body}</dl>'
+    dl = "".join(f"<dt>{_e(k)}</dt><dd>{_e(v)}</dd>" for k, v in items)
+    return f'<dl class="protocol">{dl}</dl>{envs_table}'
 
 
 def render_html(
@@ -189,7 +208,7 @@ def render_html(
         f"<title>medrob_gym leaderboard ({_e(document.get('profile', ''))})</title>",
         f"<style>{_CSS}</style></head><body>",
         "<header><h1>medrob_gym leaderboard</h1>",
-        "<p>Every agent on every environment, scored the same way on the same test episodes. "
+        "<p>Every agent on every environment, scored the same way on the same episodes. "
         "Rows are ranked best first; ≈ marks rows statistically tied with the best (a paired "
         "test on the same episodes). Click a column header to sort by it. Data: "
         '<a href="leaderboard.json">leaderboard.json</a>, '
