@@ -56,30 +56,26 @@ def bootstrap_ci(
     mean = float(np.mean(x))
     if x.size < 2 or np.ptp(x) == 0.0:
         return mean, mean
-    with warnings.catch_warnings():
-        # BCa's acceleration is 0/0 on near-degenerate data (e.g. two distinct values); scipy
-        # warns and returns NaN, and the percentile interval below is used instead
-        warnings.simplefilter("ignore", RuntimeWarning)
-        warnings.simplefilter("ignore", stats.DegenerateDataWarning)
-        res = stats.bootstrap(
-            (x,),
-            np.mean,
-            confidence_level=confidence,
-            n_resamples=N_RESAMPLES,
-            method="BCa",
-            rng=np.random.default_rng(seed),
-        )
-    low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
-    if not (np.isfinite(low) and np.isfinite(high)):  # BCa degenerates on near-constant data
-        res = stats.bootstrap(
-            (x,),
-            np.mean,
-            confidence_level=confidence,
-            n_resamples=N_RESAMPLES,
-            method="percentile",
-            rng=np.random.default_rng(seed),
-        )
-        low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+    def interval(method: str) -> tuple[float, float]:
+        with warnings.catch_warnings():
+            # BCa's acceleration is 0/0 on near-degenerate data (e.g. two distinct values):
+            # scipy warns and returns NaN, and the percentile interval is used instead
+            warnings.simplefilter("ignore", RuntimeWarning)
+            warnings.simplefilter("ignore", stats.DegenerateDataWarning)
+            ci = stats.bootstrap(
+                (x,),
+                np.mean,
+                confidence_level=confidence,
+                n_resamples=N_RESAMPLES,
+                method=method,
+                rng=np.random.default_rng(seed),
+            ).confidence_interval
+        return float(ci.low), float(ci.high)
+
+    low, high = interval("BCa")
+    if not (np.isfinite(low) and np.isfinite(high)):
+        low, high = interval("percentile")
     return min(low, mean), max(high, mean)
 
 
