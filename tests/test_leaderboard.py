@@ -204,12 +204,11 @@ def test_builtin_profiles_cover_every_env_with_fixed_seeds() -> None:
 
     for name in ("quick", "full"):
         prof = PROFILES[name]
-        # every id but Tracking-v1: the leaderboard scores Tracking-v0 (its numbers are the
-        # gate's contract); v1 differs only in its measurements from recordings
-        scored = [e for e in medrob_gym.ENV_IDS if e != "MedRob/Tracking-v1"]
-        assert [p.env_id for p in prof.envs] == scored
+        # every id: Tracking-v0 (interpolated measurements, 0.1's numbers) and v1 (causal)
+        assert [p.env_id for p in prof.envs] == list(medrob_gym.ENV_IDS)
         assert all(len(p.seeds) >= 3 and len(set(p.seeds)) == len(p.seeds) for p in prof.envs)
         assert prof.plan("MedRob/Tracking-v0").datasets == ("synthetic", "extmarker")
+        assert prof.plan("MedRob/Tracking-v1").datasets == ("synthetic", "extmarker")
     assert len(PROFILES["full"].envs[0].seeds) > len(PROFILES["quick"].envs[0].seeds)
 
 
@@ -222,8 +221,10 @@ def test_committed_expected_json_matches_the_registry() -> None:
         assert row["agent"] in registry.agents_for(row["env"]), row
         assert row["seeds"] == list(quick.plan(row["env"]).seeds), row
     assert {r["env"] for r in exp["rows"]} == {p.env_id for p in quick.envs}
-    for rule in exp["sanity"]:
-        assert {rule["better"], rule["worse"]} <= set(registry.agents_for(rule["env"])), rule
+    for rule in exp["sanity"]:  # "@best" / "@above" select rows of the table, not an agent
+        named = {rule["better"], rule["worse"]} - {"@best", "@above"}
+        assert named <= set(registry.agents_for(rule["env"])), rule
+        assert rule["worse"] in named, rule
 
 
 # -- runner ---------------------------------------------------------------------------------

@@ -72,6 +72,14 @@ DEFAULT_SANITY: list[dict[str, str]] = [
         "by": "rmse_mm",
     },
     {"env": "MedRob/Tracking-v0", "dataset": "*", "better": "none", "worse": "random"},
+    {
+        "env": "MedRob/Tracking-v1",
+        "dataset": "*",
+        "better": "@best",
+        "worse": "none",
+        "by": "rmse_mm",
+    },
+    {"env": "MedRob/Tracking-v1", "dataset": "*", "better": "none", "worse": "random"},
     {"env": "MedRob/Correlation-v0", "dataset": "*", "better": "linear", "worse": "random"},
     {"env": "MedRob/Teleop-v0", "dataset": "*", "better": "passthrough", "worse": "random"},
     {

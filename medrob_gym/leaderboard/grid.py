@@ -37,7 +37,7 @@ __all__ = [
 
 #: environments that take a ``dataset`` kwarg ("synthetic", "extmarker" or a path); the
 #: Correlation env needs internal/external pairs, which only its synthetic model provides
-DATASET_ENVS: tuple[str, ...] = ("MedRob/Tracking-v0",)
+DATASET_ENVS: tuple[str, ...] = ("MedRob/Tracking-v0", "MedRob/Tracking-v1")
 
 
 @dataclass(frozen=True)
@@ -69,6 +69,7 @@ class Profile:
 _BUILTIN_DATASETS = ("synthetic", "extmarker")
 _PROFILE_ENVS = (
     "MedRob/Tracking-v0",
+    "MedRob/Tracking-v1",  # causal measurements from recordings (the honest tracking scores)
     "MedRob/Correlation-v0",
     "MedRob/Teleop-v0",
     "MedRob/PIDTuning-v0",

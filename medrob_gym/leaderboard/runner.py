@@ -52,7 +52,7 @@ def run_cell(cell: Cell) -> dict[str, Any]:
         sys.modules["torch"].set_num_threads(1)
     start = time.perf_counter()
     with warnings.catch_warnings():
-        # the leaderboard scores Tracking-v0 on purpose: not gymnasium's "v1 exists" notice
+        # the leaderboard scores Tracking-v0 too, on purpose: not gymnasium's "v1 exists" notice
         warnings.filterwarnings("ignore", ".*is out of date", DeprecationWarning)
         env = gym.make(cell.env_id, **cell.env_kwargs)
     try:
