@@ -26,6 +26,7 @@ from medrob_gym.envs._tracking_core import (
     episode_metrics_from,
     transition,
 )
+from medrob_gym.envs.task import offset_action
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.signals.breathing import BreathingModel
 from medrob_gym.signals.pairs import CorrelationModel
@@ -423,8 +424,7 @@ class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
         """The action that commands ``pred_mm`` (estimated internal target, mm, ``(axes,)``
         finite numbers); clipped to the action box."""
         pred = check_action(pred_mm, self._act_shape, "pred_mm")
-        rel = (pred - self.reference_mm) / self.scale_mm
-        return np.clip(rel, -1.0, 1.0).astype(np.float32)
+        return offset_action(pred, self.reference_mm, self.scale_mm, self._act_shape)
 
     def action_to_prediction(self, action: ArrayLike) -> FloatArray:
         """The commanded position (mm) that ``action`` stands for."""

@@ -75,7 +75,11 @@ MEASUREMENT_KEYS: dict[str, tuple[str, ...]] = {
 def offset_action(
     pred_mm: Any, reference_mm: Any, scale_mm: float, shape: tuple[int, ...]
 ) -> Float32Array:
-    """The action ``clip((pred - reference) / scale, -1, 1)`` commanding position ``pred_mm``."""
+    """The action ``clip((pred - reference) / scale, -1, 1)`` commanding position ``pred_mm``.
+
+    The one definition: the envs' own ``prediction_to_action`` and :meth:`Task.prediction_to_action`
+    both call it.
+    """
     rel = np.asarray(pred_mm, dtype=np.float64) - np.asarray(reference_mm, dtype=np.float64)
     return np.clip(rel / scale_mm, -1.0, 1.0).astype(np.float32).reshape(shape)
 

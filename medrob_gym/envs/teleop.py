@@ -18,6 +18,7 @@ from medrob_gym.envs._checks import (
     check_instance,
     check_limit,
 )
+from medrob_gym.envs.task import offset_action
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.models.dynamics import PlanarArm
 from medrob_gym.signals.splits import SPLITS, split_rng
@@ -534,8 +535,7 @@ class TeleopEnv(MujocoEnv, utils.EzPickle):
         if self.control_mode != "setpoint":
             raise InvalidArgumentError("prediction_to_action: only with control_mode='setpoint'")
         sp = check_action(setpoint_mm, (2,), "setpoint_mm")
-        a = (sp - self._received[self._k]) / self.action_scale_mm
-        return np.clip(a, -1.0, 1.0).astype(np.float32)
+        return offset_action(sp, self._received[self._k], self.action_scale_mm, (2,))
 
     def action_to_prediction(self, action: FloatArray) -> FloatArray:
         """Setpoint (mm) that ``action`` commands at the current step (inverse of the above)."""

@@ -26,6 +26,7 @@ from medrob_gym.envs._tracking_core import (
     transition,
     windows,
 )
+from medrob_gym.envs.task import offset_action
 from medrob_gym.signals.breathing import BreathingModel
 from medrob_gym.typing import Float32Array, FloatArray
 
@@ -349,8 +350,7 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
         ``pred_mm`` must be ``(axes,)`` finite numbers (InvalidArgumentError otherwise).
         """
         pred = check_action(pred_mm, self._act_shape, "pred_mm")
-        rel = (pred - self._newest_mm[self._i]) / self.scale_mm
-        return np.clip(rel, -1.0, 1.0).astype(np.float32)
+        return offset_action(pred, self._newest_mm[self._i], self.scale_mm, self._act_shape)
 
     def action_to_prediction(self, action: ArrayLike) -> FloatArray:
         """The commanded position (mm) that ``action`` stands for at the current decision."""
