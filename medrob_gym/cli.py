@@ -26,6 +26,7 @@ from medrob_gym.errors import MedRobError
 COMMANDS: dict[str, str] = {
     "predict": "predict",
     "train": "train",
+    "tune": "tune",
     "evaluate": "evaluate",
     "leaderboard": "leaderboard",
     "bench": "bench",

@@ -1,0 +1,418 @@
+"""Tune an algorithm's hyperparameters on the **train split** with an optuna study.
+
+``medrob tune`` (:mod:`medrob_gym.commands.tune`) samples hyperparameters from the algorithm's
+search space (:data:`SPACES`, trimmed from rl-baselines3-zoo's samplers), trains one agent per
+trial with :func:`medrob_gym.rl.train.train` — the same code path, config checks and
+``split="train"`` injection as ``medrob train`` — and scores it by the training run's own final
+evaluation: ``eval_episodes`` episodes seeded ``EVAL_SEED, EVAL_SEED + 1, ...`` of the train
+split (episodes the training never reset to). The test split is never touched, so the tuned
+block can be committed to ``configs/`` and scored by the leaderboard on ``split="test"``.
+
+The objective is the mean episode return (maximised) or, with ``metric``, the mean of one
+``episode_metrics()`` key (minimised, e.g. ``itae`` for PIDTuning, ``rmse_mm`` for Tracking).
+
+A study lives in one folder::
+
+    study.db          optuna's SQLite storage: resumable, and a second ``medrob tune`` on the
+                      same folder adds a parallel worker (a killed trial stays "RUNNING" in
+                      the table and is not counted; the resumed study samples a new one)
+    trial-<n>/        the training run of trial n (agent, metadata, learning curve)
+    summary.json      every trial (state, value, params, wall time), the best trial and the
+    summary.md        parameter importances, rewritten atomically after each trial
+    best.yml          the best trial's config block, ready to paste into configs/<algo>.yml
+
+Optuna's TPE sampler is seeded with ``seed`` plus the number of trials the study already has
+(so a second worker does not repeat the first one's start-up trials), and every trial trains
+with ``seed``; a fresh study run by one worker proposes the same sequence of trials again.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+
+from medrob_gym._validation import check_choice, check_int
+from medrob_gym.errors import ConfigError, InvalidArgumentError
+from medrob_gym.io import atomic_write_json, atomic_write_text
+
+__all__ = ["SPACES", "TuneArgs", "TuneResult", "sample_params", "tune"]
+
+#: the optuna study's name inside ``study.db``
+STUDY_NAME = "medrob-tune"
+
+# A search space is a function of an optuna ``Trial`` returning config-block overrides. The
+# ranges follow rl-baselines3-zoo's ``hyperparams_opt.py`` (sample_ppo_params,
+# sample_sac_params, ...), trimmed to what fits a 2-core machine; they are written out here
+# because rl_zoo3's samplers return SB3 constructor arguments (with objects such as activation
+# classes) rather than blocks of our checked YAML format.
+_NET_ARCHS = {"small": [64, 64], "medium": [128, 128], "large": [256, 256]}
+
+
+def _ppo(trial: Any, n_envs: int) -> dict[str, Any]:
+    n_steps = trial.suggest_categorical("n_steps", [16, 32, 64, 128, 256])
+    batch_size = trial.suggest_categorical("batch_size", [32, 64, 128, 256])
+    net = trial.suggest_categorical("net_arch", list(_NET_ARCHS))
+    return {
+        "n_steps": n_steps,
+        # SB3 needs batch_size <= n_steps * n_envs (the rollout buffer's size)
+        "batch_size": min(batch_size, n_steps * n_envs),
+        "n_epochs": trial.suggest_categorical("n_epochs", [5, 10, 20]),
+        "gamma": trial.suggest_categorical("gamma", [0.9, 0.95, 0.98, 0.99]),
+        "gae_lambda": trial.suggest_categorical("gae_lambda", [0.8, 0.9, 0.95, 0.98]),
+        "learning_rate": trial.suggest_float("learning_rate", 3e-5, 3e-3, log=True),
+        "clip_range": trial.suggest_categorical("clip_range", [0.1, 0.2, 0.3]),
+        "ent_coef": trial.suggest_float("ent_coef", 1e-8, 1e-2, log=True),
+        "policy_kwargs": {"net_arch": _NET_ARCHS[net]},
+    }
+
+
+def _a2c(trial: Any, n_envs: int) -> dict[str, Any]:
+    net = trial.suggest_categorical("net_arch", list(_NET_ARCHS))
+    return {
+        "n_steps": trial.suggest_categorical("n_steps", [5, 8, 16, 32, 64]),
+        "gamma": trial.suggest_categorical("gamma", [0.9, 0.95, 0.98, 0.99]),
+        "gae_lambda": trial.suggest_categorical("gae_lambda", [0.8, 0.9, 0.95, 1.0]),
+        "learning_rate": trial.suggest_float("learning_rate", 3e-5, 3e-3, log=True),
+        "ent_coef": trial.suggest_float("ent_coef", 1e-8, 1e-2, log=True),
+        "policy_kwargs": {"net_arch": _NET_ARCHS[net]},
+    }
+
+
+def _off_policy(trial: Any, n_envs: int) -> dict[str, Any]:
+    net = trial.suggest_categorical("net_arch", list(_NET_ARCHS))
+    return {
+        "gamma": trial.suggest_categorical("gamma", [0.9, 0.95, 0.98, 0.99]),
+        "learning_rate": trial.suggest_float("learning_rate", 3e-5, 3e-3, log=True),
+        "batch_size": trial.suggest_categorical("batch_size", [64, 128, 256]),
+        "tau": trial.suggest_categorical("tau", [0.005, 0.01, 0.02]),
+        "learning_starts": trial.suggest_categorical("learning_starts", [1000, 5000, 10000]),
+        "policy_kwargs": {"net_arch": _NET_ARCHS[net]},
+    }
+
+
+#: algorithm -> its search space (a function of an optuna Trial and n_envs -> block overrides)
+SPACES: dict[str, Callable[[Any, int], dict[str, Any]]] = {
+    "ppo": _ppo,
+    "a2c": _a2c,
+    "sac": _off_policy,
+    "td3": _off_policy,
+}
+
+
+def sample_params(algo: str, trial: Any, n_envs: int) -> dict[str, Any]:
+    """The config-block overrides the search space of ``algo`` proposes for ``trial``."""
+    return SPACES[check_choice(algo, "algo", tuple(SPACES))](trial, n_envs)
+
+
+@dataclass
+class TuneArgs:
+    """Everything ``medrob tune`` can be told (one field per command-line option)."""
+
+    algo: str = "ppo"
+    """the algorithm whose hyperparameters are searched: ppo, a2c, sac or td3"""
+    env_id: str = "MedRob/PIDTuning-v0"
+    """the environment id (trained and evaluated on ``split="train"`` when it has splits)"""
+    trials: int = 10
+    """complete trials the study should have (a resumed study runs only the missing ones)"""
+    timesteps: int = 50_000
+    """env steps of each trial's training (usually less than the final budget)"""
+    seed: int = 0
+    """seeds optuna's TPE sampler and every trial's training"""
+    eval_episodes: int = 20
+    """train-split evaluation episodes that score a trial"""
+    metric: str | None = None
+    """minimise the mean of this ``episode_metrics()`` key; None: maximise the mean return"""
+    n_envs: int | None = None
+    """parallel training envs; None: the config's ``n_envs``"""
+    vec_env: str = "auto"
+    """``auto``, ``native`` or ``dummy``, as for ``medrob train``"""
+    config: Path | None = None
+    """the hyperparameter file whose block is the starting point; None: ``configs/<algo>.yml``"""
+    out: Path = Path("runs/tune")
+    """the study folder (``study.db``, ``trial-<n>/``, ``summary.json``/``.md``, ``best.yml``)"""
+    progress_bar: bool = True
+    """show optuna's progress bar over the trials"""
+
+
+@dataclass
+class TuneResult:
+    """What a study has found so far."""
+
+    folder: Path
+    complete: int
+    best_value: float | None
+    best_params: dict[str, Any]
+    best_block: dict[str, Any] | None
+    summary: dict[str, Any]
+
+
+def _objective_of(args: TuneArgs, evaluation: Any) -> float:
+    if args.metric is None:
+        return float(evaluation.mean_return)
+    if args.metric not in evaluation.metrics:
+        known = ", ".join(sorted(evaluation.metrics)) or "none"
+        raise InvalidArgumentError(
+            f"metric: {args.env_id} has no episode metric {args.metric!r} (it has: {known})"
+        )
+    return float(evaluation.metrics[args.metric])
+
+
+def _storage(folder: Path) -> str:
+    return f"sqlite:///{folder / 'study.db'}"
+
+
+def _study_attrs(args: TuneArgs) -> dict[str, Any]:
+    """What makes two runs the same study (a resumed study must match these)."""
+    return {
+        "algo": args.algo,
+        "env_id": args.env_id,
+        "timesteps": args.timesteps,
+        "seed": args.seed,
+        "eval_episodes": args.eval_episodes,
+        "metric": args.metric,
+        "n_envs": args.n_envs,
+        "config": None if args.config is None else str(args.config),
+    }
+
+
+def _check_args(args: TuneArgs) -> None:
+    check_choice(args.algo, "algo", tuple(SPACES))
+    check_int(args.trials, "trials", minimum=1)
+    check_int(args.timesteps, "timesteps", minimum=1)
+    check_int(args.eval_episodes, "eval_episodes", minimum=1)
+    if args.n_envs is not None:
+        check_int(args.n_envs, "n_envs", minimum=1)
+
+
+def tune(args: TuneArgs) -> TuneResult:
+    """Run (or resume) the study ``args`` describes until it has ``args.trials`` complete trials."""
+    import optuna
+    from optuna.study import MaxTrialsCallback
+
+    from medrob_gym.rl.train import Args, resolve_config, train
+
+    _check_args(args)
+    base = resolve_config(Args(algo=args.algo, env_id=args.env_id, config=args.config))
+    n_envs = base.n_envs if args.n_envs is None else args.n_envs
+    folder = Path(args.out)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InvalidArgumentError(f"out: cannot create {folder} ({exc.strerror})") from exc
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    direction: Literal["maximize", "minimize"] = "maximize" if args.metric is None else "minimize"
+    storage = _storage(folder)
+    # the sampler's seed is offset by the trials the study already has, so that a second worker
+    # (or a resumed run) does not propose the same random start-up trials again; one worker on
+    # a fresh folder draws from ``seed`` itself
+    try:
+        known = len(optuna.load_study(study_name=STUDY_NAME, storage=storage).trials)
+    except KeyError:
+        known = 0
+    study = optuna.create_study(
+        study_name=STUDY_NAME,
+        storage=storage,
+        sampler=optuna.samplers.TPESampler(seed=args.seed + known),
+        direction=direction,
+        load_if_exists=True,
+    )
+    attrs = _study_attrs(args)
+    stored = study.user_attrs.get("args")
+    if stored is None:
+        study.set_user_attr("args", attrs)
+    elif stored != attrs:
+        diff = ", ".join(
+            f"{k}: {stored.get(k)!r} -> {v!r}" for k, v in attrs.items() if stored.get(k) != v
+        )
+        raise InvalidArgumentError(
+            f"out: {folder} holds a study with other settings ({diff}); resume it with the same "
+            "options, or give another --out"
+        )
+
+    def objective(trial: optuna.Trial) -> float:
+        params = sample_params(args.algo, trial, n_envs)
+        start = time.perf_counter()
+        result = train(
+            Args(
+                algo=args.algo,
+                env_id=args.env_id,
+                timesteps=args.timesteps,
+                seed=args.seed,
+                n_envs=args.n_envs,
+                vec_env=args.vec_env,
+                config=args.config,
+                hyperparams=params,
+                out=folder / f"trial-{trial.number:03d}",
+                eval_freq=args.timesteps,  # one periodic evaluation: the final one scores
+                eval_episodes=args.eval_episodes,
+                checkpoint_freq=args.timesteps,
+                progress_bar=False,
+            )
+        )
+        trial.set_user_attr("wall_s", round(time.perf_counter() - start, 1))
+        block = dict(result.metadata["config"])
+        if result.metadata["env_kwargs"]:  # as trained: with the split train() injected
+            block["env_kwargs"] = result.metadata["env_kwargs"]
+        trial.set_user_attr("block", block)
+        trial.set_user_attr("metrics", result.evaluation.metrics)
+        trial.set_user_attr("mean_return", result.evaluation.mean_return)
+        value = _objective_of(args, result.evaluation)
+        if not math.isfinite(value):
+            raise optuna.TrialPruned(f"objective {value} is not finite")
+        return value
+
+    def after_trial(study_: optuna.Study, _trial: Any) -> None:
+        write_summary(study_, folder, args)
+
+    done = _complete(study)
+    if done < args.trials:
+        study.optimize(
+            objective,
+            n_trials=args.trials - done,
+            # several workers on one folder: stop every one when the study has enough
+            callbacks=[
+                after_trial,
+                MaxTrialsCallback(args.trials, states=(optuna.trial.TrialState.COMPLETE,)),
+            ],
+            show_progress_bar=args.progress_bar,
+            catch=(ConfigError,),
+        )
+    summary = write_summary(study, folder, args)
+    best = summary["best"]
+    return TuneResult(
+        folder=folder,
+        complete=_complete(study),
+        best_value=None if best is None else best["value"],
+        best_params={} if best is None else best["params"],
+        best_block=None if best is None else best["block"],
+        summary=summary,
+    )
+
+
+def _complete(study: Any) -> int:
+    import optuna
+
+    return len(study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,)))
+
+
+def _importances(study: Any) -> dict[str, float]:
+    """fANOVA parameter importances (optuna's default evaluator), empty below 3 trials."""
+    import optuna
+
+    if _complete(study) < 3:
+        return {}
+    try:
+        imp = optuna.importance.get_param_importances(
+            study, evaluator=optuna.importance.FanovaImportanceEvaluator(seed=0)
+        )
+    except (RuntimeError, ValueError):  # e.g. every trial scored the same
+        return {}
+    return {k: round(float(v), 4) for k, v in imp.items()}
+
+
+def write_summary(study: Any, folder: Path, args: TuneArgs) -> dict[str, Any]:
+    """Write ``summary.json``, ``summary.md`` and ``best.yml`` (atomically); return the summary."""
+    import optuna
+
+    trials = []
+    for t in study.get_trials(deepcopy=False):
+        trials.append(
+            {
+                "number": t.number,
+                "state": t.state.name,
+                "value": t.value,
+                "params": t.params,
+                "wall_s": t.user_attrs.get("wall_s"),
+                "mean_return": t.user_attrs.get("mean_return"),
+                "metrics": t.user_attrs.get("metrics"),
+            }
+        )
+    complete = [
+        t for t in study.get_trials(deepcopy=False) if t.state == optuna.trial.TrialState.COMPLETE
+    ]
+    best = None
+    if complete:
+        b = study.best_trial
+        best = {
+            "number": b.number,
+            "value": b.value,
+            "params": b.params,
+            "block": b.user_attrs.get("block"),
+        }
+    summary = {
+        "study": _study_attrs(args),
+        "objective": "mean return (maximised)"
+        if args.metric is None
+        else f"mean {args.metric} (minimised)",
+        "split": "train split (episodes seeded 1 000 000, 1 000 001, ... of its stream)",
+        "updated_utc": dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "trials": trials,
+        "best": best,
+        "importances": _importances(study),
+    }
+    atomic_write_json(folder / "summary.json", summary)
+    atomic_write_text(folder / "summary.md", summary_markdown(summary))
+    if best is not None and best["block"] is not None:
+        block = {args.env_id: best["block"]}
+        text = (
+            f"# best trial {best['number']} of the medrob tune study in {folder}\n"
+            f"# objective: {summary['objective']} = {best['value']:.6g}\n"
+            + yaml.safe_dump(json.loads(json.dumps(block)), sort_keys=False)
+        )
+        atomic_write_text(folder / "best.yml", text)
+    return summary
+
+
+def summary_markdown(summary: dict[str, Any]) -> str:
+    """The study as Markdown: settings, the trials sorted best first, the importances."""
+    s = summary["study"]
+    lines = [
+        f"# Hyperparameter study: {s['algo']} on {s['env_id']}",
+        "",
+        f"- objective: {summary['objective']} over {s['eval_episodes']} evaluation episodes "
+        f"of the {summary['split']}",
+        f"- {s['timesteps']:,} training steps per trial, seed {s['seed']} (TPE sampler and "
+        "training)",
+        "",
+    ]
+    trials = [t for t in summary["trials"] if t["state"] == "COMPLETE"]
+    maximise = s["metric"] is None
+    trials.sort(key=lambda t: -t["value"] if maximise else t["value"])
+    if trials:
+        keys = sorted({k for t in trials for k in t["params"]})
+        lines.append("| trial | value | wall s | " + " | ".join(keys) + " |")
+        lines.append("|---:|---:|---:|" + "---|" * len(keys))
+        for t in trials:
+            cells = [_cell(t["params"].get(k)) for k in keys]
+            lines.append(
+                f"| {t['number']} | {t['value']:.6g} | {t['wall_s']} | " + " | ".join(cells) + " |"
+            )
+        lines.append("")
+    others = [t for t in summary["trials"] if t["state"] != "COMPLETE"]
+    if others:
+        lines.append(
+            "Not complete: "
+            + ", ".join(f"trial {t['number']} ({t['state'].lower()})" for t in others)
+        )
+        lines.append("")
+    if summary["importances"]:
+        lines.append(
+            f"Parameter importances (fANOVA over {len(trials)} trials): "
+            + ", ".join(f"{k} {v:.2f}" for k, v in summary["importances"].items())
+        )
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _cell(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.3g}"
+    return "" if v is None else str(v)
