@@ -180,3 +180,53 @@ def test_bundled_recordings_are_their_sequences() -> None:
         "201205101519-UAC-1-T-222-6",
         "201205101519-UCC-1-T-222-6",
     )
+
+
+def _head_and_other_tail() -> tuple[PohlSequence, PohlSequence]:
+    rng = np.random.default_rng(5)
+    Y = breathing(700, 9, seed=6).reshape(700, 3, 3) * 3.0
+    Y2 = Y.copy()
+    Y2[600:] = Y2[600:][::-1] * 1.4 + rng.standard_normal((100, 3, 3))
+    return PohlSequence("s", ("a", "b", "c"), Y), PohlSequence("s", ("a", "b", "c"), Y2)
+
+
+def test_knn_and_the_combination_choose_on_validation_only() -> None:
+    # The grid points added after the first test figures (knn, ridge+knn) go through the same
+    # selection: replacing the test part changes no choice and no validation RMSE. Catches a
+    # combination weight chosen on the full-run predictions.
+    seq, seq2 = _head_and_other_tail()
+    grids = {"knn": [{"k": 10}, {"degree": 0, "k": 5}]}
+    a = evaluate_sequence(seq, ["knn", "ridge+knn"], [1, 6, 15], grids=grids)
+    b = evaluate_sequence(seq2, ["knn", "ridge+knn"], [1, 6, 15], grids=grids)
+    assert len(a) == 2 * 3
+    for ra, rb in zip(a, b, strict=True):
+        assert (ra.params, ra.val_rmse_mm) == (rb.params, rb.val_rmse_mm)
+        assert ra.rmse_mm != rb.rmse_mm
+    assert {r.params["weight"] for r in a if r.method == "ridge+knn"} - {0.0, 1.0}, (
+        "the combination never mixed: the test would not see a mixing bug"
+    )
+
+
+def test_combination_weight_0_is_ridge_and_1_is_knn_exactly() -> None:
+    # Catches the weight applied to the wrong member (swapped), or a mix that is not the
+    # plain convex combination (e.g. a renormalised or shifted mean).
+    seq, _ = _head_and_other_tail()
+    kw: dict[str, Any] = {"keep_predictions": True}
+    (ridge,) = evaluate_sequence(seq, ["ridge"], [5], grids={"ridge": [{}]}, **kw)
+    (knn,) = evaluate_sequence(seq, ["knn"], [5], grids={"knn": [{}]}, **kw)
+    for w, ref in ((0.0, ridge), (1.0, knn)):
+        (r,) = evaluate_sequence(
+            seq, ["ridge+knn"], [5], grids={"ridge+knn": [{"weight": w}]}, **kw
+        )
+        assert r.predictions is not None and ref.predictions is not None
+        np.testing.assert_array_equal(r.predictions, ref.predictions)
+        assert r.nrmse == ref.nrmse
+    assert ridge.predictions is not None and knn.predictions is not None
+    (half,) = evaluate_sequence(
+        seq, ["ridge+knn"], [5], grids={"ridge+knn": [{"weight": 0.25}]}, **kw
+    )
+    assert half.predictions is not None
+    np.testing.assert_allclose(
+        half.predictions[600:], 0.75 * ridge.predictions[600:] + 0.25 * knn.predictions[600:]
+    )
+    assert not np.allclose(ridge.predictions[600:], knn.predictions[600:])

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from medrob_gym.predictors import PREDICTORS, Predictor, make_predictor
+from medrob_gym.predictors import ALL_PREDICTORS, Predictor, make_predictor
 from medrob_gym.signals import synthetic_trace
 
 RATE_HZ = 10.0
@@ -51,7 +51,7 @@ def _per_sample(name: str, horizon: int, Y: np.ndarray) -> np.ndarray:
     return np.array([p.update(y) for y in Y])
 
 
-@pytest.mark.parametrize("name", list(PREDICTORS))
+@pytest.mark.parametrize("name", list(ALL_PREDICTORS))
 def test_future_samples_change_no_earlier_prediction(name: str) -> None:
     rng = np.random.default_rng(2024)
     Y = _signal(name, seed=11)

@@ -7,7 +7,7 @@ import pytest
 from filterpy.kalman import KalmanFilter
 
 from medrob_gym.errors import InvalidArgumentError
-from medrob_gym.predictors import PREDICTORS, make_predictor
+from medrob_gym.predictors import ALL_PREDICTORS, make_predictor
 from medrob_gym.predictors.fast_lane import FastLanePredictor
 from medrob_gym.predictors.kalman import KalmanPredictor
 from medrob_gym.predictors.lms import LMSPredictor, NLMSPredictor, RLSPredictor
@@ -169,7 +169,7 @@ def test_fast_lane_selects_per_stream() -> None:
 
 
 # ------------------------------------------------------------------------------ equal paths
-@pytest.mark.parametrize("name", list(PREDICTORS))
+@pytest.mark.parametrize("name", list(ALL_PREDICTORS))
 def test_per_sample_trace_and_streams_paths_agree(name: str) -> None:
     n = 160 if name == "svr" else 400
     a, b = breathing(n, seed=1), breathing(n, seed=2) * 0.5 + 3.0

@@ -39,7 +39,7 @@ PROTOCOLS: tuple[str, ...] = ("warmup", "pohl2022")
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    from medrob_gym.predictors import PREDICTORS
+    from medrob_gym.predictors import EXTRA_PREDICTORS, PREDICTORS
     from medrob_gym.predictors.protocol import DEFAULT_WARMUP_S
 
     parser.add_argument(
@@ -73,9 +73,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
         nargs="+",
         default=None,
         metavar="NAME",
-        help=f"predictors to run (default: all: {', '.join(PREDICTORS)}; by default a predictor "
-        "that cannot serve a trace, e.g. gru at a sample rate it has no weights for, is skipped "
-        "on that trace with a note)",
+        help=f"predictors to run (default: all: {', '.join(PREDICTORS)}; also: "
+        f"{', '.join(EXTRA_PREDICTORS)}; by default a predictor that cannot serve a trace, e.g. "
+        "gru at a sample rate it has no weights for, is skipped on that trace with a note; "
+        "--protocol pohl2022 has its own list, docs/predictors.md)",
     )
     parser.add_argument(
         "--warmup-s",

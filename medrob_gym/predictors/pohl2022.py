@@ -28,14 +28,18 @@ Source: M. Pohl et al., Computer Methods and Programs in Biomedicine (2022) 1069
   ``μ_p`` the mean 3-D position of marker ``p`` over the test part, jitter = mean over markers
   and consecutive test target times of ``‖ŷ[t + 1, p] − ŷ[t, p]‖``. Averages over horizons and
   sequences are plain means of these per-(sequence, horizon) figures, as their tables.
-- **Methods.** The project's predictors (:data:`medrob_gym.predictors.PREDICTORS`, all
-  causal) predict **each marker separately** (one 3-D stream per marker, run together with
+- **Methods.** The project's predictors (:data:`medrob_gym.predictors.ALL_PREDICTORS`, all
+  causal; ``knn`` is one of them) predict **each marker separately** (one 3-D stream per marker, run together with
   ``predict_streams``), on a small grid each (:data:`GRIDS`). The reference methods of
   :mod:`medrob_gym.predictors.pohl_reference` predict the markers **jointly** (one 9-D
   regressor), as published: ``pohl-lms`` in its published and its causal form, and
   ``pohl-linreg`` (published = causal) with their own grids (:data:`REFERENCE_GRIDS`) and their
   own split for linear regression (fitted on the first 540 samples, validated on 540–599:
   ``load_pred_par.m``).
+- **Combinations** (:data:`COMBINATIONS`): ``ridge+knn`` is ``(1 − w) · ridge + w · knn``,
+  both with their defaults, per marker; the weight ``w`` is a grid point like any other
+  (:data:`COMBINATION_GRIDS`), chosen on validation. A mean of two causal predictions is
+  causal.
 - ``gru`` is not run: its shipped weights cover 1–10 samples at 10 Hz, and it was pre-trained
   on 12 of the 18 bundled files.
 """
@@ -52,7 +56,7 @@ import numpy as np
 
 from medrob_gym._validation import check_int
 from medrob_gym.errors import DataError, InvalidArgumentError
-from medrob_gym.predictors import PREDICTORS, make_predictor
+from medrob_gym.predictors import ALL_PREDICTORS, make_predictor
 from medrob_gym.predictors.pohl_reference import (
     REFERENCE_PREDICTORS,
     linreg_predictions,
@@ -64,6 +68,8 @@ from medrob_gym.signals.datasets import recording_of
 from medrob_gym.typing import FloatArray
 
 __all__ = [
+    "COMBINATIONS",
+    "COMBINATION_GRIDS",
     "GRIDS",
     "HORIZONS",
     "LINREG_TRAIN_END",
@@ -101,6 +107,21 @@ GRIDS: dict[str, list[dict[str, Any]]] = {
     "kalman": [{"model": md, "q": q} for md in ("cv", "ca") for q in (30.0, 300.0, 3000.0)],
     "svr": [{}],
     "fast-lane": [{}],
+    # added AFTER the first ExtMarker test figures were published (docs/predictors.md, ridge
+    # 0.582): knn and its three points were chosen from experiments on the validation parts
+    # (samples 300-599) only; the choice among the points is on validation, as for every grid
+    "knn": [{}, {"degree": 0, "k": 15}, {"k": 80, "alpha": 3.0}],
+}
+
+#: protocol-level combinations: name -> the two predictors whose per-marker predictions are
+#: mixed as ``(1 - weight) · first + weight · second`` (both with their defaults). Added after
+#: the first test figures were published, like ``knn`` (the same validation-only experiments
+#: chose the pair and the weights); ``weight`` 0 and 1 are the two predictors alone
+COMBINATIONS: dict[str, tuple[str, str]] = {"ridge+knn": ("ridge", "knn")}
+
+#: the grid of each combination (the weight of its second predictor)
+COMBINATION_GRIDS: dict[str, list[dict[str, Any]]] = {
+    "ridge+knn": [{"weight": w} for w in (0.0, 0.25, 0.5, 0.75, 1.0)],
 }
 
 #: the reference methods' grids, as their ``load_hyperpar_cv_info.m``
@@ -113,7 +134,7 @@ REFERENCE_GRIDS: dict[str, dict[str, tuple[float, ...]]] = {
 }
 
 #: every method this protocol runs by default, in table order
-METHODS: tuple[str, ...] = (*GRIDS, *REFERENCE_PREDICTORS)
+METHODS: tuple[str, ...] = (*GRIDS, *COMBINATIONS, *REFERENCE_PREDICTORS)
 
 _NOT_HERE = {
     "gru": "its shipped weights cover 1-10 samples at 10 Hz and it was pre-trained on 12 of "
@@ -243,6 +264,20 @@ def _project_runner(name: str) -> Callable[[FloatArray, int, dict[str, Any]], Fl
     return run
 
 
+def mix(first: FloatArray, second: FloatArray, weight: float) -> FloatArray:
+    """``(1 - weight) · first + weight · second`` (``weight`` 0: ``first`` exactly)."""
+    return (1.0 - weight) * first + weight * second
+
+
+def _combination_runner(name: str) -> Callable[[FloatArray, int], tuple[FloatArray, FloatArray]]:
+    first, second = (_project_runner(m) for m in COMBINATIONS[name])
+
+    def run(Y: FloatArray, h: int) -> tuple[FloatArray, FloatArray]:
+        return first(Y, h, {}), second(Y, h, {})
+
+    return run
+
+
 def _flat(Y: FloatArray) -> FloatArray:
     """``(T, P, 3)`` -> ``(T, 3P)``, relative to the first row (as their ``data.mat``)."""
     return (Y - Y[0]).reshape(Y.shape[0], -1)
@@ -302,7 +337,7 @@ def check_methods(methods: Sequence[str]) -> None:
             raise InvalidArgumentError(
                 f"--predictor: {name} is not run by --protocol pohl2022: {_NOT_HERE[name]}"
             )
-        if name not in METHODS and name not in PREDICTORS:
+        if name not in METHODS and name not in ALL_PREDICTORS:
             raise InvalidArgumentError(
                 f"--predictor: unknown predictor {name!r}; available with --protocol pohl2022: "
                 f"{', '.join(METHODS)}"
@@ -346,6 +381,18 @@ def evaluate_sequence(
                     best[h] = int(np.argmin(scores))  # ties: the first grid point
                     val_rmse[h] = scores[best[h]]
                     final[h] = _reference(method, form, Y, [h], [points[best[h]]])[(h, 0)]
+            elif method in COMBINATIONS:
+                points = list(own if own is not None else COMBINATION_GRIDS[method])
+                both = _combination_runner(method)
+                best, final, val_rmse = {}, {}, {}
+                for h in hs:
+                    a, b = both(head, h)  # the two predictors run once; every weight mixes them
+                    scores = [
+                        _rmse(head, mix(a, b, p["weight"]), TRAIN_END, VAL_END) for p in points
+                    ]
+                    best[h] = int(np.argmin(scores))
+                    val_rmse[h] = scores[best[h]]
+                    final[h] = mix(*both(Y, h), points[best[h]]["weight"])
             else:
                 points = list(own if own is not None else GRIDS.get(method, [{}]))
                 run = _project_runner(method)
@@ -452,9 +499,11 @@ def protocol_dict(
         "validation RMSE; the grid search sees the first 600 samples only",
         "markers": "project predictors: each marker separately (3-D streams); pohl-lms, "
         "pohl-linreg: all markers jointly (one regressor), as published",
+        "combinations": {m: list(COMBINATIONS[m]) for m in methods if m in COMBINATIONS},
         "metrics": "over the test part, pooled over the markers (pred_eval.m): RMSE, nRMSE "
         "(sqrt(sum e^2) / sqrt(sum |y - mean_test(y)|^2) per marker's mean), MAE, max, jitter",
         "grids": {m: GRIDS[m] for m in methods if m in GRIDS}
+        | {m: COMBINATION_GRIDS[m] for m in methods if m in COMBINATION_GRIDS}
         | {m: REFERENCE_GRIDS[m] for m in methods if m in REFERENCE_GRIDS},
         "linreg_split": {"train": [0, LINREG_TRAIN_END], "validation": [LINREG_TRAIN_END, VAL_END]},
         "sequences": {

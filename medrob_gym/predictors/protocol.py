@@ -29,7 +29,7 @@ import numpy as np
 
 from medrob_gym._validation import check_positive
 from medrob_gym.errors import DataError, InvalidArgumentError
-from medrob_gym.predictors import PREDICTORS, make_predictor
+from medrob_gym.predictors import ALL_PREDICTORS, PREDICTORS, make_predictor
 from medrob_gym.predictors.metrics import score_prediction
 from medrob_gym.signals import Trace, grid_phase_s, resample
 from medrob_gym.signals.causal import hold
@@ -158,9 +158,9 @@ def evaluate(
     its :class:`InvalidArgumentError` is raised.
     """
     for name in predictors:
-        if name not in PREDICTORS:
+        if name not in ALL_PREDICTORS:
             raise InvalidArgumentError(
-                f"--predictor: unknown predictor {name!r}; available: {', '.join(PREDICTORS)}"
+                f"--predictor: unknown predictor {name!r}; available: {', '.join(ALL_PREDICTORS)}"
             )
     check_positive(warmup_s, "warmup_s", allow_zero=True)
     results: list[EvalResult] = []
