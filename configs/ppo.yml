@@ -108,23 +108,28 @@ MedRob/Teleop-v1:
 
 # PIDTuning: one step = one closed-loop trial (10 per episode); the identification features
 # span decades, so observations are normalised (VecNormalize, as rl_zoo3 does it).
+# Tuned with `medrob tune --algo ppo --env MedRob/PIDTuning-v0 --metric itae --trials 12
+# --timesteps 50000` (train split only; its best trial 2, mean ITAE 0.00968 over 20 train-split
+# episodes after 50k steps, against 0.0140-0.264 for the other trials; docs/rl.md); learning
+# rate rounded, ent_coef 9e-8 written as 0. The block before the study: n_steps 64, batch 64,
+# 10 epochs, gamma 0.99, gae_lambda 0.95, lr 3e-4, clip 0.2, net [64, 64].
 MedRob/PIDTuning-v0:
   n_envs: 4
-  n_timesteps: 250000
+  n_timesteps: 400000
   policy: MlpPolicy
   env_kwargs:
     split: train
   normalize: true
-  n_steps: 64
-  batch_size: 64
-  n_epochs: 10
-  gamma: 0.99
-  gae_lambda: 0.95
-  learning_rate: 3.0e-4
-  clip_range: 0.2
+  n_steps: 128
+  batch_size: 128
+  n_epochs: 20
+  gamma: 0.98
+  gae_lambda: 0.98
+  learning_rate: 2.26e-4
+  clip_range: 0.1
   ent_coef: 0.0
   policy_kwargs:
-    net_arch: [64, 64]
+    net_arch: [128, 128]
 
 default:
   n_envs: 4

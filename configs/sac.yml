@@ -19,3 +19,26 @@ default:
   gradient_steps: 1
   policy_kwargs:
     net_arch: [64, 64]
+
+# PIDTuning: one step = one closed-loop trial (10 per episode). SAC reuses every trial from its
+# replay buffer, so it learns in 150 000 steps what PPO did not reach in 400 000. Chosen on the
+# train split only: of two blocks trained side by side (this one, and gamma 0.95 / lr 3e-4 /
+# 256x256), the one with the lower mean ITAE over the 20 train-split evaluation episodes
+# (docs/rl.md).
+MedRob/PIDTuning-v0:
+  n_envs: 1
+  n_timesteps: 150000
+  policy: MlpPolicy
+  env_kwargs:
+    split: train
+  normalize: "dict(norm_obs=True, norm_reward=False)"
+  learning_rate: 1.0e-3
+  buffer_size: 200000
+  learning_starts: 5000
+  batch_size: 256
+  gamma: 0.9
+  tau: 0.005
+  train_freq: 1
+  gradient_steps: 1
+  policy_kwargs:
+    net_arch: [128, 128]

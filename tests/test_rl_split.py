@@ -45,7 +45,7 @@ def test_every_committed_config_block_of_a_scored_env_trains_on_train(tmp_path: 
     from medrob_gym.leaderboard.grid import PROFILE_ENVS
 
     for env_id in PROFILE_ENVS:
-        for algo in ("ppo", "td3"):
+        for algo in ("ppo", "td3", "sac"):
             kwargs = resolve_config(Args(algo=algo, env_id=env_id)).env_kwargs
             assert kwargs.get("split") == "train", (algo, env_id, kwargs)
 

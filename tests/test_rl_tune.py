@@ -147,3 +147,20 @@ def test_a_study_with_other_settings_is_refused_and_an_unknown_metric_named(
     assert "--trials: must be >= 1" in capsys.readouterr().err
     assert main([*argv, "--metric", "itae", "--out", str(tmp_path / "d")]) == 0
     assert "best: " in capsys.readouterr().out
+
+
+def test_the_committed_pidtuning_block_is_the_studys_best_trial() -> None:
+    # bug caught: a transcription slip between the study's best trial and configs/ppo.yml
+    # (a swapped gamma / gae_lambda, a wrong net size, the learning rate off by a decade)
+    from medrob_gym.rl.train import Args, resolve_config
+
+    study = Path(__file__).parents[1] / "docs" / "studies" / "ppo-PIDTuning-v0.json"
+    block = json.loads(study.read_text())["best"]["block"]
+    raw = resolve_config(Args(algo="ppo", env_id=ENV)).raw
+    # the final budget is longer than a trial's; the learning rate is rounded, ent_coef 9e-8 -> 0
+    rounded = ("n_timesteps", "learning_rate", "ent_coef")
+    assert {k: v for k, v in raw.items() if k not in rounded} == {
+        k: v for k, v in block.items() if k not in rounded
+    }
+    assert raw["learning_rate"] == pytest.approx(block["learning_rate"], rel=5e-3)
+    assert raw["ent_coef"] == pytest.approx(block["ent_coef"], abs=1e-6)
