@@ -199,7 +199,12 @@ def test_the_default_predictor_list_skips_a_predictor_without_weights_for_the_ra
     assert cli.main(args) == 0
     out = capsys.readouterr()
     assert "gru skipped on" in out.err and "| nlms |" in out.out and "| gru |" not in out.out
+    assert "| knn |" not in out.out  # the default runs the leaderboard's predictors only
     assert cli.main([*args, "--predictor", "gru"]) == 2
+    capsys.readouterr()
+    # an extra predictor runs when named (bug caught: the CLI checked the leaderboard's list)
+    assert cli.main([*args, "--predictor", "knn", "none"]) == 0
+    assert "| knn |" in capsys.readouterr().out
 
 
 def _sine_recording(folder: Path, n_rows: int, period: int = 23) -> list[str]:

@@ -294,7 +294,7 @@ def _run_pohl(args: argparse.Namespace) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    from medrob_gym.predictors import PREDICTORS
+    from medrob_gym.predictors import ALL_PREDICTORS, PREDICTORS
     from medrob_gym.predictors.protocol import (
         DEFAULT_HORIZONS_MS,
         DEFAULT_WARMUP_S,
@@ -314,10 +314,11 @@ def run(args: argparse.Namespace) -> int:
     skip_unsupported = args.predictor is None
     if args.predictor is None:
         args.predictor = list(PREDICTORS)
-    unknown = [n for n in args.predictor if n not in PREDICTORS]
+    # the default runs the leaderboard's predictors; the extra ones (knn) run when named
+    unknown = [n for n in args.predictor if n not in ALL_PREDICTORS]
     if unknown:
         raise InvalidArgumentError(
-            f"--predictor: unknown predictor {unknown[0]!r}; available: {', '.join(PREDICTORS)}"
+            f"--predictor: unknown predictor {unknown[0]!r}; available: {', '.join(ALL_PREDICTORS)}"
         )
     for h in args.horizon_ms:
         check_positive(h, "--horizon-ms")
