@@ -6,15 +6,13 @@ import argparse
 from pathlib import Path
 
 from medrob_gym.errors import InvalidArgumentError
+from medrob_gym.rl.tune import SPACES  # light: optuna and torch are imported by tune() only
 
 HELP = "tune an RL algorithm's hyperparameters on the train split (optuna study, resumable)"
 
-#: the algorithms with a search space (medrob_gym.rl.tune.SPACES; kept here so --help is fast)
-_ALGOS = ("ppo", "a2c", "sac", "td3")
-
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--algo", required=True, choices=_ALGOS, help="the algorithm")
+    parser.add_argument("--algo", required=True, choices=tuple(SPACES), help="the algorithm")
     parser.add_argument(
         "--env", required=True, metavar="ID", help="environment id, e.g. MedRob/PIDTuning-v0"
     )

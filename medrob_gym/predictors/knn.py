@@ -99,6 +99,10 @@ class KNNPredictor(Predictor):
         self.lib_t_ = np.zeros((n_streams, cap, n_axes))
         self.lib_n_ = 0  # pairs stored (at most cap)
         self.lib_pos_ = 0  # the slot the next pair is written to
+        self.rows_ = np.arange(n_streams)[:, None]  # stream index of each neighbour
+        reg = np.ones(dim + 1)
+        reg[0] = 1e-12  # the intercept is (almost) not penalised
+        self.reg_ = np.diag(reg)[None]  # (1, 1 + D, 1 + D): the local fit's ridge pattern
 
     def _step(self, y: FloatArray) -> FloatArray:
         h, n, first = self.horizon, self.n_seen_, int(self.lag_idx_.max())
@@ -121,17 +125,14 @@ class KNNPredictor(Predictor):
         # squared distances to the stored pairs (the ‖z‖² term is common to a row: left out)
         d2 = self.lib_sq_[:, :m] - 2.0 * np.einsum("smd,sd->sm", self.lib_z_[:, :m], z)
         nn = np.argpartition(d2, k - 1, axis=1)[:, :k]  # (S, k)
-        rows = np.arange(y.shape[0])[:, None]
+        rows = self.rows_
         T = self.lib_t_[rows, nn]  # (S, k, d)
         if self.degree == 0:
             return np.asarray(y + T.mean(axis=1))
         X = self.lib_z_[rows, nn] - z[:, None, :]  # (S, k, D)
         A = np.concatenate([np.ones((*X.shape[:2], 1)), X], axis=2)  # (S, k, 1 + D)
         G = np.swapaxes(A, 1, 2) @ A
-        dim = X.shape[2]
-        scale = np.einsum("skd,skd->s", X, X) / dim + 1e-12
-        reg = np.ones(dim + 1)
-        reg[0] = 1e-12  # the intercept is (almost) not penalised
-        G += (float(self.alpha) * scale)[:, None, None] * np.diag(reg)[None]
+        scale = np.einsum("skd,skd->s", X, X) / X.shape[2] + 1e-12
+        G += (float(self.alpha) * scale)[:, None, None] * self.reg_
         coef = np.linalg.solve(G, np.swapaxes(A, 1, 2) @ T)  # (S, 1 + D, d)
         return np.asarray(y + coef[:, 0])
