@@ -20,7 +20,6 @@ from __future__ import annotations
 import importlib
 import json
 import zipfile
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -35,9 +34,12 @@ __all__ = [
     "ALGOS",
     "OFF_POLICY",
     "ON_POLICY",
+    "FrameStacker",
     "ObsNormalizer",
     "SB3Agent",
+    "SB3Policy",
     "algo_class",
+    "frame_stack_of",
     "load_agent",
     "metadata_path",
     "read_metadata",
@@ -97,16 +99,72 @@ class ObsNormalizer:
         )
 
 
-def sb3_policy(model: Any, normalizer: ObsNormalizer | None) -> Callable[[np.ndarray], np.ndarray]:
-    """The deterministic policy of an SB3 model as ``obs -> action``."""
+class FrameStacker:
+    """stable-baselines3's ``VecFrameStack`` for one env and flat observations, frozen to a
+    callable: the newest ``n_stack`` observations concatenated oldest first, zeros before the
+    episode's first one.
 
-    def policy(obs: np.ndarray) -> np.ndarray:
-        if normalizer is not None:
-            obs = normalizer(obs)
-        action, _ = model.predict(obs, deterministic=True)
+    Hand-written because SB3's ``StackedObservations`` works on a batch inside a ``VecEnv``; a
+    leaderboard agent sees one observation at a time and is told when an episode starts
+    (:meth:`reset`). Tested equal to ``VecFrameStack`` over ``DummyVecEnv`` across episode ends.
+    """
+
+    def __init__(self, n_stack: int) -> None:
+        self.n_stack = n_stack
+        self._stack: np.ndarray | None = None
+
+    def reset(self) -> None:
+        """The next observation is an episode's first."""
+        self._stack = None
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs, dtype=np.float32).ravel()
+        d = obs.size
+        if self._stack is None or self._stack.size != self.n_stack * d:
+            self._stack = np.zeros(self.n_stack * d, dtype=np.float32)
+        else:
+            self._stack = np.roll(self._stack, -d)
+        self._stack[-d:] = obs
+        return self._stack.copy()
+
+
+class SB3Policy:
+    """The deterministic policy of an SB3 model as ``obs -> action``, with the observation
+    pipeline it was trained with: VecNormalize's transform (``normalizer``), then frame
+    stacking (``frame_stack``, rl_zoo3's order). Call :meth:`reset` at every episode start
+    (it matters only with frame stacking)."""
+
+    def __init__(
+        self, model: Any, normalizer: ObsNormalizer | None, frame_stack: int | None = None
+    ) -> None:
+        self.model = model
+        self.normalizer = normalizer
+        self.stacker = FrameStacker(frame_stack) if frame_stack and frame_stack > 1 else None
+
+    def reset(self) -> None:
+        if self.stacker is not None:
+            self.stacker.reset()
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        if self.normalizer is not None:
+            obs = self.normalizer(obs)
+        if self.stacker is not None:
+            obs = self.stacker(obs)
+        action, _ = self.model.predict(obs, deterministic=True)
         return np.asarray(action)
 
-    return policy
+
+def sb3_policy(
+    model: Any, normalizer: ObsNormalizer | None, frame_stack: int | None = None
+) -> SB3Policy:
+    """The deterministic policy of an SB3 model as ``obs -> action`` (:class:`SB3Policy`)."""
+    return SB3Policy(model, normalizer, frame_stack)
+
+
+def frame_stack_of(metadata: dict[str, Any]) -> int | None:
+    """The frame stacking an agent file was trained with (None: none; files before it: none)."""
+    n = metadata.get("frame_stack")
+    return None if n is None else int(n)
 
 
 def metadata_path(agent_path: str | Path) -> Path:
@@ -184,7 +242,9 @@ class SB3Agent(Agent):
         if self._policy is None:
             model, meta = load_agent(self.path)
             norm = meta.get("obs_normalization")
-            self._policy = sb3_policy(model, ObsNormalizer.from_dict(norm) if norm else None)
+            self._policy = sb3_policy(
+                model, ObsNormalizer.from_dict(norm) if norm else None, frame_stack_of(meta)
+            )
             self.metadata_ = meta
         assert self.metadata_ is not None
         env_id = task.env_id
@@ -192,6 +252,7 @@ class SB3Agent(Agent):
             raise InvalidArgumentError(
                 f"agent: {self.path.name} was trained on {self.metadata_['env_id']}, not {env_id}"
             )
+        self._policy.reset()  # a new episode: no frames stacked yet
 
     def act(self, observation: Any, info: dict[str, Any]) -> np.ndarray:
         if self._policy is None:

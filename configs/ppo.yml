@@ -90,10 +90,20 @@ MedRob/Teleop-v0:
 
 # Teleop-v1: the reward also charges the tremor band (6-16 Hz) reaching the tip, so PPO learns
 # to filter tremor; trained on the native vector env (split train, injected by medrob train).
+# One observation holds 100 ms of master samples, about one tremor period: too short to tell
+# tremor from intended motion, so the policy sees the newest 16 (frame_stack, 80 ms more), with
+# VecNormalize (tremor moves the history entries by ~0.005 of their unit). Chosen on the train
+# split only (docs/rl.md): return over 5 train evaluation episodes after 1M steps -321 (16
+# frames), -357 (32), -534 (1 frame, normalised), against -471 for the previous block (1 frame,
+# no normalisation, log_std_init -1.5) after 4M; then, on 20 train-split episodes, RMSE 0.1271
+# mm after 8M steps (this block), 0.1275 after 3M, against 0.187 (10 of them) for the previous
+# agent (a 128x128 network was no better at 8M: 0.1335 on 5 episodes).
 MedRob/Teleop-v1:
   n_envs: 32
-  n_timesteps: 4000000
+  n_timesteps: 8000000
   policy: MlpPolicy
+  normalize: true
+  frame_stack: 16
   n_steps: 256
   batch_size: 256
   n_epochs: 10
@@ -104,7 +114,7 @@ MedRob/Teleop-v1:
   ent_coef: 0.0
   policy_kwargs:
     net_arch: [64, 64]
-    log_std_init: -1.5
+    log_std_init: -3.0
 
 # PIDTuning: one step = one closed-loop trial (10 per episode); the identification features
 # span decades, so observations are normalised (VecNormalize, as rl_zoo3 does it).

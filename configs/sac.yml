@@ -5,6 +5,27 @@ Pendulum-v1:
   policy: MlpPolicy
   learning_rate: 1.0e-3
 
+# Correlation: the PIDTuning block's settings without observation normalisation (the
+# observation is O(1) by construction, as for PPO). Chosen over the PPO agent on the train split
+# only: on the 20 train-split evaluation episodes SAC scored RMSE 2.21 mm, configs/ppo.yml's
+# block 2.54 (200k steps, the agent it replaces) and 2.55 (1M steps, 8 native envs) (docs/rl.md).
+MedRob/Correlation-v0:
+  n_envs: 1
+  n_timesteps: 150000
+  policy: MlpPolicy
+  env_kwargs:
+    split: train
+  learning_rate: 1.0e-3
+  buffer_size: 200000
+  learning_starts: 5000
+  batch_size: 256
+  gamma: 0.9
+  tau: 0.005
+  train_freq: 1
+  gradient_steps: 1
+  policy_kwargs:
+    net_arch: [128, 128]
+
 default:
   n_timesteps: 50000
   policy: MlpPolicy

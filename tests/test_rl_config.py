@@ -295,9 +295,26 @@ def test_arguments_a_file_cannot_set_are_rejected_with_the_reason(tmp_path: Path
 
 
 def test_unsupported_zoo_key_says_so(tmp_path: Path) -> None:
-    path = write(tmp_path, "default:\n  n_timesteps: 1\n  frame_stack: 4\n")
-    with pytest.raises(ConfigError, match="rl_zoo3 key 'frame_stack' is not supported"):
+    path = write(tmp_path, "default:\n  n_timesteps: 1\n  vec_env_wrapper: x.Y\n")
+    with pytest.raises(ConfigError, match="rl_zoo3 key 'vec_env_wrapper' is not supported"):
         load_config("ppo", "X-v0", path)
+
+
+def test_frame_stack_is_read_as_the_zoo_does_and_checked(tmp_path: Path) -> None:
+    """Catches frame_stack left among the constructor arguments (PPO would reject it), or a
+    zero/fractional stack accepted."""
+    cfg = load_config(
+        "ppo", "X-v0", write(tmp_path, "default:\n  n_timesteps: 1\n  frame_stack: 4\n")
+    )
+    assert cfg.frame_stack == 4 and "frame_stack" not in cfg.algo_kwargs
+    assert (
+        load_config("ppo", "X-v0", write(tmp_path, "default:\n  n_timesteps: 1\n")).frame_stack
+        is None
+    )
+    for bad in ("0", "2.5", "two"):
+        path = write(tmp_path, f"default:\n  n_timesteps: 1\n  frame_stack: {bad}\n")
+        with pytest.raises(ConfigError, match="frame_stack"):
+            load_config("ppo", "X-v0", path)
 
 
 class FuturePPO(stable_baselines3.PPO):

@@ -83,6 +83,8 @@ def test_saved_agent_reloads_and_reproduces_its_stored_score(tmp_path: Path) -> 
     # the metadata inside the zip (json in its `data` entry) is the sidecar's
     with zipfile.ZipFile(result.agent_path) as zf:
         inside = json.loads(zf.read("data"))["medrob_metadata"]
+        # deflated (SB3 stores them: the shipped Teleop agent would be over 1 MB)
+        assert {i.compress_type for i in zf.infolist()} == {zipfile.ZIP_DEFLATED}
     assert inside == read_metadata(result.agent_path) == result.metadata
     again, meta = evaluate_agent(result.agent_path)
     stored = meta["evaluation"]
@@ -236,7 +238,7 @@ def test_committed_agents_are_leaderboard_agents_reproducing_their_score(zip_pat
         done = terminated or truncated
     assert same_score(total, meta["evaluation"]["returns"][0])
     # the file is small enough to commit
-    assert zip_path.stat().st_size < 5_000_000
+    assert zip_path.stat().st_size <= 1_000_000  # issue 16: at most 1 MB per agent
     assert zip_path.with_suffix(".png").is_file()
 
 

@@ -472,6 +472,7 @@ _ZOO_TYPES: dict[str, _Type] = {
     "env_wrapper": _Type("dotted gymnasium.Wrapper class name | list of them", _env_wrapper_conv),
     "noise_type": _choice("normal", "ornstein-uhlenbeck"),
     "noise_std": _float(0.0),
+    "frame_stack": _int(1),
 }
 
 #: keys that rl_zoo3 consumes itself; the rest are stable-baselines3 constructor arguments
@@ -479,7 +480,6 @@ ZOO_KEYS: frozenset[str] = frozenset(_ZOO_TYPES)
 
 #: keys rl_zoo3 knows that ``medrob train`` does not support (rejected with this reason)
 ZOO_UNSUPPORTED: dict[str, str] = {
-    "frame_stack": "image stacking (Atari) is not supported",
     "callback": "callbacks are Python objects; medrob train sets its own",
     "vec_env_wrapper": "only env_wrapper (per-env gymnasium wrappers) is supported",
     "monitor_kwargs": "medrob train sets up the Monitor itself",
@@ -715,6 +715,9 @@ class AlgoConfig:
     normalize: dict[str, Any] | None
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     env_wrapper: list[Any] | None = None
+    #: rl_zoo3's ``frame_stack``: the policy sees the newest this many observations,
+    #: concatenated (``VecFrameStack`` over the normalised observations); None: one
+    frame_stack: int | None = None
     noise_type: str | None = None
     noise_std: float | None = None
     #: stable-baselines3 constructor arguments (strings such as ``lin_3.0e-4`` still as written)
@@ -912,6 +915,7 @@ def _build(
         normalize=None if normalize is False else ({} if normalize is True else normalize),
         env_kwargs=block.pop("env_kwargs", {}),
         env_wrapper=block.pop("env_wrapper", None),
+        frame_stack=block.pop("frame_stack", None),
         noise_type=block.pop("noise_type", None),
         noise_std=block.pop("noise_std", None),
         algo_kwargs=block,

@@ -31,6 +31,7 @@ import numpy as np
 import medrob_gym  # (importing it registers the MedRob/* ids)
 from medrob_gym.baselines.sb3 import (
     ObsNormalizer,
+    frame_stack_of,
     load_agent,
     metadata_path,
     read_metadata,
@@ -123,6 +124,9 @@ def evaluate_policy_fn(
         env = make_eval_env(env_id, env_kwargs, env_wrapper, "rgb_array" if record else None)
         try:
             obs, _ = env.reset(seed=seed + i)
+            reset = getattr(policy, "reset", None)
+            if callable(reset):  # a stateful policy (frame stacking): a new episode
+                reset()
             total, n = 0.0, 0
             while True:
                 if record:
@@ -179,7 +183,11 @@ def _evaluate_model(
     _check_spaces(model, env_id, meta)
     normalizer = meta.get("obs_normalization")
     return evaluate_policy_fn(
-        sb3_policy(model, ObsNormalizer.from_dict(normalizer) if normalizer else None),
+        sb3_policy(
+            model,
+            ObsNormalizer.from_dict(normalizer) if normalizer else None,
+            frame_stack_of(meta),
+        ),
         env_id,
         episodes=stored["episodes"] if episodes is None else episodes,
         seed=stored["seed"] if seed is None else seed,
@@ -196,6 +204,9 @@ def _check_spaces(model: Any, env_id: str, meta: dict[str, Any]) -> None:
         for kind in ("observation", "action"):
             want = getattr(model, f"{kind}_space").shape
             got = getattr(env, f"{kind}_space").shape
+            n_stack = frame_stack_of(meta)
+            if kind == "observation" and n_stack and n_stack > 1 and got:
+                got = (*got[:-1], got[-1] * n_stack)  # VecFrameStack concatenates on the last axis
             if want != got:
                 raise InvalidArgumentError(
                     f"env: the agent was trained on {meta['env_id']} ({kind} shape {want}); "

@@ -35,6 +35,7 @@ import json
 import platform
 import shlex
 import sys
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -48,7 +49,13 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalC
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
 from stable_baselines3.common.utils import LinearSchedule
-from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
+from stable_baselines3.common.vec_env import (
+    VecEnv,
+    VecFrameStack,
+    VecMonitor,
+    VecNormalize,
+    unwrap_vec_normalize,
+)
 
 import medrob_gym
 from medrob_gym._validation import check_choice, check_int
@@ -461,6 +468,7 @@ def _build_or_resume(
         last = history[-1]
         if "vecnormalize" in last:
             venv = VecNormalize.load(str(ckpt_dir / last["vecnormalize"]), venv)
+        venv = _maybe_stack(cfg, venv)
         model = algo_cls.load(ckpt_dir / last["model"], env=venv, device=args.device)
         if "replay_buffer" in last:
             model.load_replay_buffer(ckpt_dir / last["replay_buffer"])  # type: ignore[attr-defined]
@@ -472,12 +480,28 @@ def _build_or_resume(
 def _new_model(
     args: Args, cfg: AlgoConfig, venv: VecEnv, **extra: Any
 ) -> tuple[BaseAlgorithm, VecEnv]:
-    """A fresh model on ``venv`` (wrapped in VecNormalize if the config says so)."""
+    """A fresh model on ``venv`` (wrapped in VecNormalize, then VecFrameStack, if the config
+    says so)."""
     if cfg.normalize is not None:
         venv = VecNormalize(venv, **normalize_kwargs(cfg))
+    venv = _maybe_stack(cfg, venv)
     # a config's `device` key wins over Args.device (passing both would be a TypeError)
     kwargs = {"seed": args.seed, "device": args.device, **model_kwargs(cfg, venv), **extra}
     return algo_class(args.algo)(cfg.policy, venv, **kwargs), venv
+
+
+def _maybe_stack(cfg: AlgoConfig, venv: VecEnv) -> VecEnv:
+    """``VecFrameStack(venv, frame_stack)`` if the config stacks frames (rl_zoo3 stacks after
+    normalising, as here); flat observations only (what the agent file's policy can rebuild)."""
+    if cfg.frame_stack is None or cfg.frame_stack <= 1:
+        return venv
+    shape = venv.observation_space.shape
+    if shape is None or len(shape) != 1:
+        raise InvalidArgumentError(
+            f"{cfg.path}: {cfg.section}: frame_stack needs a flat (1-D Box) observation; "
+            f"{cfg.env_id} has shape {shape} (remove frame_stack)"
+        )
+    return VecFrameStack(venv, cfg.frame_stack)
 
 
 def _n_envs(args: Args, cfg: AlgoConfig) -> int:
@@ -521,8 +545,10 @@ def train(args: Args) -> TrainResult:
     # the same wrapper stack as the training envs (VecNormalize syncs its statistics along it)
     eval_venv: VecEnv = make_envs(cfg, 1, eval_seed, None, native=native)
     model, venv = _build_or_resume(args, cfg, venv, folder)
-    if isinstance(venv, VecNormalize):
+    vecnorm = unwrap_vec_normalize(venv)
+    if vecnorm is not None:
         eval_venv = VecNormalize(eval_venv, training=False, norm_reward=False)
+    eval_venv = _maybe_stack(cfg, eval_venv)
 
     # -- callbacks: periodic evaluation (+ best model), checkpoints
     eval_cb = SeededEval(
@@ -554,16 +580,16 @@ def train(args: Args) -> TrainResult:
 
     # -- final evaluation on fixed seeds, then the agent file with its metadata
     normalizer = None
-    if isinstance(venv, VecNormalize):
-        rms: Any = venv.obs_rms  # a RunningMeanStd (a dict only for Dict observation spaces)
+    if vecnorm is not None:
+        rms: Any = vecnorm.obs_rms  # a RunningMeanStd (a dict only for Dict observation spaces)
         normalizer = ObsNormalizer(
             np.asarray(rms.mean, dtype=np.float64),
             np.asarray(rms.var, dtype=np.float64),
-            float(venv.clip_obs),
-            float(venv.epsilon),
+            float(vecnorm.clip_obs),
+            float(vecnorm.epsilon),
         )
     evaluation = evaluate_policy_fn(
-        sb3_policy(model, normalizer),
+        sb3_policy(model, normalizer, cfg.frame_stack),
         args.env_id,
         episodes=args.eval_episodes,
         seed=EVAL_SEED,
@@ -585,6 +611,7 @@ def train(args: Args) -> TrainResult:
         "env_kwargs": cfg.env_kwargs,
         "env_wrapper": cfg.env_wrapper,
         "obs_normalization": None if normalizer is None else normalizer.as_dict(),
+        "frame_stack": cfg.frame_stack,
         "evaluation": evaluation.as_dict(),
         "library_versions": library_versions(),
         "command": shlex.join(sys.argv),
@@ -594,6 +621,7 @@ def train(args: Args) -> TrainResult:
     agent_path = folder / "agent.zip"
     with atomic_path(agent_path, suffix=".zip") as tmp:
         model.save(tmp)
+        deflate_zip(tmp)
     atomic_write_json(metadata_path(agent_path), metadata)
     npz = folder / "eval" / "evaluations.npz"
     if npz.is_file():
@@ -603,6 +631,16 @@ def train(args: Args) -> TrainResult:
     venv.close()
     eval_venv.close()
     return TrainResult(folder, agent_path, int(model.num_timesteps), evaluation, metadata, model)
+
+
+def deflate_zip(path: Path) -> None:
+    """Rewrite the zip at ``path`` with its members deflated (SB3's ``save`` stores them
+    uncompressed; weights and their JSON metadata shrink by ~12 %); the members are unchanged."""
+    with zipfile.ZipFile(path) as src:
+        members = [(info.filename, src.read(info)) for info in src.infolist()]
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=9) as out:
+        for name, data in members:
+            out.writestr(name, data)
 
 
 def _shown_path(path: str) -> str:
