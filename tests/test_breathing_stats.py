@@ -1,0 +1,56 @@
+"""The cycle-statistics estimator of docs/scripts/breathing_stats.py (docs/tracking.md's table)
+against breathing whose statistics are known by construction."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+import pytest
+
+from medrob_gym.signals.breathing import BreathingModel
+
+
+def _script() -> ModuleType:
+    path = Path(__file__).parents[1] / "docs" / "scripts" / "breathing_stats.py"
+    spec = importlib.util.spec_from_file_location("breathing_stats", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_regular_breathing_gives_its_period_amplitude_and_drift() -> None:
+    """Catches periods in samples instead of seconds, an amplitude from peak to the next (not
+    the preceding) trough with drift, a drift in mm/s, or a sign flip of the drift."""
+    stats = _script().cycle_stats
+    model = BreathingModel(
+        period_s=5.0,
+        amplitude_mm=10.0,
+        period_cv=0.0,
+        amplitude_cv=0.0,
+        irregular_prob=0.0,
+        drift_mm_per_min=0.0,  # the drift is added below, known
+    )
+    t = np.arange(0.0, 300.0, 1.0 / 26.0)
+    pattern = model.pattern(300.0, np.random.default_rng(0))
+    y = model.positions(pattern, t, 1).ravel()
+    for drift in (0.0, 3.0, -3.0):  # mm/min
+        s = stats(t, y + drift * t / 60.0)
+        assert s["period_s"] == pytest.approx(5.0, abs=0.05)
+        assert s["period_cv"] < 0.02 and s["amplitude_cv"] < 0.02
+        assert s["amplitude_mm"] == pytest.approx(10.0, rel=0.05)
+        assert s["drift_mm_per_min"] == pytest.approx(drift, abs=0.1)
+        assert s["irregular"] == 0.0
+
+
+def test_variable_breathing_is_measured_as_variable() -> None:
+    """Catches a CV computed on the wrong array (the cycle times rather than their gaps)."""
+    stats = _script().cycle_stats
+    model = BreathingModel(period_s=5.0, amplitude_mm=10.0, period_cv=0.15, irregular_prob=0.0)
+    t = np.arange(0.0, 600.0, 1.0 / 26.0)
+    y = model.positions(model.pattern(600.0, np.random.default_rng(1)), t, 1).ravel()
+    s = stats(t, y)
+    assert 0.10 < s["period_cv"] < 0.25
