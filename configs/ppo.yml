@@ -91,7 +91,7 @@ MedRob/Teleop-v0:
 # Teleop-v1: the reward also charges the tremor band (6-16 Hz) reaching the tip, so PPO learns
 # to filter tremor; trained on the native vector env (split train, injected by medrob train).
 # One observation holds 100 ms of master samples, about one tremor period: too short to tell
-# tremor from intended motion, so the policy sees the newest 16 (frame_stack, 80 ms more), with
+# tremor from intended motion, so the policy sees the newest 16 (frame_stack, 75 ms more), with
 # VecNormalize (tremor moves the history entries by ~0.005 of their unit). Chosen on the train
 # split only (docs/rl.md): return over 5 train evaluation episodes after 1M steps -321 (16
 # frames), -357 (32), -534 (1 frame, normalised), against -471 for the previous block (1 frame,
