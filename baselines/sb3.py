@@ -120,10 +120,10 @@ class FrameStacker:
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float32).ravel()
         d = obs.size
-        if self._stack is None or self._stack.size != self.n_stack * d:
+        if self._stack is None:
             self._stack = np.zeros(self.n_stack * d, dtype=np.float32)
         else:
-            self._stack = np.roll(self._stack, -d)
+            self._stack[:-d] = self._stack[d:]  # drop the oldest (NumPy handles the overlap)
         self._stack[-d:] = obs
         return self._stack.copy()
 
@@ -139,7 +139,13 @@ class SB3Policy:
     ) -> None:
         self.model = model
         self.normalizer = normalizer
-        self.stacker = FrameStacker(frame_stack) if frame_stack and frame_stack > 1 else None
+        self.stacker = None if frame_stack is None else FrameStacker(frame_stack)
+
+    @classmethod
+    def from_metadata(cls, model: Any, metadata: dict[str, Any]) -> SB3Policy:
+        """The policy of an agent file: its model with the pipeline its metadata records."""
+        norm = metadata.get("obs_normalization")
+        return cls(model, ObsNormalizer.from_dict(norm) if norm else None, frame_stack_of(metadata))
 
     def reset(self) -> None:
         if self.stacker is not None:
@@ -162,7 +168,8 @@ def sb3_policy(
 
 
 def frame_stack_of(metadata: dict[str, Any]) -> int | None:
-    """The frame stacking an agent file was trained with (None: none; files before it: none)."""
+    """The frame stacking an agent file was trained with (None: none, as in files written
+    before it existed)."""
     n = metadata.get("frame_stack")
     return None if n is None else int(n)
 
@@ -241,10 +248,7 @@ class SB3Agent(Agent):
     def reset(self, task: Task, *, seed: int | None = None) -> None:
         if self._policy is None:
             model, meta = load_agent(self.path)
-            norm = meta.get("obs_normalization")
-            self._policy = sb3_policy(
-                model, ObsNormalizer.from_dict(norm) if norm else None, frame_stack_of(meta)
-            )
+            self._policy = SB3Policy.from_metadata(model, meta)
             self.metadata_ = meta
         assert self.metadata_ is not None
         env_id = task.env_id

@@ -67,11 +67,9 @@ def recorded() -> list[dict[str, float]]:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DataRepairWarning)  # the README's glitches, repaired
         traces = split_traces(load_dataset("extmarker"), "train")
-    for trace in traces:
+    for trace in traces:  # finite by construction (the loader refuses NaN)
         p = project_1d(trace)
-        t, y = np.asarray(p.t_s), np.asarray(p.position_mm).ravel()
-        ok = np.isfinite(y)
-        rows.append(cycle_stats(t[ok], y[ok]))
+        rows.append(cycle_stats(np.asarray(p.t_s), np.asarray(p.position_mm).ravel()))
     return rows
 
 
@@ -92,12 +90,10 @@ def synthetic(
     rate_hz: float = 26.0,
 ) -> list[dict[str, float]]:
     rows = []
-    t = np.arange(0.0, duration_s, 1.0 / rate_hz)
     for k in range(n):
         rng = split_rng("train", k)
-        model = draw(rng)
-        y = model.positions(model.pattern(duration_s, rng), t, 1).ravel()
-        rows.append(cycle_stats(t, y + 0.2 * rng.standard_normal(t.size)))
+        trace = draw(rng).sample(duration_s, rate_hz, rng, noise_mm=0.2)
+        rows.append(cycle_stats(np.asarray(trace.t_s), np.asarray(trace.position_mm).ravel()))
     return rows
 
 

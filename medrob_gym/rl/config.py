@@ -915,11 +915,16 @@ def _build(
         normalize=None if normalize is False else ({} if normalize is True else normalize),
         env_kwargs=block.pop("env_kwargs", {}),
         env_wrapper=block.pop("env_wrapper", None),
-        frame_stack=block.pop("frame_stack", None),
+        frame_stack=_frame_stack(block.pop("frame_stack", None)),
         noise_type=block.pop("noise_type", None),
         noise_std=block.pop("noise_std", None),
         algo_kwargs=block,
     )
+
+
+def _frame_stack(n: int | None) -> int | None:
+    """``frame_stack`` as the code uses it: None for no stacking (a stack of 1 is none)."""
+    return None if n is None or n == 1 else n
 
 
 def import_wrappers(spec: list[Any] | None) -> Callable[[Any], Any] | None:

@@ -31,11 +31,11 @@ import numpy as np
 import medrob_gym  # (importing it registers the MedRob/* ids)
 from medrob_gym.baselines.sb3 import (
     ObsNormalizer,
+    SB3Policy,
     frame_stack_of,
     load_agent,
     metadata_path,
     read_metadata,
-    sb3_policy,
 )
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.rl.config import import_wrappers
@@ -181,13 +181,8 @@ def _evaluate_model(
     stored = meta["evaluation"]
     env_id = check_env_id(env_id or meta["env_id"])
     _check_spaces(model, env_id, meta)
-    normalizer = meta.get("obs_normalization")
     return evaluate_policy_fn(
-        sb3_policy(
-            model,
-            ObsNormalizer.from_dict(normalizer) if normalizer else None,
-            frame_stack_of(meta),
-        ),
+        SB3Policy.from_metadata(model, meta),
         env_id,
         episodes=stored["episodes"] if episodes is None else episodes,
         seed=stored["seed"] if seed is None else seed,
@@ -200,12 +195,12 @@ def _evaluate_model(
 def _check_spaces(model: Any, env_id: str, meta: dict[str, Any]) -> None:
     """The agent's observation/action shapes must be the env's (else a one-line error)."""
     env = make_eval_env(env_id, meta.get("env_kwargs"), meta.get("env_wrapper"))
+    n_stack = frame_stack_of(meta)
     try:
         for kind in ("observation", "action"):
             want = getattr(model, f"{kind}_space").shape
             got = getattr(env, f"{kind}_space").shape
-            n_stack = frame_stack_of(meta)
-            if kind == "observation" and n_stack and n_stack > 1 and got:
+            if kind == "observation" and n_stack is not None:
                 got = (*got[:-1], got[-1] * n_stack)  # VecFrameStack concatenates on the last axis
             if want != got:
                 raise InvalidArgumentError(

@@ -493,7 +493,7 @@ def _new_model(
 def _maybe_stack(cfg: AlgoConfig, venv: VecEnv) -> VecEnv:
     """``VecFrameStack(venv, frame_stack)`` if the config stacks frames (rl_zoo3 stacks after
     normalising, as here); flat observations only (what the agent file's policy can rebuild)."""
-    if cfg.frame_stack is None or cfg.frame_stack <= 1:
+    if cfg.frame_stack is None:
         return venv
     shape = venv.observation_space.shape
     if shape is None or len(shape) != 1:
