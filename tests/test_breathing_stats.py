@@ -54,3 +54,22 @@ def test_variable_breathing_is_measured_as_variable() -> None:
     y = model.positions(model.pattern(600.0, np.random.default_rng(1)), t, 1).ravel()
     s = stats(t, y)
     assert 0.10 < s["period_cv"] < 0.25
+
+
+def test_extmarker_prior_matches_the_train_recordings_where_the_default_does_not() -> None:
+    """The calibration of docs/tracking.md's table, kept true: the ``"extmarker"`` prior's
+    median period and amplitude are within 10 % / 15 % of the 12 train recordings', the
+    literature prior's are not (catches a recalibration that drifts, or the table's column
+    no longer being the shipped prior)."""
+    from medrob_gym.signals.breathing import BREATHING_PRIORS
+
+    script = _script()
+    rec = script.recorded()
+    for key, tol in (("period_s", 0.10), ("amplitude_mm", 0.15)):
+        target = float(np.median([r[key] for r in rec]))
+        calibrated = float(
+            np.median([r[key] for r in script.synthetic(BREATHING_PRIORS["extmarker"])])
+        )
+        literature = float(np.median([r[key] for r in script.synthetic()]))
+        assert abs(calibrated / target - 1.0) < tol, (key, calibrated, target)
+        assert abs(literature / target - 1.0) > 0.2, (key, literature, target)

@@ -175,15 +175,19 @@ def test_documented_defaults_match_the_signature(env_id: str) -> None:
 def test_vector_tracking_env_takes_the_single_envs_arguments() -> None:
     """TrackingVectorEnv repeats TrackingEnv's keyword list (explicit for users): keep them equal.
 
-    It adds ``num_envs`` and ``max_episode_steps`` (which ``gym.make_vec`` passes to a vector
-    entry point; the single env gets a TimeLimit instead).
+    It adds ``num_envs``, ``max_episode_steps`` (which ``gym.make_vec`` passes to a vector
+    entry point; the single env gets a TimeLimit instead) and ``autoreset_mode`` (gymnasium's
+    default, NEXT_STEP, as its SyncVectorEnv).
     """
+    from gymnasium.vector import AutoresetMode
+
     from medrob_gym.envs.tracking import TrackingEnv
     from medrob_gym.envs.tracking_vector import TrackingVectorEnv
 
     vector = _signature_defaults(TrackingVectorEnv)
     assert vector.pop("num_envs") == 1
     assert vector.pop("max_episode_steps") is None
+    assert vector.pop("autoreset_mode") == AutoresetMode.NEXT_STEP
     assert vector == _signature_defaults(TrackingEnv)
 
 

@@ -63,13 +63,14 @@ def test_a_next_step_vector_env_is_refused() -> None:
 def _trained(env_id: str, vec_env: str, hyperparams: dict[str, object]) -> tuple[np.ndarray, ...]:
     from stable_baselines3.common.vec_env import VecNormalize
 
+    from medrob_gym.rl.config import load_config
     from medrob_gym.rl.train import Args, build_model
 
     args = Args(algo="ppo", env_id=env_id, seed=4, vec_env=vec_env, hyperparams=hyperparams)
     model = build_model(args)
     model.learn(256)
     venv = model.get_env()
-    assert isinstance(venv, VecNormalize) == (env_id == "MedRob/PIDTuning-v0")
+    assert isinstance(venv, VecNormalize) == (load_config("ppo", env_id).normalize is not None)
     inner = venv.venv if isinstance(venv, VecNormalize) else venv
     adapted = isinstance(getattr(inner, "venv", None), GymnasiumVecEnv)  # in a VecMonitor
     assert adapted == (vec_env == "native")
@@ -86,8 +87,10 @@ def _trained(env_id: str, vec_env: str, hyperparams: dict[str, object]) -> tuple
         # 3 trials per episode; VecNormalize (the config's normalize: true) on top
         ("MedRob/PIDTuning-v0", {"env_kwargs": {"iterations": 3, "duration_s": 1.0,
                                                 "disturbance_time_s": 0.5}}),
+        # its vector env made with autoreset_mode=SAME_STEP; 1.5 s episodes (39 steps)
+        ("MedRob/Tracking-v1", {"env_kwargs": {"episode_s": 1.5, "split": "train"}}),
     ],
-    ids=["correlation", "pid"],
+    ids=["correlation", "pid", "tracking"],
 )  # fmt: skip
 def test_ppo_on_the_native_vector_env_equals_ppo_on_dummy_vec_env(
     env_id: str, hyperparams: dict[str, object]
@@ -114,12 +117,13 @@ def test_vec_env_choice_auto_native_dummy() -> None:
     )
     assert native_vector_env(corr) and native_vector_env(corr, "native")
     assert not native_vector_env(corr, "dummy")
-    # Tracking's vector env resets on the next step: auto falls back to DummyVecEnv, and
-    # native is refused with the reason (catches training SB3 on an off-by-one transition)
-    assert not native_vector_env(track)
-    with pytest.raises(InvalidArgumentError, match=r"^vec_env: .*next step"):
-        native_vector_env(track, "native")
+    # Tracking's vector env resets on the next step by default, and is made SAME_STEP
+    assert native_vector_env(track) and native_vector_env(track, "native")
     with pytest.raises(InvalidArgumentError, match=r"^vec_env"):
         native_vector_env(corr, "subproc")
-    cart = load_config("ppo", "CartPole-v1")  # CartPole's own vector env is NEXT_STEP too
+    # CartPole's own vector env is NEXT_STEP only: auto falls back to DummyVecEnv, and native
+    # is refused with the reason (catches training SB3 on an off-by-one transition)
+    cart = load_config("ppo", "CartPole-v1")
     assert not native_vector_env(cart)
+    with pytest.raises(InvalidArgumentError, match=r"^vec_env: .*next step"):
+        native_vector_env(cart, "native")

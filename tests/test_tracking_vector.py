@@ -74,6 +74,8 @@ def _compare(
         {"episode_s": 3.0, "max_episode_steps": 20},
         {"episode_s": 2.0, "split": "train"},
         {"dataset": "extmarker", "episode_s": 3.0, "split": "test"},
+        {"episode_s": 2.0, "split": "train", "breathing": "extmarker"},
+        {"episode_s": 2.0, "synthetic_patients": None, "breathing": "extmarker"},
     ],
     ids=[
         "synthetic",
@@ -84,6 +86,8 @@ def _compare(
         "time-limit",
         "split-train",
         "extmarker-split-test",
+        "prior-extmarker",
+        "prior-extmarker-fresh",
     ],
 )
 def test_vector_env_equals_single_envs(kwargs: dict[str, Any]) -> None:

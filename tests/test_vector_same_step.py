@@ -1,4 +1,5 @@
-"""The native SAME_STEP vector envs (Correlation-v0, PIDTuning-v0) equal gymnasium's
+"""The native SAME_STEP vector envs (Correlation-v0, PIDTuning-v0, Tracking with
+``autoreset_mode=SAME_STEP``) equal gymnasium's
 SyncVectorEnv of single envs on the same seeds and actions: observations, rewards, flags and
 infos (masks, final_obs, final_info), over episode boundaries; and they check their input."""
 
@@ -47,13 +48,26 @@ def assert_same_info(ours: Any, theirs: Any, where: str = "info", rtol: float = 
 
 
 def _compare(
-    env_id: str, kwargs: dict[str, Any], n_envs: int, steps: int, seed: int, rtol: float = 0.0
+    env_id: str,
+    kwargs: dict[str, Any],
+    n_envs: int,
+    steps: int,
+    seed: int,
+    rtol: float = 0.0,
+    vector_only: dict[str, Any] | None = None,
 ) -> int:
     """Step both vector envs with the same random actions; return how many episodes ended.
 
     Everything is compared bit for bit, unless ``rtol``: then floats (rewards and the error
-    infos, the only floats computed in another order) within ``rtol``."""
-    ours = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **kwargs)
+    infos, the only floats computed in another order) within ``rtol``. ``vector_only``: more
+    keyword arguments for our vector env only."""
+    ours = gym.make_vec(
+        env_id,
+        num_envs=n_envs,
+        vectorization_mode="vector_entry_point",
+        **kwargs,
+        **(vector_only or {}),
+    )
     theirs = gym.make_vec(
         env_id,
         num_envs=n_envs,
@@ -61,7 +75,7 @@ def _compare(
         vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP},
         **kwargs,
     )
-    assert ours.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    assert ours.unwrapped.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
     o1, i1 = ours.reset(seed=seed)
     o2, i2 = theirs.reset(seed=seed)
     np.testing.assert_array_equal(o1, o2)
@@ -101,6 +115,51 @@ def test_correlation_vector_equals_sync_vector_env(kwargs: dict[str, Any]) -> No
     # single env (which may fuse multiply-adds): equal to ~1 ulp, not bit for bit
     rtol = 1e-14 if kwargs.get("axes") == 3 else 0.0
     assert _compare("MedRob/Correlation-v0", kwargs, n_envs=3, steps=70, seed=11, rtol=rtol) >= 6
+
+
+_SAME_STEP = {"autoreset_mode": AutoresetMode.SAME_STEP}
+
+
+@pytest.mark.parametrize(
+    ("env_id", "kwargs"),
+    [
+        ("MedRob/Tracking-v0", {"episode_s": 1.0}),
+        ("MedRob/Tracking-v0", {"episode_s": 0.8, "axes": 3, "latency_ms": 0.0}),
+        ("MedRob/Tracking-v1", {"episode_s": 1.5, "split": "train", "max_episode_steps": 11}),
+        ("MedRob/Tracking-v1", {"dataset": "extmarker", "episode_s": 1.0, "split": "test"}),
+    ],
+    ids=["v0", "v0-3d", "v1-split-limit", "v1-extmarker"],
+)
+def test_tracking_same_step_equals_sync_vector_env(env_id: str, kwargs: dict[str, Any]) -> None:
+    # catches: the reset of a finished sub-env left to the next step (its reward zeroed), the
+    # final observation taken after the reset, a step-only info key (target_mm) kept for a
+    # reset sub-env, the new episode's measurement missing from the info, or v1's age
+    # (axes=3: the Euclidean norm sums in another order than the single env's, ~1 ulp)
+    rtol = 1e-14 if kwargs.get("axes") == 3 else 0.0
+    ended = _compare(env_id, kwargs, n_envs=3, steps=90, seed=4, rtol=rtol, vector_only=_SAME_STEP)
+    assert ended >= 6
+
+
+def test_tracking_same_step_out_of_step(tmp_path: Any) -> None:
+    # traces of different lengths: sub-envs end at different steps, so one resets while the
+    # others go on (the index-array paths), and steps with and without a reset alternate
+    for name, seconds in (("short", 2.0), ("long", 3.3)):
+        t = np.arange(0.0, seconds, 0.05)
+        np.savetxt(tmp_path / f"{name}.csv", np.c_[t, 4 * np.sin(2 * t)], delimiter=",")
+    kwargs = {"dataset": tmp_path, "history": 4, "episode_s": 100.0}
+    ended = _compare(
+        "MedRob/Tracking-v1", kwargs, n_envs=4, steps=300, seed=2, vector_only=_SAME_STEP
+    )
+    assert ended >= 8
+
+
+@pytest.mark.parametrize("bad", ["SameStep ", AutoresetMode.DISABLED, 1])
+def test_tracking_autoreset_mode_is_checked(bad: Any) -> None:
+    with pytest.raises(InvalidArgumentError, match=r"^autoreset_mode: .*NEXT_STEP"):
+        gym.make_vec(
+            "MedRob/Tracking-v0", num_envs=2, vectorization_mode="vector_entry_point",
+            autoreset_mode=bad,
+        )  # fmt: skip
 
 
 @pytest.mark.parametrize(

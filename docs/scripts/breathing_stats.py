@@ -11,21 +11,22 @@ cycle). Reported: median [10th, 90th percentile] over the traces.
 
 Sides: the 12 train recordings of ExtMarker (``split_traces(..., "train")``, the glitches
 repaired by the loader), and 40 synthetic train patients as the envs draw them
-(``BreathingModel.draw(split_rng("train", k))``, 120 s at 26 Hz, 0.2 mm noise, the SI axis),
-and as many drawn from a candidate calibration (:func:`draw_calibrated`; not used by the envs).
+(``BreathingModel.draw(split_rng("train", k))`` = the ``"literature"`` prior, 120 s at 26 Hz,
+0.2 mm noise, the SI axis), and as many drawn from the ``"extmarker"`` prior
+(``BREATHING_PRIORS["extmarker"]``, what ``breathing="extmarker"`` gives the Tracking envs),
+the calibration this table was made for.
 Run: ``python docs/scripts/breathing_stats.py`` (~5 s).
 """
 
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable
 
 import numpy as np
 from scipy.signal import butter, find_peaks, sosfiltfilt
 
 from medrob_gym.errors import DataRepairWarning
-from medrob_gym.signals.breathing import BreathingModel
+from medrob_gym.signals.breathing import BREATHING_PRIORS, BreathingPrior
 from medrob_gym.signals.datasets import load_dataset
 from medrob_gym.signals.splits import split_rng, split_traces
 from medrob_gym.signals.trace import project_1d
@@ -73,18 +74,8 @@ def recorded() -> list[dict[str, float]]:
     return rows
 
 
-def draw_calibrated(rng: np.random.Generator) -> BreathingModel:
-    """A candidate calibration (not used by the envs): period ~ U(5, 6.5) s, amplitude ~
-    U(2.5, 14) mm, drift 0.5 mm/min; cycle-to-cycle CVs and irregular breaths as the default."""
-    return BreathingModel(
-        period_s=float(rng.uniform(5.0, 6.5)),
-        amplitude_mm=float(rng.uniform(2.5, 14.0)),
-        drift_mm_per_min=0.5,
-    )
-
-
 def synthetic(
-    draw: Callable[[np.random.Generator], BreathingModel] = BreathingModel.draw,
+    prior: BreathingPrior = BREATHING_PRIORS["literature"],
     n: int = 40,
     duration_s: float = 120.0,
     rate_hz: float = 26.0,
@@ -92,7 +83,7 @@ def synthetic(
     rows = []
     for k in range(n):
         rng = split_rng("train", k)
-        trace = draw(rng).sample(duration_s, rate_hz, rng, noise_mm=0.2)
+        trace = prior.draw(rng).sample(duration_s, rate_hz, rng, noise_mm=0.2)
         rows.append(cycle_stats(np.asarray(trace.t_s), np.asarray(trace.position_mm).ravel()))
     return rows
 
@@ -104,10 +95,10 @@ def summary(rows: list[dict[str, float]], key: str) -> str:
 
 
 def main() -> None:
-    rec, syn, cal = recorded(), synthetic(), synthetic(draw_calibrated)
+    rec, syn, cal = recorded(), synthetic(), synthetic(BREATHING_PRIORS["extmarker"])
     print(
-        f"| statistic | ExtMarker train ({len(rec)} recordings) | synthetic train ({len(syn)}) "
-        f"| candidate calibration ({len(cal)}) |"
+        f"| statistic | ExtMarker train ({len(rec)} recordings) | synthetic train ({len(syn)}, "
+        f'`"literature"`) | synthetic train ({len(cal)}, `"extmarker"`) |'
     )
     print("|---|---:|---:|---:|")
     for key in KEYS:

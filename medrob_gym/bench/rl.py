@@ -10,9 +10,10 @@ An off-policy figure is given too: TD3 (one gradient step per env step, as in
 
 Vector training (``medrob train --n-envs N``): PPO as ``medrob train --algo ppo --env
 MedRob/Tracking-v0 --n-envs 64`` runs it (configs/ppo.yml's Tracking hyperparameters, 64
-envs) against SB3's PPO on CartPole-v1 with its defaults and one env (target: 5x the steps per
-second); Correlation-v0 with 64 envs through its native vector env (the SB3 adapter
-:class:`~medrob_gym.rl.vec.GymnasiumVecEnv`) against the same through DummyVecEnv; and the
+envs, through its native vector env) against SB3's PPO on CartPole-v1 with its defaults and
+one env (target: 5x the steps per second); Tracking-v0 and Correlation-v0 with 64 envs through
+their native vector envs (the SB3 adapter :class:`~medrob_gym.rl.vec.GymnasiumVecEnv`) against
+the same through DummyVecEnv; and the
 Correlation-v0 native vector env x256 against its single env (env steps only).
 
 ``medrob bench --only rl [--quick]``.
@@ -112,7 +113,18 @@ def vector_training(bench: Bench) -> None:
         unit="steps",
         target_ratio=5.0,
         note="one PPO iteration each (rollout + epochs), configs/ppo.yml vs SB3 defaults, "
-        "1 torch thread; Tracking trains on DummyVecEnv (its vector env is NEXT_STEP)",
+        "1 torch thread; Tracking trains on its native vector env (made SAME_STEP)",
+    )
+    dummy, _ = _medrob_train("MedRob/Tracking-v0", N_VEC_TRAIN, "dummy")
+    bench.compare(
+        "rl",
+        f"PPO on Tracking-v0, {N_VEC_TRAIN} envs, native vector env (--vec-env native)",
+        subject,
+        "the same on DummyVecEnv (--vec-env dummy)",
+        dummy,
+        items_per_call=steps,
+        unit="steps",
+        note="configs/ppo.yml's Tracking hyperparameters; the same learned numbers (tested)",
     )
     native, steps = _medrob_train("MedRob/Correlation-v0", N_VEC_TRAIN, "native")
     dummy, _ = _medrob_train("MedRob/Correlation-v0", N_VEC_TRAIN, "dummy")

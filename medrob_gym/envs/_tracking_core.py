@@ -46,11 +46,10 @@ from medrob_gym.envs._checks import (
     check_buffer,
     check_count,
     check_flag,
-    check_instance,
     check_limit,
 )
 from medrob_gym.errors import InvalidArgumentError
-from medrob_gym.signals.breathing import BreathingModel
+from medrob_gym.signals.breathing import BreathingModel, BreathingPrior, resolve_breathing
 from medrob_gym.signals.causal import hold
 from medrob_gym.signals.datasets import DATASETS, load_dataset
 from medrob_gym.signals.loaders import load_traces
@@ -269,18 +268,29 @@ def observation(
 SYNTHETIC_PATIENT_S = 600.0
 
 
+def _model(
+    breathing: BreathingModel | BreathingPrior | None, rng: np.random.Generator
+) -> BreathingModel:
+    """The fixed model ``breathing``, or one drawn from the prior (None: literature)."""
+    if isinstance(breathing, BreathingModel):
+        return breathing
+    return resolve_breathing(breathing).draw(rng)
+
+
 @lru_cache(maxsize=16)
 def synthetic_patients(
     n_patients: int,
     sample_rate_hz: float,
     axes: int,
     duration_s: float,
-    breathing: BreathingModel | None,
+    breathing: BreathingModel | BreathingPrior | None,
     split: str | None = None,
 ) -> tuple[Trace, ...]:
     """``n_patients`` noise-free synthetic breathing traces, shared and cached.
 
-    Each patient has its own :meth:`BreathingModel.draw` (unless ``breathing`` is given) and
+    Each patient has its own model drawn from the prior ``breathing`` (None: the
+    ``"literature"`` one, :data:`~medrob_gym.signals.breathing.BREATHING_PRIORS`), or all
+    share the fixed :class:`BreathingModel` ``breathing``; each
     breathes for ``duration_s``; episodes are windows of these traces, like real recordings.
     Drawing the bank once keeps a reset cheap (a 60 s breathing synthesis costs more than
     the 1560 steps of the episode in a vector env). ``split=None``: the original bank (seed
@@ -295,7 +305,7 @@ def synthetic_patients(
         prefix = f"{split}-"
     bank = []
     for k in range(n_patients):
-        model = breathing if breathing is not None else BreathingModel.draw(rng)
+        model = _model(breathing, rng)
         name = f"{prefix}patient{k}"
         bank.append(model.sample(duration_s, sample_rate_hz, rng, axes=axes, name=name))
     return tuple(bank)
@@ -328,7 +338,7 @@ def _synthetic_bank(
     sample_rate_hz: float,
     axes: int,
     duration_s: float,
-    breathing: BreathingModel | None,
+    breathing: BreathingModel | BreathingPrior | None,
     split: str | None,
 ) -> tuple[EpisodeTrace, ...]:
     """:func:`synthetic_patients` as episode traces (cached too: envs share one bank)."""
@@ -341,7 +351,7 @@ def load_episode_traces(
     params: TrackingParams,
     *,
     synthetic_patients_n: int | None = None,
-    breathing: BreathingModel | None = None,
+    breathing: BreathingModel | BreathingPrior | str | None = None,
     split: str | None = None,
 ) -> tuple[EpisodeTrace, ...] | None:
     """The traces episodes are cut from, resampled to the env rate.
@@ -358,7 +368,7 @@ def load_episode_traces(
     its age (:class:`EpisodeTrace`); synthetic traces are sampled at the env rate, so there the
     held value is the sample itself (age 0).
     """
-    check_instance(breathing, "breathing", BreathingModel)
+    resolved = resolve_breathing(breathing)
     if split is not None:
         check_choice(split, "split", SPLITS)
     if synthetic_patients_n is not None:
@@ -381,7 +391,12 @@ def load_episode_traces(
             f"a bank of {n} synthetic patients of {duration:.0f} s at {params.sample_rate_hz:g} Hz",
             "lower synthetic_patients, sample_rate_hz or episode_s",
         )
-        return _synthetic_bank(n, params.sample_rate_hz, params.axes, duration, breathing, split)
+        return _synthetic_bank(n, params.sample_rate_hz, params.axes, duration, resolved, split)
+    if breathing is not None:
+        raise InvalidArgumentError(
+            f"breathing: shapes synthetic breathing only, but dataset is {brief(dataset)}; "
+            "pass breathing=None with recorded traces, or dataset='synthetic'"
+        )
     if isinstance(dataset, str) and dataset in DATASETS:
         raw: Sequence[Trace] = load_dataset(dataset)
         if split is not None:
@@ -489,15 +504,15 @@ def make_episode(
     params: TrackingParams,
     traces: tuple[EpisodeTrace, ...] | None,
     rng: np.random.Generator,
-    breathing: BreathingModel | None = None,
+    breathing: BreathingModel | BreathingPrior | str | None = None,
     trace: int | None = None,
 ) -> tuple[FloatArray, FloatArray, int, FloatArray]:
     """Draw one episode: ``(target_mm, measured_mm, n_steps, hold_age_s)``, arrays
     ``(warmup + n_steps + 1, ...)``.
 
     Decision ``i`` (0-based) targets sample ``warmup + i``; the extra last sample serves only
-    the final observation. Synthetic: a breathing model (``breathing`` or one drawn from the
-    literature ranges) sampled with time 0 at the first decision. Traces: one trace and a
+    the final observation. Synthetic: a breathing model (``breathing``, or one drawn from
+    the prior ``breathing``; None: the literature ranges) sampled with time 0 at the first decision. Traces: one trace and a
     start offset drawn by ``rng`` (``trace``: that trace, see :func:`check_trace_option`);
     the episode is shorter if the trace is, and a whole trace (start 0) if it fits in
     ``episode_s``. ``measured_mm`` is
@@ -506,7 +521,7 @@ def make_episode(
     """
     w = params.warmup
     if traces is None:
-        model = breathing if breathing is not None else BreathingModel.draw(rng)
+        model = _model(resolve_breathing(breathing), rng)
         total = w + params.n_steps + 1
         t = (np.arange(total) - w) * params.dt_s
         pattern = model.pattern(params.episode_s, rng, margin_s=w * params.dt_s + 1.0)

@@ -29,7 +29,7 @@ from medrob_gym.envs._tracking_core import (
     windows,
 )
 from medrob_gym.envs.task import offset_action
-from medrob_gym.signals.breathing import BreathingModel
+from medrob_gym.signals.breathing import BreathingModel, BreathingPrior
 from medrob_gym.signals.splits import episode_rng
 from medrob_gym.typing import Float32Array, FloatArray
 
@@ -158,7 +158,7 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
     | `action_scale_mm`| `None`        | mm per action unit, 0.01-1e4; None: max(10, latency_s * 80) |
     | `max_error_mm`   | `50.0`        | the error at which the reward is clipped (mm); up to 1e6   |
     | `episode_s`      | `60.0`        | episode length (s); at least one sample, at most 86400     |
-    | `breathing`      | `None`        | a fixed BreathingModel; None: one drawn per patient/episode |
+    | `breathing`      | `None`        | synthetic: a prior each patient's model is drawn from, `"literature"` (None) or `"extmarker"` (calibrated to the train recordings), or one fixed BreathingModel |
     | `synthetic_patients` | `64`      | synthetic: episodes are windows of this many (1-1024) 10-min patients; None: a fresh pattern each episode |
     | `causal`         | `False`       | v1 (registered with `True`): measurements are held recorded samples; their age is observed |
     | `split`          | `None`        | None, `"train"` or `"test"`: disjoint synthetic patients / bundled recording sessions |
@@ -209,7 +209,7 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
         action_scale_mm: float | None = None,
         max_error_mm: float = 50.0,
         episode_s: float = 60.0,
-        breathing: BreathingModel | None = None,
+        breathing: BreathingModel | BreathingPrior | str | None = None,
         synthetic_patients: int | None = 64,
         render_mode: str | None = None,
         causal: bool = False,

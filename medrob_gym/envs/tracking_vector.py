@@ -33,11 +33,26 @@ from medrob_gym.envs._tracking_core import (
 )
 from medrob_gym.envs._vector import check_vector_args, episode_limit, reseed
 from medrob_gym.errors import InvalidArgumentError
-from medrob_gym.signals.breathing import BreathingModel
+from medrob_gym.signals.breathing import BreathingModel, BreathingPrior
 from medrob_gym.signals.splits import episode_rng
 from medrob_gym.typing import BoolArray, Float32Array, FloatArray
 
 __all__ = ["MAX_NUM_ENVS", "TrackingVectorEnv"]
+
+_AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
+
+
+def _autoreset_mode(mode: Any) -> AutoresetMode:
+    """``autoreset_mode`` as an AutoresetMode (NEXT_STEP or SAME_STEP; a string value too)."""
+    values = [m.value for m in _AUTORESET_MODES]
+    if isinstance(mode, AutoresetMode) and mode in _AUTORESET_MODES:
+        return mode
+    if isinstance(mode, str) and mode in values:
+        return AutoresetMode(mode)
+    raise InvalidArgumentError(
+        f"autoreset_mode: must be AutoresetMode.NEXT_STEP or SAME_STEP (or {values}); got {mode!r}"
+    )
+
 
 #: the most sub-envs one vector env runs
 MAX_NUM_ENVS = 65536
@@ -64,8 +79,13 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
     NaN or ±inf anywhere (also in the action of a sub-env that autoresets), raises
     :class:`~medrob_gym.errors.InvalidArgumentError` before anything changes.
 
-    Autoreset follows gymnasium's ``NEXT_STEP`` mode: the step after an episode ended resets
-    that sub-env (its action is ignored, its reward is 0).
+    ``autoreset_mode`` (gymnasium's :class:`~gymnasium.vector.AutoresetMode`, or its value as
+    a string): ``NEXT_STEP`` (the default) resets a sub-env in the step after its episode
+    ended (that step's action is ignored, its reward is 0); ``SAME_STEP`` (what SB3 and
+    ``medrob train`` need) resets it in the step that ended it, which returns the new
+    episode's first observation and puts the last one and its step info in
+    ``info["final_obs"]`` / ``info["final_info"]`` -- in both modes exactly as gymnasium's
+    ``SyncVectorEnv`` of single envs in that mode (tested).
 
     The observation array is normally Fortran-ordered (a transposed view of one
     sample-major block, like the arrays CartPole's vector env returns): same values and
@@ -89,14 +109,16 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         action_scale_mm: float | None = None,
         max_error_mm: float = 50.0,
         episode_s: float = 60.0,
-        breathing: BreathingModel | None = None,
+        breathing: BreathingModel | BreathingPrior | str | None = None,
         synthetic_patients: int | None = 64,
         render_mode: str | None = None,
         max_episode_steps: int | None = None,
         causal: bool = False,
         split: str | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
     ) -> None:
         self.num_envs = check_vector_args("Tracking", num_envs, MAX_NUM_ENVS, render_mode)
+        self.autoreset_mode = _autoreset_mode(autoreset_mode)
         self.params = p = TrackingParams.pick(locals())
         #: episodes are truncated after this many steps (a full episode, or max_episode_steps)
         self.max_episode_steps: int = episode_limit(max_episode_steps, p.n_steps)
@@ -116,7 +138,11 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         self.latency_steps = p.latency_steps
         self.scale_mm = p.scale_mm
         self.render_mode = None
-        self.metadata = {**self.metadata, "render_fps": max(1, round(self.sample_rate_hz))}
+        self.metadata = {
+            **self.metadata,
+            "render_fps": max(1, round(self.sample_rate_hz)),
+            "autoreset_mode": self.autoreset_mode,
+        }
         self.single_action_space = spaces.Box(-1.0, 1.0, (p.axes,), np.float32)
         self.single_observation_space = spaces.Box(-np.inf, np.inf, (p.obs_dim,), np.float32)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -285,7 +311,7 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         self._beam = beam
         self._gap = gap
         self._i += 1
-        reset_now = self._autoreset
+        reset_now = self._autoreset  # (NEXT_STEP; always False in SAME_STEP)
         if reset_now.any():
             envs = np.flatnonzero(reset_now)
             self._reset_envs(envs.tolist())
@@ -295,7 +321,8 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
             nopred[reset_now] = 0.0
             newest_mm[envs] = self._tm[p.history, 0, envs]  # the new episodes' first
         truncated = self._i >= self._n
-        self._autoreset = truncated.copy()  # the caller owns the returned flags
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            self._autoreset = truncated.copy()  # the caller owns the returned flags
         # every array the caller's own; one mask per key (as gymnasium's vector info): the
         # rows of one new block, so writing into one changes no other
         mask = np.ones((4, self.num_envs), dtype=bool)
@@ -313,7 +340,40 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
             info["measurement_age_ms"] = self._age_now() * (1e3 * p.dt_s)
             info["_measurement_age_ms"] = np.ones(self.num_envs, dtype=bool)
         terminated = np.zeros(self.num_envs, dtype=bool)
-        return self._observation(), rew, terminated, truncated, info
+        obs = self._observation()
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and truncated.any():
+            obs = self._reset_same_step(truncated, obs, info)
+        return obs, rew, terminated, truncated, info
+
+    def _reset_same_step(
+        self, ended: BoolArray, obs: Float32Array, info: dict[str, Any]
+    ) -> Float32Array:
+        """SAME_STEP: reset the ``ended`` sub-envs now; ``info`` gets their last observation
+        and step info (``final_obs`` / ``final_info``) and their reset info in place of the
+        step's, as gymnasium's ``SyncVectorEnv`` builds it; returns the observations."""
+        envs = np.flatnonzero(ended)
+        final_obs = np.full(self.num_envs, None, dtype=object)
+        for e in envs.tolist():
+            final_obs[e] = obs[e].copy()
+        final_info: dict[str, Any] = {}
+        for key in [k for k in info if not k.startswith("_")]:
+            final_info[key] = np.zeros_like(info[key])
+            final_info[key][envs] = info[key][envs]
+            final_info[f"_{key}"] = ended.copy()
+        self._reset_envs(envs.tolist())
+        self._in_step = bool((self._i == self._i[0]).all())
+        p = self.params
+        info["measurement_mm"][envs] = self._tm[p.history, 0, envs]  # the reset info's keys
+        if p.causal:
+            info["measurement_age_ms"][envs] = self._age_now()[envs] * (1e3 * p.dt_s)
+        for key in ("target_mm", "abs_error_mm", "no_prediction_error_mm"):  # step keys only
+            info[key][envs] = 0.0  # (SyncVectorEnv leaves a 0 where a sub-env has no key)
+            info[f"_{key}"][envs] = False
+            if not info[f"_{key}"].any():
+                del info[key], info[f"_{key}"]
+        info.update(final_obs=final_obs, _final_obs=ended.copy(), final_info=final_info)
+        info["_final_info"] = ended.copy()
+        return self._observation()
 
     def __getstate__(self) -> dict[str, Any]:
         # _ep is scratch space of _reset_envs (rewritten before it is read): not pickled

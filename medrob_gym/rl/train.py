@@ -251,7 +251,8 @@ def native_vector_env(cfg: AlgoConfig, vec_env: str = "auto") -> bool:
     """Whether to train on the env id's native vector env (``vec_env``: see ``Args.vec_env``).
 
     It needs a ``vector_entry_point`` that resets finished envs in the same step (SB3's
-    convention; Tracking's resets on the next step) and no per-env ``env_wrapper``. ``native``
+    convention; Tracking's is made with ``autoreset_mode=SAME_STEP``) and no per-env
+    ``env_wrapper``. ``native``
     when that is not so is an InvalidArgumentError saying why.
     """
     check_choice(vec_env, "vec_env", VEC_ENVS)
@@ -263,14 +264,27 @@ def native_vector_env(cfg: AlgoConfig, vec_env: str = "auto") -> bool:
         why = "has no native vector env (no vector_entry_point)"
     elif cfg.env_wrapper:
         why = "is wrapped per env (the config's env_wrapper), which a native vector env is not"
-    else:
-        creator = gym.envs.registration.load_env_creator(entry) if isinstance(entry, str) else entry
-        mode = getattr(creator, "metadata", {}).get("autoreset_mode", AutoresetMode.NEXT_STEP)
-        if AutoresetMode(mode) == AutoresetMode.NEXT_STEP:
-            why = "has a native vector env that resets on the next step (SB3 needs the same step)"
+    elif _same_step_kwargs(cfg.env_id) is None:
+        why = "has a native vector env that resets on the next step (SB3 needs the same step)"
     if why is not None and vec_env == "native":
         raise InvalidArgumentError(f"vec_env: {cfg.env_id} {why}; use --vec-env dummy or auto")
     return why is None
+
+
+def _same_step_kwargs(env_id: str) -> dict[str, Any] | None:
+    """The keyword arguments that make the id's native vector env reset in the same step: {}
+    when that is its mode, ``autoreset_mode=SAME_STEP`` when it takes that argument (Tracking),
+    else None (it cannot)."""
+    entry = gym.spec(env_id).vector_entry_point
+    creator = gym.envs.registration.load_env_creator(entry) if isinstance(entry, str) else entry
+    if creator is None:
+        return None
+    mode = getattr(creator, "metadata", {}).get("autoreset_mode", AutoresetMode.NEXT_STEP)
+    if AutoresetMode(mode) != AutoresetMode.NEXT_STEP:
+        return {}
+    if "autoreset_mode" in inspect.signature(creator).parameters:
+        return {"autoreset_mode": AutoresetMode.SAME_STEP}
+    return None
 
 
 def make_envs(
@@ -286,6 +300,7 @@ def make_envs(
             num_envs=n_envs,
             vectorization_mode="vector_entry_point",
             **cfg.env_kwargs,
+            **(_same_step_kwargs(cfg.env_id) or {}),
         )
         filename = None
         if monitor_dir is not None:

@@ -72,7 +72,7 @@ class GymnasiumVecEnv(VecEnv):
         self.reset_infos = self._split_infos(info, np.ones(self.num_envs, dtype=bool))
         self._reset_seeds()
         self._reset_options()
-        return np.asarray(obs)
+        return np.ascontiguousarray(obs)  # C order (see step_wait)
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = np.asarray(actions)
@@ -84,7 +84,9 @@ class GymnasiumVecEnv(VecEnv):
         self._actions = None
         dones = np.logical_or(terminated, truncated)
         infos = self._split_infos(info, np.ones(self.num_envs, dtype=bool))
-        obs = np.array(obs, copy=True)
+        # C order, as SB3's own VecEnvs give it: NumPy reduces (e.g. VecNormalize's running
+        # mean) in memory order, so a Fortran-ordered batch (Tracking's) differs in last bits
+        obs = np.array(obs, copy=True, order="C")
         if dones.any():
             if self._mode == AutoresetMode.SAME_STEP:
                 final = info["final_obs"]

@@ -42,10 +42,18 @@ from medrob_gym._validation import (
     check_int,
     check_positive,
 )
+from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.signals.trace import Trace
 from medrob_gym.typing import FloatArray
 
-__all__ = ["BreathingModel", "BreathingPattern", "synthetic_trace"]
+__all__ = [
+    "BREATHING_PRIORS",
+    "BreathingModel",
+    "BreathingPattern",
+    "BreathingPrior",
+    "resolve_breathing",
+    "synthetic_trace",
+]
 
 _HALF_PI = 0.5 * np.pi
 
@@ -145,8 +153,9 @@ class BreathingModel:
 
     @classmethod
     def draw(cls, rng: np.random.Generator) -> BreathingModel:
-        """A model with period ~ U(3, 6) s and SI amplitude ~ U(5, 25) mm (literature ranges)."""
-        return cls(period_s=float(rng.uniform(3.0, 6.0)), amplitude_mm=float(rng.uniform(5, 25)))
+        """A model with period ~ U(3, 6) s and SI amplitude ~ U(5, 25) mm (literature ranges;
+        the ``"literature"`` prior of :data:`BREATHING_PRIORS`)."""
+        return BREATHING_PRIORS["literature"].draw(rng)
 
     def pattern(
         self, duration_s: float, rng: np.random.Generator, *, margin_s: float = 1.0
@@ -240,6 +249,90 @@ class BreathingModel:
         if noise > 0:
             pos = pos + noise * rng.standard_normal(pos.shape)
         return Trace(name=name, t_s=t, position_mm=pos, sample_rate_hz=rate, source="synthetic")
+
+
+@dataclass(frozen=True)
+class BreathingPrior:
+    """How a synthetic patient's :class:`BreathingModel` is drawn: mean period and amplitude
+    uniform in ranges, the rest fixed.
+
+    Attributes:
+        name: a short label (shown in errors and docs).
+        period_range_s: ``(low, high)`` of the uniform mean period (s).
+        amplitude_range_mm: ``(low, high)`` of the uniform mean SI peak-to-peak amplitude (mm).
+        drift_mm_per_min: the drawn model's baseline drift (std of its rate, mm/min).
+
+    ``draw`` takes two numbers from ``rng`` (period, then amplitude), so two priors given one
+    seed draw the same relative position in their ranges. :data:`BREATHING_PRIORS` holds the
+    two shipped ones; build your own for your recordings (``docs/scripts/breathing_stats.py``
+    measures the statistics).
+
+    >>> rng = np.random.default_rng(0)
+    >>> m = BREATHING_PRIORS["extmarker"].draw(rng)
+    >>> 5.0 <= m.period_s <= 6.5 and 2.5 <= m.amplitude_mm <= 14.0, m.drift_mm_per_min
+    (True, 0.5)
+    """
+
+    name: str
+    period_range_s: tuple[float, float]
+    amplitude_range_mm: tuple[float, float]
+    drift_mm_per_min: float = 1.0
+
+    def __post_init__(self) -> None:
+        for field, positive in (("period_range_s", True), ("amplitude_range_mm", False)):
+            lo, hi = as_finite_array(getattr(self, field), field, shape=(2,)).tolist()
+            check_positive(lo, f"{field}[0]", allow_zero=not positive)
+            if hi < lo:
+                raise InvalidArgumentError(
+                    f"{field}: ({lo:g}, {hi:g}) is not a range; give (low, high) with low <= high"
+                )
+            object.__setattr__(self, field, (float(lo), float(hi)))
+        check_positive(self.drift_mm_per_min, "drift_mm_per_min", allow_zero=True)
+
+    def draw(self, rng: np.random.Generator) -> BreathingModel:
+        """One patient's model (two numbers from ``rng``: period, then amplitude)."""
+        return BreathingModel(
+            period_s=float(rng.uniform(*self.period_range_s)),
+            amplitude_mm=float(rng.uniform(*self.amplitude_range_mm)),
+            drift_mm_per_min=self.drift_mm_per_min,
+        )
+
+
+#: The shipped priors of a synthetic patient's breathing.
+#:
+#: * ``"literature"`` (the default everywhere): period U(3, 6) s, SI amplitude U(5, 25) mm,
+#:   drift 1 mm/min -- internal-target (tumour) motion as the literature reports it.
+#: * ``"extmarker"``: period U(5, 6.5) s, amplitude U(2.5, 14) mm, drift 0.5 mm/min --
+#:   calibrated to the cycle statistics of the 12 ExtMarker *train* recordings (external
+#:   chest/abdomen markers; the test recordings were not looked at). The table is in
+#:   docs/tracking.md, measured by docs/scripts/breathing_stats.py.
+BREATHING_PRIORS: dict[str, BreathingPrior] = {
+    "literature": BreathingPrior("literature", (3.0, 6.0), (5.0, 25.0), 1.0),
+    "extmarker": BreathingPrior("extmarker", (5.0, 6.5), (2.5, 14.0), 0.5),
+}
+
+
+def resolve_breathing(
+    breathing: BreathingModel | BreathingPrior | str | None, name: str = "breathing"
+) -> BreathingModel | BreathingPrior:
+    """An env's ``breathing`` argument as a fixed model or a prior (None: ``"literature"``).
+
+    >>> resolve_breathing("extmarker").name
+    'extmarker'
+    >>> resolve_breathing(None) is BREATHING_PRIORS["literature"]
+    True
+    """
+    if breathing is None:
+        return BREATHING_PRIORS["literature"]
+    if isinstance(breathing, BreathingModel | BreathingPrior):
+        return breathing
+    if isinstance(breathing, str) and breathing in BREATHING_PRIORS:
+        return BREATHING_PRIORS[breathing]
+    got = repr(breathing) if isinstance(breathing, str) else type(breathing).__name__
+    raise InvalidArgumentError(
+        f"{name}: expected the name of a shipped prior ({', '.join(map(repr, BREATHING_PRIORS))}"
+        f"), a BreathingPrior or one fixed BreathingModel; got {got}"
+    )
 
 
 def synthetic_trace(
