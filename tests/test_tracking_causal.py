@@ -271,8 +271,9 @@ def test_v0_episodes_are_unchanged(case: str) -> None:
         {"dataset": "extmarker", "episode_s": 4.0, "history": 5},
         {"dataset": "extmarker", "episode_s": 3.0, "axes": 3, "latency_ms": 400.0},
         {"episode_s": 2.0},
+        {"episode_s": 2.0, "split": "train", "synthetic_rate_hz": 10.0, "breathing": "extmarker"},
     ],
-    ids=["extmarker", "extmarker-3d-400ms", "synthetic"],
+    ids=["extmarker", "extmarker-3d-400ms", "synthetic", "synthetic-recorded-10hz"],
 )
 def test_v1_vector_env_equals_single_envs(kwargs: dict[str, Any]) -> None:
     """Bugs caught: the vector env ignoring ``causal`` (interpolated measurements, no age
@@ -306,3 +307,56 @@ def test_v1_observation_space_and_registry() -> None:
     assert "td3-Tracking-v1.zip" in v1["td3"].description
     assert "td3-Tracking-v0.zip" in v0["td3"].description
     assert set(v0) == set(v1)
+
+
+def test_synthetic_rate_hz_measures_the_bank_as_a_recording() -> None:
+    """``synthetic_rate_hz=10``: the patients of the bank sampled at 10 Hz, the truth
+    interpolated onto the 26 Hz grid, each measurement the newest 10 Hz sample at or before
+    its grid time, and its age the time since that sample.
+
+    Bugs caught: the held sample taken at the *next* 10 Hz sample (a look into the future),
+    an age of the wrong sample, the truth not interpolated (held too), another patient bank
+    than the 10 Hz sampling of the default one.
+    """
+    from medrob_gym.envs._tracking_core import SYNTHETIC_PATIENT_S, synthetic_patients
+    from medrob_gym.signals.breathing import BREATHING_PRIORS
+
+    env = gym.make(V1, split="train", synthetic_rate_hz=10.0).unwrapped
+    banks = env._traces
+    source = synthetic_patients(
+        64, 10.0, 1, SYNTHETIC_PATIENT_S, BREATHING_PRIORS["literature"], "train"
+    )
+    assert len(banks) == len(source) == 64
+    for ep, rec in zip(banks[:3], source[:3], strict=True):
+        t_grid = np.asarray(ep.target.t_s)
+        t_rec, y_rec = np.asarray(rec.t_s), np.asarray(rec.position_mm)[:, 0]
+        np.testing.assert_allclose(
+            ep.target.position_mm[:, 0], np.interp(t_grid, t_rec, y_rec), rtol=0, atol=1e-12
+        )
+        k = np.searchsorted(t_rec, t_grid + 1e-9, side="right") - 1  # newest at or before
+        np.testing.assert_array_equal(ep.held_mm[:, 0], y_rec[k])
+        np.testing.assert_allclose(ep.hold_age_s, t_grid - t_rec[k], atol=1e-9)
+        assert 0.09 < ep.hold_age_s.max() < 0.1  # up to one 10 Hz period
+    # reaching the env: ages beyond the latency, measurements held for 2-3 steps
+    env.reset(seed=2)
+    ages = [env.step(np.zeros(1, np.float32))[4]["measurement_age_ms"] for _ in range(52)]
+    assert min(ages) == pytest.approx(3e3 / 26.0, abs=1e-6) and max(ages) > 3e3 / 26.0 + 70.0
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "text"),
+    [
+        ({"dataset": "extmarker"}, "dataset='synthetic'"),
+        ({"synthetic_patients": None}, "synthetic_patients count"),
+        ({"synthetic_rate_hz": 0.5}, "[1, 1000] Hz"),
+    ],
+)
+def test_synthetic_rate_hz_is_refused_where_it_means_nothing(
+    kwargs: dict[str, Any], text: str
+) -> None:
+    """Bugs caught: a rate silently ignored with recordings or a fresh synthesis."""
+    from medrob_gym.errors import InvalidArgumentError
+
+    with pytest.raises(InvalidArgumentError, match=r"^synthetic_rate_hz: ") as info:
+        gym.make(V1, **{"synthetic_rate_hz": 10.0, **kwargs})
+    assert text in str(info.value)

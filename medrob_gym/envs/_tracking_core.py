@@ -353,6 +353,7 @@ def load_episode_traces(
     synthetic_patients_n: int | None = None,
     breathing: BreathingModel | BreathingPrior | str | None = None,
     split: str | None = None,
+    synthetic_rate_hz: float | None = None,
 ) -> tuple[EpisodeTrace, ...] | None:
     """The traces episodes are cut from, resampled to the env rate.
 
@@ -361,7 +362,9 @@ def load_episode_traces(
     no split (InvalidArgumentError unless ``split=None``).
 
     ``"synthetic"``: None (a fresh breathing pattern per episode) or, with
-    ``synthetic_patients_n``, that many cached :func:`synthetic_patients`. Real traces:
+    ``synthetic_patients_n``, that many cached :func:`synthetic_patients`; with
+    ``synthetic_rate_hz`` these are sampled at that rate and then measured as recordings are
+    (resampled onto the grid; ``causal``: held). Real traces:
     ``axes=1`` projects each trace on its principal axis; ``axes=3`` needs 3-D traces and
     removes each trace's mean. Traces too short for one step raise InvalidArgumentError.
     ``params.causal``: each grid time also gets the newest recorded sample at or before it and
@@ -373,6 +376,16 @@ def load_episode_traces(
         check_choice(split, "split", SPLITS)
     if synthetic_patients_n is not None:
         n = check_count(synthetic_patients_n, "synthetic_patients", 1, MAX_SYNTHETIC_PATIENTS)
+    record_hz = None
+    if synthetic_rate_hz is not None:
+        record_hz = check_limit(synthetic_rate_hz, "synthetic_rate_hz", 1.0, 1000.0, unit="Hz")
+        if not (dataset == "synthetic" and synthetic_patients_n is not None):
+            raise InvalidArgumentError(
+                "synthetic_rate_hz: records the synthetic patient bank, so it needs "
+                f"dataset='synthetic' and a synthetic_patients count (got dataset "
+                f"{brief(dataset)}, synthetic_patients={synthetic_patients_n!r}); pass "
+                "synthetic_rate_hz=None otherwise"
+            )
     _check_dataset_type(dataset)
     if isinstance(dataset, str) and dataset == "synthetic":
         if synthetic_patients_n is None:
@@ -384,13 +397,17 @@ def load_episode_traces(
                 )
             return None
         duration = max(SYNTHETIC_PATIENT_S, (params.n_steps + params.warmup + 2) * params.dt_s)
-        samples = round(duration * params.sample_rate_hz)
+        rate = max(params.sample_rate_hz, record_hz or 0.0)  # the bank, or its recording
+        samples = round(duration * rate)
         check_buffer(
             8.0 * n * samples * (params.axes + 1),
             "synthetic_patients",
-            f"a bank of {n} synthetic patients of {duration:.0f} s at {params.sample_rate_hz:g} Hz",
+            f"a bank of {n} synthetic patients of {duration:.0f} s at {rate:g} Hz",
             "lower synthetic_patients, sample_rate_hz or episode_s",
         )
+        if record_hz is not None:
+            recorded = synthetic_patients(n, record_hz, params.axes, duration, resolved, split)
+            return tuple(_on_env_grid(tr, params) for tr in recorded)
         return _synthetic_bank(n, params.sample_rate_hz, params.axes, duration, resolved, split)
     if breathing is not None:
         raise InvalidArgumentError(
@@ -431,18 +448,24 @@ def load_episode_traces(
                 tr.source,
                 tr.repairs,
             )
-        grid = resample(tr, params.sample_rate_hz)
-        if grid.n_samples < params.warmup + 2:
-            raise InvalidArgumentError(
-                f"dataset: trace {grid.source or grid.name} lasts {grid.duration_s:.2f} s, too "
-                f"short for history={params.history} and latency {params.latency_ms} ms"
-            )
-        if params.causal:
-            held, age = hold(tr.t_s, tr.position_mm, grid.t_s)
-            out.append(EpisodeTrace(grid, held, age))
-        else:
-            out.append(EpisodeTrace.on_grid(grid))
+        out.append(_on_env_grid(tr, params))
     return tuple(out)
+
+
+def _on_env_grid(tr: Trace, params: TrackingParams) -> EpisodeTrace:
+    """A trace recorded at its own rate, measured on the env grid: the ground truth is the
+    trace interpolated onto the grid; the measurements are that too (v0) or, ``causal``, the
+    newest recorded sample at or before each grid time, held."""
+    grid = resample(tr, params.sample_rate_hz)
+    if grid.n_samples < params.warmup + 2:
+        raise InvalidArgumentError(
+            f"dataset: trace {grid.source or grid.name} lasts {grid.duration_s:.2f} s, too "
+            f"short for history={params.history} and latency {params.latency_ms} ms"
+        )
+    if params.causal:
+        held, age = hold(tr.t_s, tr.position_mm, grid.t_s)
+        return EpisodeTrace(grid, held, age)
+    return EpisodeTrace.on_grid(grid)
 
 
 def _check_dataset_type(dataset: Any) -> None:

@@ -66,7 +66,8 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
     is the observation's last entry and ``info["measurement_age_ms"]``. The ground truth that
     scores the beam stays the recording interpolated onto the env grid. Synthetic breathing
     is sampled at the env rate, so there the held value is the sample itself and the age is
-    exactly the (rounded) latency. With ``causal=False`` (``MedRob/Tracking-v0``) a recording
+    exactly the (rounded) latency -- unless ``synthetic_rate_hz`` records the patients at a
+    tracker's rate (e.g. 10 Hz), which measures them exactly as recordings are measured. With ``causal=False`` (``MedRob/Tracking-v0``) a recording
     is interpolated onto the grid and measured there: an interpolated point uses the later
     recorded sample (up to one recording period after its time), so the effective latency
     is shorter than nominal and scores on recordings are optimistic.
@@ -160,6 +161,7 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
     | `episode_s`      | `60.0`        | episode length (s); at least one sample, at most 86400     |
     | `breathing`      | `None`        | synthetic: a prior each patient's model is drawn from, `"literature"` (None) or `"extmarker"` (calibrated to the train recordings), or one fixed BreathingModel |
     | `synthetic_patients` | `64`      | synthetic: episodes are windows of this many (1-1024) 10-min patients; None: a fresh pattern each episode |
+    | `synthetic_rate_hz` | `None`     | synthetic: the bank is recorded at this rate (1-1000 Hz) and measured as recordings are (v1: held samples, e.g. 10 as ExtMarker); None: every grid sample |
     | `causal`         | `False`       | v1 (registered with `True`): measurements are held recorded samples; their age is observed |
     | `split`          | `None`        | None, `"train"` or `"test"`: disjoint synthetic patients / bundled recording sessions |
     | `render_mode`    | `None`        | None or `"rgb_array"` (target, measurements, beam over time) |
@@ -211,6 +213,7 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
         episode_s: float = 60.0,
         breathing: BreathingModel | BreathingPrior | str | None = None,
         synthetic_patients: int | None = 64,
+        synthetic_rate_hz: float | None = None,
         render_mode: str | None = None,
         causal: bool = False,
         split: str | None = None,
@@ -225,6 +228,7 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
             synthetic_patients_n=synthetic_patients,
             breathing=breathing,
             split=split,
+            synthetic_rate_hz=synthetic_rate_hz,
         )
         self.split = split
         p = self.params

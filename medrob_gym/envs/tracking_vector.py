@@ -111,6 +111,7 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         episode_s: float = 60.0,
         breathing: BreathingModel | BreathingPrior | str | None = None,
         synthetic_patients: int | None = 64,
+        synthetic_rate_hz: float | None = None,
         render_mode: str | None = None,
         max_episode_steps: int | None = None,
         causal: bool = False,
@@ -124,7 +125,12 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         self.max_episode_steps: int = episode_limit(max_episode_steps, p.n_steps)
         self.breathing = breathing
         self._traces = load_episode_traces(
-            dataset, p, synthetic_patients_n=synthetic_patients, breathing=breathing, split=split
+            dataset,
+            p,
+            synthetic_patients_n=synthetic_patients,
+            breathing=breathing,
+            split=split,
+            synthetic_rate_hz=synthetic_rate_hz,
         )
         self.split = split
         t_max = p.warmup + longest_episode(p, self._traces) + 2
