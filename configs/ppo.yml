@@ -53,6 +53,32 @@ MedRob/Tracking-v0:
     net_arch: [64, 64]
     log_std_init: -1.5
 
+# Tracking-v1 on the 12 ExtMarker train recordings (as configs/td3.yml's block), through the
+# native vector env (64 envs; made SAME_STEP by medrob train), normalised (the measurement-age
+# entry is ~3-5.6, the others O(0.1)). Chosen on the train split only: RMSE over the 12 train
+# recordings (whole, once each) 0.4339 mm after 10M steps (8 min), 0.4379 / 0.4384 after 2M
+# (seeds 0 / 1), against 0.4429 for the committed td3 (150k steps, 34 min) and 0.4859 for rls;
+# a 128x128 network with log_std_init -3 scored 0.4433 after 2M (docs/rl.md).
+MedRob/Tracking-v1:
+  n_envs: 64
+  n_timesteps: 10000000
+  policy: MlpPolicy
+  env_kwargs:
+    dataset: extmarker
+    split: train
+  normalize: true
+  n_steps: 64
+  batch_size: 1024
+  n_epochs: 10
+  gamma: 0.9
+  gae_lambda: 0.9
+  learning_rate: lin_5.0e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs:
+    net_arch: [64, 64]
+    log_std_init: -1.5
+
 # Correlation: as Tracking (the observation is O(1) by construction).
 MedRob/Correlation-v0:
   n_envs: 4

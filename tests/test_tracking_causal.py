@@ -295,7 +295,7 @@ def test_v1_vector_env_out_of_step(tmp_path: Path) -> None:
 def test_v1_observation_space_and_registry() -> None:
     """Bugs caught: v1 registered without ``causal=True``; a v1 agent table missing the
     predictors or offering the v0-trained TD3 policy (its observation has one entry less):
-    v1's TD3 is its own file, trained on v1's train split."""
+    v1's TD3 and PPO are their own files, trained on v1's train split."""
     from medrob_gym.baselines.registry import agents_for
 
     env = gym.make(V1, history=8, axes=3)
@@ -303,10 +303,11 @@ def test_v1_observation_space_and_registry() -> None:
     assert env.unwrapped.params.causal and not gym.make(V0).unwrapped.params.causal
     v0, v1 = agents_for(V0), agents_for(V1)
     assert {"none", "nlms", "rls", "ridge"} <= set(v1)
-    assert {k for k, s in v1.items() if s.kind == "rl"} == {"td3"}
+    assert {k for k, s in v1.items() if s.kind == "rl"} == {"td3", "ppo"}
     assert "td3-Tracking-v1.zip" in v1["td3"].description
+    assert "ppo-Tracking-v1.zip" in v1["ppo"].description
     assert "td3-Tracking-v0.zip" in v0["td3"].description
-    assert set(v0) == set(v1)
+    assert set(v0) == set(v1) - {"ppo"}  # v0 keeps its 0.1 agent only
 
 
 def test_synthetic_rate_hz_measures_the_bank_as_a_recording() -> None:
