@@ -193,8 +193,8 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
       one recording period into the future); the observation gains the measurement age (one
       entry, sample periods) and ``info`` gains ``measurement_age_ms`` (``causal=True``).
       Synthetic episodes are the same as v0 apart from the extra observation entry.
-    * v0: initial version (``split`` and the ``trace`` reset option added later; their
-      defaults keep every v0 and v1 number).
+    * v0: initial version (``split``, the ``trace`` reset option, the ``breathing`` priors
+      and ``synthetic_rate_hz`` added later; their defaults keep every v0 and v1 number).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 26}  # noqa: RUF012 (gymnasium convention)
