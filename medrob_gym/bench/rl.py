@@ -13,8 +13,8 @@ MedRob/Tracking-v0 --n-envs 64`` runs it (configs/ppo.yml's Tracking hyperparame
 envs, through its native vector env) against SB3's PPO on CartPole-v1 with its defaults and
 one env (target: 5x the steps per second); Tracking-v0 and Correlation-v0 with 64 envs through
 their native vector envs (the SB3 adapter :class:`~medrob_gym.rl.vec.GymnasiumVecEnv`) against
-the same through DummyVecEnv; and the
-Correlation-v0 native vector env x256 against its single env (env steps only).
+the same through DummyVecEnv; and the Correlation-v0 native vector env x256 against its
+single env (env steps only).
 
 ``medrob bench --only rl [--quick]``.
 """

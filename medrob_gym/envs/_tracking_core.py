@@ -269,12 +269,11 @@ SYNTHETIC_PATIENT_S = 600.0
 
 
 def _model(
-    breathing: BreathingModel | BreathingPrior | None, rng: np.random.Generator
+    breathing: BreathingModel | BreathingPrior | str | None, rng: np.random.Generator
 ) -> BreathingModel:
-    """The fixed model ``breathing``, or one drawn from the prior (None: literature)."""
-    if isinstance(breathing, BreathingModel):
-        return breathing
-    return resolve_breathing(breathing).draw(rng)
+    """The fixed model ``breathing``, or one drawn from the prior (a name; None: literature)."""
+    resolved = resolve_breathing(breathing)
+    return resolved if isinstance(resolved, BreathingModel) else resolved.draw(rng)
 
 
 @lru_cache(maxsize=16)
@@ -340,10 +339,18 @@ def _synthetic_bank(
     duration_s: float,
     breathing: BreathingModel | BreathingPrior | None,
     split: str | None,
+    record_hz: float | None = None,
+    causal: bool = False,
 ) -> tuple[EpisodeTrace, ...]:
-    """:func:`synthetic_patients` as episode traces (cached too: envs share one bank)."""
-    bank = synthetic_patients(n_patients, sample_rate_hz, axes, duration_s, breathing, split)
-    return tuple(EpisodeTrace.on_grid(tr) for tr in bank)
+    """:func:`synthetic_patients` as episode traces (cached too: envs share one bank).
+
+    ``record_hz``: the patients sampled at that rate instead and measured on the env grid as
+    recordings are (:func:`_on_env_grid`, ``causal``: held samples)."""
+    if record_hz is None:
+        bank = synthetic_patients(n_patients, sample_rate_hz, axes, duration_s, breathing, split)
+        return tuple(EpisodeTrace.on_grid(tr) for tr in bank)
+    recorded = synthetic_patients(n_patients, record_hz, axes, duration_s, breathing, split)
+    return tuple(_on_env_grid(tr, sample_rate_hz, causal) for tr in recorded)
 
 
 def load_episode_traces(
@@ -405,10 +412,17 @@ def load_episode_traces(
             f"a bank of {n} synthetic patients of {duration:.0f} s at {rate:g} Hz",
             "lower synthetic_patients, sample_rate_hz or episode_s",
         )
-        if record_hz is not None:
-            recorded = synthetic_patients(n, record_hz, params.axes, duration, resolved, split)
-            return tuple(_on_env_grid(tr, params) for tr in recorded)
-        return _synthetic_bank(n, params.sample_rate_hz, params.axes, duration, resolved, split)
+        # the bank outlasts an episode's samples, so it needs no length check
+        return _synthetic_bank(
+            n,
+            params.sample_rate_hz,
+            params.axes,
+            duration,
+            resolved,
+            split,
+            record_hz,
+            params.causal,
+        )
     if breathing is not None:
         raise InvalidArgumentError(
             f"breathing: shapes synthetic breathing only, but dataset is {brief(dataset)}; "
@@ -448,21 +462,23 @@ def load_episode_traces(
                 tr.source,
                 tr.repairs,
             )
-        out.append(_on_env_grid(tr, params))
+        ep = _on_env_grid(tr, params.sample_rate_hz, params.causal)
+        if ep.n_samples < params.warmup + 2:
+            grid = ep.target
+            raise InvalidArgumentError(
+                f"dataset: trace {grid.source or grid.name} lasts {grid.duration_s:.2f} s, too "
+                f"short for history={params.history} and latency {params.latency_ms} ms"
+            )
+        out.append(ep)
     return tuple(out)
 
 
-def _on_env_grid(tr: Trace, params: TrackingParams) -> EpisodeTrace:
+def _on_env_grid(tr: Trace, sample_rate_hz: float, causal: bool) -> EpisodeTrace:
     """A trace recorded at its own rate, measured on the env grid: the ground truth is the
     trace interpolated onto the grid; the measurements are that too (v0) or, ``causal``, the
     newest recorded sample at or before each grid time, held."""
-    grid = resample(tr, params.sample_rate_hz)
-    if grid.n_samples < params.warmup + 2:
-        raise InvalidArgumentError(
-            f"dataset: trace {grid.source or grid.name} lasts {grid.duration_s:.2f} s, too "
-            f"short for history={params.history} and latency {params.latency_ms} ms"
-        )
-    if params.causal:
+    grid = resample(tr, sample_rate_hz)
+    if causal:
         held, age = hold(tr.t_s, tr.position_mm, grid.t_s)
         return EpisodeTrace(grid, held, age)
     return EpisodeTrace.on_grid(grid)
@@ -535,8 +551,9 @@ def make_episode(
 
     Decision ``i`` (0-based) targets sample ``warmup + i``; the extra last sample serves only
     the final observation. Synthetic: a breathing model (``breathing``, or one drawn from
-    the prior ``breathing``; None: the literature ranges) sampled with time 0 at the first decision. Traces: one trace and a
-    start offset drawn by ``rng`` (``trace``: that trace, see :func:`check_trace_option`);
+    the prior ``breathing``; None: the literature ranges) sampled with time 0 at the first
+    decision. Traces: one trace and a start offset drawn by ``rng`` (``trace``: that trace,
+    see :func:`check_trace_option`);
     the episode is shorter if the trace is, and a whole trace (start 0) if it fits in
     ``episode_s``. ``measured_mm`` is
     the trace's measurement base (:attr:`EpisodeTrace.held_mm`) plus noise, ``hold_age_s`` its
@@ -544,7 +561,7 @@ def make_episode(
     """
     w = params.warmup
     if traces is None:
-        model = _model(resolve_breathing(breathing), rng)
+        model = _model(breathing, rng)
         total = w + params.n_steps + 1
         t = (np.arange(total) - w) * params.dt_s
         pattern = model.pattern(params.episode_s, rng, margin_s=w * params.dt_s + 1.0)

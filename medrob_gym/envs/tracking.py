@@ -67,10 +67,11 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
     scores the beam stays the recording interpolated onto the env grid. Synthetic breathing
     is sampled at the env rate, so there the held value is the sample itself and the age is
     exactly the (rounded) latency -- unless ``synthetic_rate_hz`` records the patients at a
-    tracker's rate (e.g. 10 Hz), which measures them exactly as recordings are measured. With ``causal=False`` (``MedRob/Tracking-v0``) a recording
-    is interpolated onto the grid and measured there: an interpolated point uses the later
-    recorded sample (up to one recording period after its time), so the effective latency
-    is shorter than nominal and scores on recordings are optimistic.
+    tracker's rate (e.g. 10 Hz), which measures them exactly as recordings are measured.
+    With ``causal=False`` (``MedRob/Tracking-v0``) a recording is interpolated onto the grid
+    and measured there: an interpolated point uses the later recorded sample (up to one
+    recording period after its time), so the effective latency is shorter than nominal and
+    scores on recordings are optimistic.
 
     Timing (``L = latency_steps``; ``y`` target, ``m = y + noise`` measurements, ``b`` beam):
     the decision of step ``k`` sees ``m[k-L-history .. k-L]`` (newest: ``m[k-L]``,

@@ -252,8 +252,7 @@ def native_vector_env(cfg: AlgoConfig, vec_env: str = "auto") -> bool:
 
     It needs a ``vector_entry_point`` that resets finished envs in the same step (SB3's
     convention; Tracking's is made with ``autoreset_mode=SAME_STEP``) and no per-env
-    ``env_wrapper``. ``native``
-    when that is not so is an InvalidArgumentError saying why.
+    ``env_wrapper``. ``native`` when that is not so is an InvalidArgumentError saying why.
     """
     check_choice(vec_env, "vec_env", VEC_ENVS)
     if vec_env == "dummy":
