@@ -1,7 +1,8 @@
 """The committed trained agents (``trained/<algo>-<env>.zip``) as leaderboard agents.
 
 Importing this module registers, for each agent file with a metadata sidecar, an agent named by
-its algorithm (``ppo``, ``td3``, ...) on its env id, ``kind="rl"``. Registration reads only the
+its algorithm (``ppo``, ``td3``, ...; ``ppo-residual`` for a residual agent,
+:mod:`medrob_gym.baselines.residual`) on its env id, ``kind="rl"``. Registration reads only the
 JSON sidecars; the zip (a pickle: it can run code) is loaded on the agent's first ``reset``,
 and only from :data:`AGENT_DIR`, this package's own folder, or a path the user passes to
 :class:`~medrob_gym.baselines.sb3.SB3Agent` explicitly.
@@ -14,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from medrob_gym.baselines.registry import register_agent
+from medrob_gym.baselines.residual import agent_name, residual_spec
 from medrob_gym.baselines.sb3 import SB3Agent, read_metadata
 
 from medrob_gym.envs import ENV_IDS
@@ -46,12 +48,14 @@ def _register() -> None:
         score = meta["evaluation"]
         shown = [k for k in _HEADLINE if k in score["metrics"]]
         metrics = ", ".join(f"{k} {score['metrics'][k]:.3g}" for k in shown)
+        residual = residual_spec(meta.get("env_wrapper"))
+        what = "" if residual is None else f" residual on {residual['base']}"
         register_agent(
             meta["env_id"],
-            meta["algo"],
+            agent_name(meta["algo"], meta.get("env_wrapper")),
             SB3Agent,
-            f"{meta['algo'].upper()} (stable-baselines3), {meta['timesteps']} steps, seed "
-            f"{meta['seed']}: trained/{zip_path.name} ({metrics})",
+            f"{meta['algo'].upper()}{what} (stable-baselines3), {meta['timesteps']} steps, "
+            f"seed {meta['seed']}: trained/{zip_path.name} ({metrics})",
             kind="rl",
             path=str(zip_path),
         )

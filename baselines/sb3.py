@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 from medrob_gym.baselines.agent import Agent
+from medrob_gym.baselines.residual import ResidualCore, residual_spec
 
 from medrob_gym.envs.task import Task
 from medrob_gym.errors import ConfigError, InvalidArgumentError
@@ -237,13 +238,17 @@ class SB3Agent(Agent):
 
     ``path`` is loaded (unpickled) on the first :meth:`reset`: pass only files you trust.
     Observations are normalised with the statistics stored in the file, exactly as in
-    ``medrob evaluate``.
+    ``medrob evaluate``. A residual agent (trained through
+    :class:`~medrob_gym.baselines.residual.ResidualWrapper`) runs its base agent beside the
+    policy, as the wrapper did in training; an agent trained through any other ``env_wrapper``
+    cannot be replayed without its env and is refused at :meth:`reset`.
     """
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self._policy: Any = None
         self.metadata_: dict[str, Any] | None = None
+        self._residual: ResidualCore | None = None
 
     def reset(self, task: Task, *, seed: int | None = None) -> None:
         if self._policy is None:
@@ -256,9 +261,23 @@ class SB3Agent(Agent):
             raise InvalidArgumentError(
                 f"agent: {self.path.name} was trained on {self.metadata_['env_id']}, not {env_id}"
             )
+        wrappers = self.metadata_.get("env_wrapper")
+        spec = residual_spec(wrappers)
+        if wrappers and spec is None:
+            raise InvalidArgumentError(
+                f"agent: {self.path.name} was trained through env_wrapper {wrappers}, which "
+                "changes what its policy sees; an agent plays the bare env, so it cannot be "
+                "replayed here (`medrob evaluate` applies the wrapper)"
+            )
+        self._residual = None if spec is None else ResidualCore(task, **spec)
+        if self._residual is not None:
+            self._residual.reset(seed=seed)
         self._policy.reset()  # a new episode: no frames stacked yet
 
     def act(self, observation: Any, info: dict[str, Any]) -> np.ndarray:
         if self._policy is None:
             raise RuntimeError("SB3Agent.act called before reset(task)")
-        return np.asarray(self._policy(observation))
+        if self._residual is None:
+            return np.asarray(self._policy(observation))
+        residual = self._policy(self._residual.observe(observation, info))
+        return self._residual.action(residual)

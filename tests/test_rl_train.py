@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import torch
 from medrob_gym.baselines.registry import agents_for, make_agent
+from medrob_gym.baselines.residual import agent_name
 from medrob_gym.baselines.rl import shipped_agents
 
 from medrob_gym.cli import main
@@ -223,9 +224,11 @@ def test_command_line_errors_are_one_line(
 @pytest.mark.parametrize("zip_path", [p for p, _ in shipped_agents()], ids=lambda p: p.stem)
 def test_committed_agents_are_leaderboard_agents_reproducing_their_score(zip_path: Path) -> None:
     meta = read_metadata(zip_path)
-    spec = agents_for(meta["env_id"])[meta["algo"]]
+    name = agent_name(meta["algo"], meta.get("env_wrapper"))
+    assert zip_path.stem == f"{name}-{meta['env_id'].rsplit('/', 1)[1]}"
+    spec = agents_for(meta["env_id"])[name]
     assert spec.kind == "rl" and zip_path.name in spec.description
-    agent = make_agent(meta["env_id"], meta["algo"])
+    agent = make_agent(meta["env_id"], name)
     env = gym.make(meta["env_id"], **meta["env_kwargs"])
     seed = meta["evaluation"]["seed"]  # the first episode of the stored evaluation
     obs, info = env.reset(seed=seed)

@@ -92,12 +92,14 @@ __all__ = [
     "ZOO_UNSUPPORTED",
     "AlgoConfig",
     "config_path",
+    "import_vector_wrappers",
     "import_wrappers",
     "known_keys",
     "load_config",
     "parse_override",
     "parse_safe_expression",
     "read_config_file",
+    "vector_wrappable",
 ]
 
 
@@ -725,10 +727,19 @@ class AlgoConfig:
 
 
 def config_path(algo: str, path: str | Path | None = None) -> Path:
-    """``path`` if given, else the shipped ``configs/<algo>.yml``."""
+    """``path`` if given, else the shipped ``configs/<algo>.yml``.
+
+    A bare file name that is not a file here but is one of the shipped configs (e.g.
+    ``ppo-residual.yml``) is the shipped file, so an installed package needs no checkout.
+    """
     if algo not in ALGOS:
         raise ConfigError(f"algo: unknown algorithm {algo!r}; choose one of {', '.join(ALGOS)}")
-    return Path(path) if path is not None else CONFIG_DIR / f"{algo}.yml"
+    if path is None:
+        return CONFIG_DIR / f"{algo}.yml"
+    file = Path(path)
+    if not file.exists() and file.parent == Path() and (CONFIG_DIR / file.name).is_file():
+        return CONFIG_DIR / file.name
+    return file
 
 
 def _unknown_key(algo: str, where: str, key: Any) -> ConfigError:
@@ -927,10 +938,7 @@ def _frame_stack(n: int | None) -> int | None:
     return None if n is None or n == 1 else n
 
 
-def import_wrappers(spec: list[Any] | None) -> Callable[[Any], Any] | None:
-    """The ``env_wrapper`` entry as one callable ``env -> wrapped env`` (None: no wrapper)."""
-    if not spec:
-        return None
+def _wrapper_list(spec: list[Any]) -> list[tuple[Any, dict[str, Any]]]:
     wrappers: list[tuple[Any, dict[str, Any]]] = []
     for item in spec:
         name, kwargs = next(iter(item.items())) if isinstance(item, dict) else (item, {})
@@ -939,6 +947,44 @@ def import_wrappers(spec: list[Any] | None) -> Callable[[Any], Any] | None:
         except _WrongType as exc:
             raise ConfigError(f"env_wrapper: {exc}") from None
         wrappers.append((wrapper, dict(kwargs or {})))
+    return wrappers
+
+
+def vector_wrappable(spec: list[Any] | None) -> bool:
+    """Whether every ``env_wrapper`` class has a vector counterpart (its ``vector_wrapper``
+    attribute, e.g. :class:`~medrob_gym.baselines.residual.ResidualWrapper`'s), so the
+    wrapped env can still run as a native vector env."""
+    return all(hasattr(cls, "vector_wrapper") for cls, _ in _wrapper_list(spec or []))
+
+
+def import_vector_wrappers(spec: list[Any] | None) -> Callable[[Any], Any] | None:
+    """The ``env_wrapper`` entry as ``vector env -> wrapped vector env``, with each class's
+    ``vector_wrapper`` (None: no wrapper); a class without one is a ConfigError."""
+    if not spec:
+        return None
+    wrappers = []
+    for cls, kwargs in _wrapper_list(spec):
+        vector = getattr(cls, "vector_wrapper", None)
+        if vector is None:
+            raise ConfigError(
+                f"env_wrapper: {cls.__module__}.{cls.__name__} has no vector counterpart; "
+                "train with --vec-env dummy"
+            )
+        wrappers.append((vector, kwargs))
+
+    def wrap(env: Any) -> Any:
+        for cls, kwargs in wrappers:
+            env = cls(env, **kwargs)
+        return env
+
+    return wrap
+
+
+def import_wrappers(spec: list[Any] | None) -> Callable[[Any], Any] | None:
+    """The ``env_wrapper`` entry as one callable ``env -> wrapped env`` (None: no wrapper)."""
+    if not spec:
+        return None
+    wrappers = _wrapper_list(spec)
 
     def wrap(env: Any) -> Any:
         for cls, kwargs in wrappers:

@@ -10,7 +10,8 @@ The command line is ``medrob train`` (:mod:`medrob_gym.commands.train`); from Py
     result = train(Args(algo="ppo", env_id="MedRob/Tracking-v0", timesteps=50_000))
     print(result.agent_path, result.evaluation.summary())
 
-A run writes into ``<out>/<algo>-<env>-s<seed>/``::
+A run writes into ``<out>/<algo>-<env>-s<seed>/`` (``<algo>-residual-...`` for a residual
+agent, :mod:`medrob_gym.baselines.residual`)::
 
     agent.zip, agent.json     the final agent and its metadata (config, seed, versions, score)
     best.zip                  the policy with the best periodic evaluation (atomic writes)
@@ -59,15 +60,18 @@ from stable_baselines3.common.vec_env import (
 
 import medrob_gym
 from medrob_gym._validation import check_choice, check_int
+from medrob_gym.baselines.residual import agent_name
 from medrob_gym.baselines.sb3 import ALGOS, ObsNormalizer, algo_class, metadata_path, sb3_policy
 from medrob_gym.errors import ConfigError, InvalidArgumentError
 from medrob_gym.io import atomic_path, atomic_write_bytes, atomic_write_json
 from medrob_gym.rl.config import (
     CONFIG_DIR,
     AlgoConfig,
+    import_vector_wrappers,
     import_wrappers,
     load_config,
     parse_override,
+    vector_wrappable,
 )
 from medrob_gym.rl.evaluate import (
     EVAL_SEED,
@@ -113,7 +117,8 @@ class Args:
     out: Path = Path("runs")
     """the parent folder of the run folder ``<algo>-<env>-s<seed>``"""
     export: Path | None = None
-    """also copy the agent, its metadata and learning curve to ``<export>/<algo>-<env>.*``"""
+    """also copy the agent, its metadata and learning curve to ``<export>/<name>-<env>.*``
+    (the name: ``ppo``, or ``ppo-residual`` for a residual agent)"""
     resume: bool = False
     """continue from the run folder's last checkpoint instead of starting afresh"""
     eval_freq: int = 10_000
@@ -150,9 +155,12 @@ def env_slug(env_id: str) -> str:
     return env_id.rsplit("/", 1)[-1]
 
 
-def run_dir(args: Args) -> Path:
-    """The folder of the run ``args`` describes."""
-    return Path(args.out) / f"{args.algo}-{env_slug(args.env_id)}-s{args.seed}"
+def run_dir(args: Args, cfg: AlgoConfig | None = None) -> Path:
+    """The folder of the run ``args`` describes: ``<out>/<name>-<env>-s<seed>``, the name
+    being the algorithm's (``ppo``), or ``ppo-residual`` for a residual agent."""
+    cfg = resolve_config(args) if cfg is None else cfg
+    name = agent_name(args.algo, cfg.env_wrapper)
+    return Path(args.out) / f"{name}-{env_slug(args.env_id)}-s{args.seed}"
 
 
 # --------------------------------------------------------------------------------------------
@@ -251,8 +259,8 @@ def native_vector_env(cfg: AlgoConfig, vec_env: str = "auto") -> bool:
     """Whether to train on the env id's native vector env (``vec_env``: see ``Args.vec_env``).
 
     It needs a ``vector_entry_point`` that resets finished envs in the same step (SB3's
-    convention; Tracking's is made with ``autoreset_mode=SAME_STEP``) and no per-env
-    ``env_wrapper``. ``native`` when that is not so is an InvalidArgumentError saying why.
+    convention; Tracking's is made with ``autoreset_mode=SAME_STEP``) and, if the config has an
+    ``env_wrapper``, a vector version of each wrapper (``vector_wrapper``: the residual's). ``native`` when that is not so is an InvalidArgumentError saying why.
     """
     check_choice(vec_env, "vec_env", VEC_ENVS)
     if vec_env == "dummy":
@@ -261,8 +269,8 @@ def native_vector_env(cfg: AlgoConfig, vec_env: str = "auto") -> bool:
     why = None
     if entry is None:
         why = "has no native vector env (no vector_entry_point)"
-    elif cfg.env_wrapper:
-        why = "is wrapped per env (the config's env_wrapper), which a native vector env is not"
+    elif cfg.env_wrapper and not vector_wrappable(cfg.env_wrapper):
+        why = "is wrapped per env (the config's env_wrapper) by a wrapper with no vector version"
     elif _same_step_kwargs(cfg.env_id) is None:
         why = "has a native vector env that resets on the next step (SB3 needs the same step)"
     if why is not None and vec_env == "native":
@@ -301,6 +309,9 @@ def make_envs(
             **cfg.env_kwargs,
             **(_same_step_kwargs(cfg.env_id) or {}),
         )
+        wrap = import_vector_wrappers(cfg.env_wrapper)
+        if wrap is not None:
+            vector = wrap(vector)
         filename = None
         if monitor_dir is not None:
             Path(monitor_dir).mkdir(parents=True, exist_ok=True)
@@ -539,7 +550,7 @@ def train(args: Args) -> TrainResult:
     timesteps = check_int(timesteps, "timesteps", minimum=1)
     n_envs = _n_envs(args, cfg)
     native = native_vector_env(cfg, args.vec_env)  # before the run folder: a bad --vec-env
-    folder = run_dir(args)
+    folder = run_dir(args, cfg)
     if (folder / "agent.zip").exists() and not args.resume:
         raise InvalidArgumentError(
             f"out: {folder} already holds a finished run; pass --resume to continue it, or "
@@ -613,6 +624,7 @@ def train(args: Args) -> TrainResult:
     metadata = {
         "format": METADATA_FORMAT,
         "algo": args.algo,
+        "name": agent_name(args.algo, cfg.env_wrapper),
         "env_id": args.env_id,
         "seed": args.seed,
         "timesteps": int(model.num_timesteps),
@@ -641,7 +653,8 @@ def train(args: Args) -> TrainResult:
     if npz.is_file():
         plot_curve(npz, folder / "eval" / "curve.png", f"{args.algo.upper()} on {args.env_id}")
     if args.export is not None:
-        export_agent(folder, Path(args.export) / f"{args.algo}-{env_slug(args.env_id)}")
+        name = agent_name(args.algo, cfg.env_wrapper)
+        export_agent(folder, Path(args.export) / f"{name}-{env_slug(args.env_id)}")
     venv.close()
     eval_venv.close()
     return TrainResult(folder, agent_path, int(model.num_timesteps), evaluation, metadata, model)
