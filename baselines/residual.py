@@ -58,6 +58,7 @@ __all__ = [
     "ResidualVectorWrapper",
     "ResidualWrapper",
     "agent_name",
+    "check_residual",
     "residual_spec",
 ]
 
@@ -226,9 +227,20 @@ def _single_env_of(env: gym.vector.VectorEnv[Any, Any, Any]) -> gym.Env[Any, Any
             "env: a vector env made without gym.make_vec has no spec to build the residual's "
             "task from; pass task=task_of(gym.make(env_id, **kwargs))"
         )
-    vector_only = ("num_envs", "vectorization_mode", "vector_kwargs", "wrappers")
-    kwargs = {k: v for k, v in spec.kwargs.items() if k not in vector_only}
-    return gym.make(spec.id, **kwargs)
+    # the spec holds the registration's kwargs and make_vec's: drop the vector env's own
+    kwargs = {k: v for k, v in spec.kwargs.items() if k not in _VECTOR_ONLY}
+    try:
+        return gym.make(spec.id, **kwargs)
+    except TypeError as exc:  # a vector-only argument this list does not know
+        raise InvalidArgumentError(
+            f"env: cannot build one {spec.id} env from the vector env's arguments ({exc}); pass "
+            "task=task_of(gym.make(env_id, **single_env_kwargs))"
+        ) from exc
+
+
+#: arguments of ``gym.make_vec`` and of vector envs (gymnasium's ``autoreset_mode``, which
+#: Tracking's native vector env takes too) stored in a vector env's spec, never a single env's
+_VECTOR_ONLY = ("num_envs", "vectorization_mode", "vector_kwargs", "wrappers", "autoreset_mode")
 
 
 class ResidualVectorWrapper(gym.vector.VectorWrapper):
@@ -338,6 +350,15 @@ def residual_spec(env_wrapper: Any) -> dict[str, Any] | None:
     if found is not None and "base" not in found:
         raise InvalidArgumentError("env_wrapper: ResidualWrapper needs its base agent (base: ...)")
     return found
+
+
+def check_residual(env_id: str, env_wrapper: Any) -> None:
+    """Check the base and scale of a config's residual on ``env_id`` (nothing without one):
+    the one-line errors of :class:`ResidualCore`, before any env is built."""
+    spec = residual_spec(env_wrapper)
+    if spec is not None:
+        _check_base(env_id, spec["base"])
+        _check_scale(spec.get("scale", 0.1))
 
 
 def agent_name(algo: str, env_wrapper: Any = None) -> str:

@@ -115,32 +115,49 @@ def test_the_correction_is_scaled_by_the_half_width_and_clipped() -> None:
     assert core.action_space.shape == (2,)
 
 
-def test_vector_wrapper_equals_sync_vector_env_of_wrapped_envs() -> None:
-    """The native Teleop vector env under ResidualVectorWrapper equals gymnasium's
-    SyncVectorEnv (same step autoreset) of ResidualWrapper single envs, through two episode
-    ends: observations, rewards, flags and final observations. Catches the final observation
-    without its base action (or with the new episode's), and a base agent not reset at an
-    autoreset."""
+@pytest.mark.parametrize(
+    ("env_id", "base", "vector_kwargs"),
+    [
+        (ENV, BASE, {}),
+        # Tracking's vector env takes an argument its single env does not (autoreset_mode)
+        ("MedRob/Tracking-v1", "rls", {"autoreset_mode": AutoresetMode.SAME_STEP}),
+    ],
+    ids=["teleop", "tracking"],
+)
+def test_vector_wrapper_equals_sync_vector_env_of_wrapped_envs(
+    env_id: str, base: str, vector_kwargs: dict[str, Any]
+) -> None:
+    """A native vector env under ResidualVectorWrapper equals gymnasium's SyncVectorEnv (same
+    step autoreset) of ResidualWrapper single envs, through two episode ends: observations,
+    rewards, flags and final observations. Catches the final observation without its base
+    action (or with the new episode's), a base agent not reset at an autoreset, and the task
+    built from a single env given the vector env's own arguments."""
     n = 3
     sync = SyncVectorEnv(
-        [lambda: ResidualWrapper(_env(), BASE, 0.1) for _ in range(n)],
+        [
+            lambda: ResidualWrapper(gym.make(env_id, max_episode_steps=STEPS), base, 0.1)
+            for _ in range(n)
+        ],
         autoreset_mode=AutoresetMode.SAME_STEP,
     )
-    native = ResidualVectorWrapper(
-        gym.make_vec(
-            ENV, num_envs=n, vectorization_mode="vector_entry_point", max_episode_steps=STEPS
-        ),
-        BASE,
-        0.1,
+    vector = gym.make_vec(
+        env_id,
+        num_envs=n,
+        vectorization_mode="vector_entry_point",
+        max_episode_steps=STEPS,
+        **vector_kwargs,
     )
+    native = ResidualVectorWrapper(vector, base, 0.1)
     assert native.single_observation_space == sync.single_observation_space
     a_obs, _ = sync.reset(seed=11)
     b_obs, _ = native.reset(seed=11)
     np.testing.assert_allclose(b_obs, a_obs, atol=1e-6)
     rng = np.random.default_rng(0)
+    dims = sync.single_action_space.shape
+    assert dims is not None
     ends = 0
     for step in range(2 * STEPS + 5):
-        act = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+        act = rng.uniform(-1, 1, (n, *dims)).astype(np.float32)
         a = sync.step(act)
         b = native.step(act)
         np.testing.assert_allclose(b[0], a[0], atol=1e-6, err_msg=f"obs, step {step}")
@@ -242,3 +259,11 @@ def test_a_bad_wrapper_in_a_config_is_a_config_error(tmp_path: Path) -> None:
     )
     with pytest.raises(ConfigError, match="does not take these arguments"):
         load_config("ppo", ENV, path)
+
+
+def test_a_bad_residual_in_medrob_train_fails_before_the_run_folder(tmp_path: Path) -> None:
+    """Catches the check moved after the folder is made (an empty run folder left behind)."""
+    wrapper = [{RESIDUAL_WRAPPER: {"base": "kalmn", "scale": 0.1}}]
+    with pytest.raises(InvalidArgumentError, match="'kalmn' is unknown"):
+        _train(tmp_path / "runs", ENV, 16, n_envs=1, env_wrapper=wrapper)
+    assert not (tmp_path / "runs").exists()

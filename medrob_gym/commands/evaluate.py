@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
         check_output_paths({"--agent": args.agent})  # rewritten with the new score
         result, meta = rescore_agent(args.agent)
         old = meta["evaluation_history"][-1]["mean_return"]
-        print(f"{meta['algo']} on {result.env_id}: {result.summary()}")
+        print(f"{meta.get('name', meta['algo'])} on {result.env_id}: {result.summary()}")
         print(f"stored the new score in {args.agent} (was {old:.4f})")
         return 0
 
@@ -68,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
     result, meta = evaluate_agent(
         args.agent, env_id=args.env, episodes=args.episodes, seed=args.seed, frames=frames
     )
-    print(f"{meta['algo']} on {result.env_id}: {result.summary()}")
+    print(f"{meta.get('name', meta['algo'])} on {result.env_id}: {result.summary()}")
     stored = meta["evaluation"]
     same_setup = (result.env_id, result.episodes, result.seed) == (
         stored["env_id"],

@@ -60,7 +60,7 @@ from stable_baselines3.common.vec_env import (
 
 import medrob_gym
 from medrob_gym._validation import check_choice, check_int
-from medrob_gym.baselines.residual import agent_name
+from medrob_gym.baselines.residual import agent_name, check_residual
 from medrob_gym.baselines.sb3 import ALGOS, ObsNormalizer, algo_class, metadata_path, sb3_policy
 from medrob_gym.errors import ConfigError, InvalidArgumentError
 from medrob_gym.io import atomic_path, atomic_write_bytes, atomic_write_json
@@ -550,6 +550,7 @@ def train(args: Args) -> TrainResult:
     timesteps = check_int(timesteps, "timesteps", minimum=1)
     n_envs = _n_envs(args, cfg)
     native = native_vector_env(cfg, args.vec_env)  # before the run folder: a bad --vec-env
+    check_residual(args.env_id, cfg.env_wrapper)  # and a bad residual base or scale
     folder = run_dir(args, cfg)
     if (folder / "agent.zip").exists() and not args.resume:
         raise InvalidArgumentError(
