@@ -46,9 +46,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
 from medrob_gym.baselines.agent import Agent
-from medrob_gym.baselines.registry import agents_for
+from medrob_gym.baselines.registry import agents_for, make_agent
 
-from medrob_gym.envs.task import Task, task_of
+from medrob_gym.envs.task import ALL_KEYS, Task, task_of
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.typing import Float32Array
 
@@ -64,6 +64,9 @@ __all__ = [
 
 #: the dotted name of :class:`ResidualWrapper`, as a config's ``env_wrapper`` writes it
 RESIDUAL_WRAPPER = "medrob_gym.baselines.residual.ResidualWrapper"
+
+#: the ``scale`` when a config gives none
+DEFAULT_SCALE = 0.1
 
 #: the largest ``scale``: the residual may move the action by at most the action space's
 #: half-width (beyond that the base is no longer what the agent starts from)
@@ -108,7 +111,7 @@ class ResidualCore:
         scale: the residual's reach, in units of the action space's half-width, in (0, 1].
     """
 
-    def __init__(self, task: Task, base: str, scale: float = 0.1) -> None:
+    def __init__(self, task: Task, base: str, scale: float = DEFAULT_SCALE) -> None:
         space = task.action_space
         if not isinstance(space, gym.spaces.Box) or not (
             np.all(np.isfinite(space.low)) and np.all(np.isfinite(space.high))
@@ -145,7 +148,7 @@ class ResidualCore:
     def reset(self, *, seed: int | None = None) -> None:
         """A new episode: the base agent starts afresh."""
         if self._agent is None:
-            self._agent = agents_for(self.task.env_id)[self.base].make()
+            self._agent = make_agent(self.task.env_id, self.base)
         self._agent.reset(self.task, seed=seed)
         self.base_action_ = None
 
@@ -200,7 +203,7 @@ class ResidualWrapper(gym.Wrapper[Float32Array, Float32Array, Any, Any]):
     True
     """
 
-    def __init__(self, env: gym.Env[Any, Any], base: str, scale: float = 0.1) -> None:
+    def __init__(self, env: gym.Env[Any, Any], base: str, scale: float = DEFAULT_SCALE) -> None:
         super().__init__(env)
         self.core = ResidualCore(task_of(env), base, scale)
         # gymnasium types a Wrapper's spaces by the wrapped env's: these are float32 Boxes
@@ -258,7 +261,7 @@ class ResidualVectorWrapper(gym.vector.VectorWrapper):
         self,
         env: gym.vector.VectorEnv[Any, Any, Any],
         base: str,
-        scale: float = 0.1,
+        scale: float = DEFAULT_SCALE,
         *,
         task: Task | None = None,
     ) -> None:
@@ -283,13 +286,22 @@ class ResidualVectorWrapper(gym.vector.VectorWrapper):
             self.single_observation_space, env.num_envs
         )
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, env.num_envs)
-        self._keys = task.measurement_keys
+        #: the info keys the base agents may see (None: all, for an env that declares none)
+        self._keys = None if task.measurement_keys == ALL_KEYS else task.measurement_keys
 
     def _info_of(self, info: Mapping[str, Any], i: int) -> dict[str, Any]:
-        """Sub-env ``i``'s entries of a batched info (gymnasium's ``_key`` masks respected)."""
+        """Sub-env ``i``'s measurements in a batched info (gymnasium's ``_key`` masks
+        respected); only those are split out, since the base agent sees nothing else."""
+        keys = self._keys if self._keys is not None else info.keys()
         out = {}
-        for key, value in info.items():
-            if key.startswith("_") or isinstance(value, dict) or key == "final_obs":
+        for key in keys:
+            value = info.get(key)
+            if (
+                value is None
+                or key.startswith("_")
+                or key == "final_obs"
+                or isinstance(value, dict)
+            ):
                 continue
             mask = info.get(f"_{key}")
             if mask is None or mask[i]:
@@ -358,7 +370,7 @@ def check_residual(env_id: str, env_wrapper: Any) -> None:
     spec = residual_spec(env_wrapper)
     if spec is not None:
         _check_base(env_id, spec["base"])
-        _check_scale(spec.get("scale", 0.1))
+        _check_scale(spec.get("scale", DEFAULT_SCALE))
 
 
 def agent_name(algo: str, env_wrapper: Any = None) -> str:
