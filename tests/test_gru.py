@@ -23,6 +23,7 @@ from medrob_gym.predictors.gru import (
 from medrob_gym.predictors.gru_pretrain import (
     CONFIGS,
     PretrainConfig,
+    _sequences,
     main,
     pretrain,
     train_recordings,
@@ -94,8 +95,9 @@ def test_beats_none_on_a_known_ar2_process_after_adaptation() -> None:
     # increments AR(2): the best one-step predictor's error is the innovation (std 0.1), the
     # increments' std is 0.192 (γ0 = σ²(1 - a2) / ((1 + a2)((1 - a2)² - a1²))), so the best
     # relative RMS at h = 1 is 0.52. The pre-trained network alone has never seen such a
-    # signal (it scores ~1); the online ridge must learn it. A pair misaligned by a sample, a
-    # flipped residual sign or a target scaled by the wrong RMS leaves it near or above 1.
+    # signal (it scores 0.78, far from the optimum); the online ridge must learn the rest. A
+    # pair misaligned by a sample, a flipped residual sign or a target scaled by the wrong RMS
+    # leaves it at or above the network alone.
     a1, a2 = 1.2, -0.5
     y = ar2_increments(4000, a1, a2)
     best = 0.1 / np.sqrt(0.01 * (1 - a2) / ((1 + a2) * ((1 - a2) ** 2 - a1**2)))
@@ -106,11 +108,11 @@ def test_beats_none_on_a_known_ar2_process_after_adaptation() -> None:
         pred = make_predictor("gru", 1, 10.0, **params).predict_trace(y)
         return score_prediction(y, pred, 1, start).relative_rms
 
-    frozen = rel(alphas=(1e12,))  # ~ no correction: the network alone
-    default = rel()  # regularised towards the network (the prior): measured 0.61
-    weak = rel(alphas=(0.01,))  # nearly unregularised: the least-squares optimum
-    assert frozen > 0.95
-    assert default < 0.7
+    frozen = rel(alphas=(1e12,))  # ~ no correction: the network alone (measured 0.78)
+    default = rel()  # regularised towards the network (the prior): measured 0.58
+    weak = rel(alphas=(0.01,))  # nearly unregularised: the least-squares optimum (0.53)
+    assert frozen > best + 0.2
+    assert default < min(0.65, frozen - 0.15)
     assert weak < best + 0.03
 
 
@@ -195,6 +197,36 @@ def test_pretraining_is_deterministic_and_seeded() -> None:
     # session 201205111055: three markers, each at 3 time warps and with both signs
     assert a.meta["data"]["recordings"] == [f"201205111055-{m}-1-N-117-6" for m in MARKERS]
     assert a.meta["data"]["recording_signals"] == 3 * 3 * 2
+
+
+def test_signal_loss_weighting_is_the_squared_error_in_mm() -> None:
+    # one breathing waveform on three axes scaled 10 : 1 : 0.1 (mm): the running RMS s scales
+    # with the amplitude, so "signal" weights the axes 100 : 1 : 0.01 and "axis" alike
+    base = np.asarray(synthetic_trace(60.0, 10.0, seed=3).position_mm)[:, :1]
+    Y = base * np.array([10.0, 1.0, 0.1])
+    axis = _sequences([Y], replace(TINY, loss_weighting="axis"))
+    signal = _sequences([Y], replace(TINY, loss_weighting="signal"))
+    assert len(axis) == len(signal) == 3  # one sequence per axis
+    for (x_a, t_a, w_a), (x_s, t_s, _) in zip(axis, signal, strict=True):
+        np.testing.assert_array_equal(x_a, x_s)  # inputs and targets do not change
+        np.testing.assert_array_equal(t_a, t_s)
+        np.testing.assert_array_equal(w_a, 1.0)
+    # (T, 3); sample 0 has no increment yet (s at its floor on every axis: weight ~0)
+    w = np.stack([w for _, _, w in signal], axis=1).astype(np.float64)
+    assert w[0].max() < 1e-12
+    # normalised per signal: the mean over samples of the axes' sum is the number of axes
+    np.testing.assert_allclose(w.sum(axis=1).mean(), 3.0, rtol=1e-5)
+    w = w[1:]
+    np.testing.assert_allclose(w[:, 1] / w[:, 0], 0.01, rtol=1e-5)
+    np.testing.assert_allclose(w[:, 2] / w[:, 1], 0.01, rtol=1e-5)
+    # the same signal 1000x larger: the same weights (scale-free, like the relative RMS)
+    big = _sequences([1e3 * Y], replace(TINY, loss_weighting="signal"))
+    np.testing.assert_allclose(np.stack([w for _, _, w in big], axis=1)[1:], w, rtol=1e-4)
+    # and the loss uses them: other weights than the "axis" run's, from the same seed
+    a, b = pretrain(TINY), pretrain(replace(TINY, loss_weighting="signal"))
+    assert not np.array_equal(a.W_out, b.W_out)
+    with pytest.raises(InvalidArgumentError, match=r"^loss_weighting: 'axis' or 'signal'"):
+        PretrainConfig(loss_weighting="mm")
 
 
 def test_pretraining_uses_the_train_split_only() -> None:

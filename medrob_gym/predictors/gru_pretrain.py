@@ -25,7 +25,10 @@ the window's start) sees the causal inputs of :func:`~medrob_gym.predictors.gru.
 (computed over the whole signal, as online) and predicts the normalised increments
 ``(y[n+k] - y[n]) / s[n]`` for ``k = 1..max_horizon``. The loss is their mean squared error
 after the first ``burn_in_s`` seconds of the window, each horizon weighted by 1 / (its target
-variance), so long and short horizons count alike. Adam with a cosine learning-rate decay,
+variance), so long and short horizons count alike; with ``loss_weighting="signal"`` (the 10 Hz
+config) each sample also by its axis's ``s[n]²`` over the signal's mean ``Σ_a s_a²``, so the
+loss is the squared 3-D error in mm relative to the signal's scale (what the relative RMS of
+``medrob predict`` scores), not every axis's normalised error alike. Adam with a cosine learning-rate decay,
 gradients clipped at norm 1.
 
 **Determinism.** ``torch.set_num_threads(1)``, ``torch.use_deterministic_algorithms(True)``,
@@ -93,6 +96,10 @@ class PretrainConfig:
         lr: Initial learning rate of Adam.
         scale_tau_s: Time constant (s) of the inputs' running RMS values.
         mean_tau_s: Time constant (s) of the running mean of the position input.
+        loss_weighting: ``"axis"``: every axis's normalised error counts alike; ``"signal"``:
+            each sample's squared error is weighted by its axis's ``s[n]²`` over the signal's
+            mean ``Σ_a s_a²``, i.e. the loss is the squared 3-D error in mm relative to the
+            signal's scale (what the relative RMS scores).
         seed: Seed of the network initialisation and of the data.
     """
 
@@ -113,6 +120,7 @@ class PretrainConfig:
     lr: float = 3e-3
     scale_tau_s: float = 30.0
     mean_tau_s: float = 10.0
+    loss_weighting: str = "axis"
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -139,6 +147,10 @@ class PretrainConfig:
                     f"sessions: {', '.join(bad)} not train sessions (never pre-train on test "
                     f"recordings); choose from {', '.join(EXTMARKER_SESSIONS['train'])}"
                 )
+        if self.loss_weighting not in ("axis", "signal"):
+            raise InvalidArgumentError(
+                f"loss_weighting: 'axis' or 'signal', got {self.loss_weighting!r}"
+            )
         if self.n_synthetic == 0 and self.real_fraction < 1.0:
             raise InvalidArgumentError(
                 "real_fraction: must be 1 without synthetic patients (n_synthetic=0)"
@@ -147,7 +159,10 @@ class PretrainConfig:
 
 #: the configs of the shipped weights, by sample rate (Hz)
 CONFIGS: dict[float, PretrainConfig] = {
-    10.0: PretrainConfig(),
+    # medrob predict's rate: chosen by leave-one-session-out on the train sessions (see
+    # docs/predictors.md): the mm-weighted loss and 80 % recording windows gave 0.905 x ridge at
+    # 400 ms (3 seeds) against 0.919 (2 seeds) with the axes weighted alike and 50 %
+    10.0: PretrainConfig(loss_weighting="signal", real_fraction=0.8),
     # Tracking-v0's rate: a smaller network and shorter windows (its horizon is ~3 samples)
     26.0: PretrainConfig(
         sample_rate_hz=26.0,
@@ -197,8 +212,9 @@ def training_signals(config: PretrainConfig) -> tuple[list[FloatArray], list[Flo
 
 def _sequences(
     signals: Sequence[FloatArray], config: PretrainConfig
-) -> list[tuple[Float32Array, Float32Array]]:
-    """Per axis: the inputs ``(T, 2)`` and the clipped normalised targets ``(T, K)`` (NaN: none).
+) -> list[tuple[Float32Array, Float32Array, Float32Array]]:
+    """Per axis: the inputs ``(T, 2)``, the clipped normalised targets ``(T, K)`` (NaN: none)
+    and the loss weight of each sample ``(T,)`` (``config.loss_weighting``).
 
     float32, what the network is trained in (a quarter of the memory of float64).
     """
@@ -206,7 +222,7 @@ def _sequences(
     by_length: dict[int, list[int]] = {}
     for i, Y in enumerate(signals):  # signals of one length share one causal_features pass
         by_length.setdefault(Y.shape[0], []).append(i)
-    out: dict[int, list[tuple[Float32Array, Float32Array]]] = {}
+    out: dict[int, list[tuple[Float32Array, Float32Array, Float32Array]]] = {}
     for T, members in by_length.items():
         stack = np.stack([signals[i] for i in members], axis=1)  # (T, n, d)
         X, S = causal_features(stack, config.sample_rate_hz, config.scale_tau_s, config.mean_tau_s)
@@ -215,8 +231,17 @@ def _sequences(
             for k in range(1, min(K, T - 1) + 1):
                 tgt[: T - k, :, k - 1] = (stack[k:, j] - stack[: T - k, j]) / S[: T - k, j]
             np.clip(tgt, -TARGET_CLIP, TARGET_CLIP, out=tgt)
+            if config.loss_weighting == "signal":  # s_a[n]² / mean over n of Σ_a s_a[n]²
+                sq = np.square(S[:, j])
+                wt = sq / max(float(sq.sum(axis=1).mean()), 1e-300) * stack.shape[2]
+            else:
+                wt = np.ones((T, stack.shape[2]))
             out[i] = [
-                (X[:, j, a].astype(np.float32), tgt[:, a].astype(np.float32))
+                (
+                    X[:, j, a].astype(np.float32),
+                    tgt[:, a].astype(np.float32),
+                    wt[:, a].astype(np.float32),
+                )
                 for a in range(stack.shape[2])
             ]
     return [seq for i in range(len(signals)) for seq in out[i]]
@@ -235,7 +260,7 @@ def pretrain(config: PretrainConfig, *, verbose: bool = False) -> GRUWeights:
     fs = float(config.sample_rate_hz)
     L = max(2, round(config.window_s * fs))
     burn = min(round(config.burn_in_s * fs), L - 1)
-    lens = np.array([x.shape[0] for x, _ in seqs], dtype=np.float64)
+    lens = np.array([x.shape[0] for x, _, _ in seqs], dtype=np.float64)
     # window draws: in proportion to the length within each group, real_fraction for the real
     weight = lens.copy()
     if 0 < n_real < len(seqs):
@@ -247,8 +272,8 @@ def pretrain(config: PretrainConfig, *, verbose: bool = False) -> GRUWeights:
         weight[:] = lens / lens.sum()
     weight /= weight.sum()
     # the mean square of each horizon's targets over all sequences (NaN: no target)
-    sum_sq = sum(np.nansum(np.square(t, dtype=np.float64), axis=0) for _, t in seqs)
-    count = sum(np.sum(~np.isnan(t), axis=0) for _, t in seqs)
+    sum_sq = sum(np.nansum(np.square(t, dtype=np.float64), axis=0) for _, t, _ in seqs)
+    count = sum(np.sum(~np.isnan(t), axis=0) for _, t, _ in seqs)
     var = np.asarray(sum_sq) / np.maximum(np.asarray(count), 1)
     loss_weight = 1.0 / np.maximum(var, 1e-12)
 
@@ -268,18 +293,23 @@ def pretrain(config: PretrainConfig, *, verbose: bool = False) -> GRUWeights:
         n_win = int(min(L, lens[idx].min()))
         xb = np.empty((config.batch, n_win, 2), dtype=np.float32)
         tb = np.empty((config.batch, n_win, config.max_horizon), dtype=np.float32)
+        wb = np.empty((config.batch, n_win, 1), dtype=np.float32)
         for j, i in enumerate(idx):
             start = int(rng.integers(0, int(lens[i]) - n_win + 1))
-            x, t = seqs[i]
+            x, t, wt = seqs[i]
             xb[j] = x[start : start + n_win]
             tb[j] = t[start : start + n_win]
+            wb[j, :, 0] = wt[start : start + n_win]
         mask = ~np.isnan(tb)
         mask[:, :burn] = False
         tb = np.where(mask, tb, 0.0)
         out, _ = gru(torch.from_numpy(xb))
         pred = head(out)
         m = torch.from_numpy(mask.astype(np.float32))
-        loss = ((pred - torch.from_numpy(tb)) ** 2 * m * w_k).sum() / m.sum().clamp(min=1.0)
+        sq_err = (pred - torch.from_numpy(tb)) ** 2 * m * w_k
+        if config.loss_weighting != "axis":  # (the default multiplies by nothing: same bits)
+            sq_err = sq_err * torch.from_numpy(wb)
+        loss = sq_err.sum() / m.sum().clamp(min=1.0)
         opt.zero_grad()
         loss.backward()  # type: ignore[no-untyped-call]
         torch.nn.utils.clip_grad_norm_(params, 1.0)
