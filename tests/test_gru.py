@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import asdict, replace
 from importlib import resources
 from pathlib import Path
@@ -24,12 +25,15 @@ from medrob_gym.predictors.gru_pretrain import (
     CONFIGS,
     PretrainConfig,
     _sequences,
+    cross_validate,
+    format_validation,
     main,
     pretrain,
     train_recordings,
     training_signals,
 )
 from medrob_gym.predictors.metrics import score_prediction
+from medrob_gym.predictors.protocol import check_trace, evaluate, horizon_samples, uniform
 from medrob_gym.signals import load_dataset, synthetic_trace
 from medrob_gym.signals.splits import split_traces
 
@@ -257,3 +261,69 @@ def test_shipped_weights_are_reproduced_by_their_config(rate: float) -> None:
     # bit-identical with the same torch build and CPU; float32 storage
     np.testing.assert_allclose(again.W_hh, shipped.W_hh, atol=1e-6)
     np.testing.assert_allclose(again.W_out, shipped.W_out, atol=1e-6)
+
+
+# ------------------------------------------------------------------------------ validation
+CV = replace(TINY, max_horizon=10, sessions=("201205111055", "201205101541"))
+
+
+def test_cross_validation_holds_the_session_out_and_scores_it_as_medrob_predict(
+    tmp_path: Path,
+) -> None:
+    held = "201205101541"
+    rows = cross_validate(CV, (held,), (400.0,), 20.0)
+    assert len(rows) == 1
+    row = rows[0]
+    traces = [tr for tr in split_traces(load_dataset("extmarker"), "train") if held in tr.name]
+    assert row["held_out"] == held and row["recordings"] == [tr.name for tr in traces]
+    # ridge: exactly medrob predict's protocol (warm-up, horizon rounding, relative RMS)
+    ridge = evaluate(traces, ["ridge"], [400.0], 20.0)
+    assert row["ridge"] == pytest.approx(np.mean([r.relative_rms for r in ridge]), rel=1e-12)
+    # gru: a network pre-trained on the other session only (the held-out one never seen)
+    path = pretrain(replace(CV, sessions=("201205111055",))).save(tmp_path / "w.npz")
+    direct = []
+    for tr in traces:
+        u = uniform(tr)
+        Y = np.asarray(u.position_mm)
+        h = horizon_samples(400.0, u.sample_rate_hz)
+        pred = GRUPredictor(h, u.sample_rate_hz, weights=str(path)).predict_trace(Y)
+        direct.append(score_prediction(Y, pred, h, check_trace(u, 20.0, h)).relative_rms)
+    assert row["gru"] == pytest.approx(np.mean(direct), rel=1e-12)
+    assert row["ratio"] == pytest.approx(row["gru"] / row["ridge"], rel=1e-12)
+    table = format_validation(rows)
+    assert f"| {held} | 400 | {row['gru']:.4f} | {row['ridge']:.4f} |" in table
+    assert f"| mean of 1 | 400 | | | **{row['ratio']:.4f}** |" in table
+
+
+def test_cross_validation_refuses_what_it_cannot_hold_out() -> None:
+    with pytest.raises(InvalidArgumentError, match=r"^folds: 201205101522 is not one of"):
+        cross_validate(CV, ("201205101522",))  # a test session
+    with pytest.raises(InvalidArgumentError, match=r"leaves nothing to train on"):
+        cross_validate(replace(TINY, sessions=("201205111055",)), ("201205111055",))
+    with pytest.raises(InvalidArgumentError, match=r"^config.sample_rate_hz: 26 Hz.*own 10 Hz"):
+        cross_validate(replace(CV, sample_rate_hz=26.0), ("201205101541",))
+
+
+def test_validate_command(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import medrob_gym.predictors.gru_pretrain as gp
+
+    monkeypatch.setattr(gp, "config_for", lambda rate: CV)  # the tiny config, not 5 min/fold
+    out = tmp_path / "cv.json"
+    argv = ["--validate", "--rate-hz", "10", "--folds", "201205101541", "--json", str(out)]
+    assert main([*argv, "--no-progress"]) == 0
+    text = capsys.readouterr().out
+    assert "| 201205101541 | 1000 |" in text and "| mean of 1 | 200 |" in text
+    saved = json.loads(out.read_text())
+    assert [r["horizon_ms"] for r in saved["rows"]] == [200.0, 400.0, 1000.0]
+    assert saved["config"]["hidden"] == CV.hidden
+    for bad, message in (
+        (["--validate", "--rate-hz", "10", "26"], "--validate: needs exactly one --rate-hz"),
+        (["--validate", "--out", "w.npz"], "--out: not with --validate"),
+        (["--rate-hz", "10"], "--out: required"),
+        (["--out", "w.npz", "--json", "x.json"], "--json: only with --validate"),
+        (["--validate", "--folds", "201205101536"], "folds: 201205101536 is not one of"),
+    ):
+        assert main(bad) == 2, bad
+        assert message in capsys.readouterr().err

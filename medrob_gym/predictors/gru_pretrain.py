@@ -8,6 +8,14 @@ which writes ``gru-10hz.npz`` and ``gru-26hz.npz`` from :data:`CONFIGS` (or
 ``--rate-hz 10`` for one of them; ``--rate-hz 30 --out gru-30hz.npz`` for a new rate, with
 the 26 Hz settings scaled to that rate). From Python: ``pretrain(CONFIGS[10.0]).save(path)``.
 
+**Validation** (how the 10 Hz config was chosen; docs/predictors.md)::
+
+    python -m medrob_gym.predictors.gru_pretrain --validate [--json FILE]
+
+pre-trains one network per held-out train session (:data:`VALIDATION_FOLDS`) on the other
+train sessions, and scores it against ``ridge`` on the held-out session's recordings with
+``medrob predict``'s protocol (:func:`cross_validate`). About 5 minutes of CPU per fold.
+
 **Data: the train split only.** Each axis of each signal is one training sequence (the network
 is shared by the axes):
 
@@ -41,6 +49,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import tempfile
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, replace
@@ -48,24 +57,32 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from medrob_gym._validation import check_int, check_positive
 from medrob_gym.errors import InvalidArgumentError, MedRobError
+from medrob_gym.io import atomic_write_json, check_output_paths
+from medrob_gym.predictors import make_predictor
 from medrob_gym.predictors.gru import (
     SHIPPED_WEIGHTS,
     TARGET_CLIP,
+    GRUPredictor,
     GRUWeights,
     causal_features,
 )
-from medrob_gym.predictors.protocol import uniform
+from medrob_gym.predictors.metrics import score_prediction
+from medrob_gym.predictors.protocol import check_trace, horizon_samples, uniform
 from medrob_gym.signals import BreathingModel, Trace, load_dataset, recording_of, resample
 from medrob_gym.signals.splits import EXTMARKER_SESSIONS, split_rng, split_traces
 from medrob_gym.typing import Float32Array, FloatArray
 
 __all__ = [
     "CONFIGS",
+    "VALIDATION_FOLDS",
     "PretrainConfig",
     "config_for",
+    "cross_validate",
+    "format_validation",
     "main",
     "pretrain",
     "train_recordings",
@@ -353,6 +370,110 @@ def pretrain(config: PretrainConfig, *, verbose: bool = False) -> GRUWeights:
     ).check("pretrain")
 
 
+#: the train sessions held out in turn by :func:`cross_validate` (a "N" and a "T" session)
+VALIDATION_FOLDS: tuple[str, ...] = ("201205101541", "201205101519")
+
+
+def cross_validate(
+    config: PretrainConfig,
+    folds: Sequence[str] = VALIDATION_FOLDS,
+    horizons_ms: Sequence[float] = (200.0, 400.0, 1000.0),
+    warmup_s: float = 20.0,
+    *,
+    progress: Any = None,
+) -> list[dict[str, Any]]:
+    """Leave-one-session-out on the train split: how well ``config`` pre-trains ``gru``.
+
+    For each session in ``folds``: pre-train a network on ``config``'s recordings minus that
+    session's, then score ``gru`` (with that network and its default online stage) and ``ridge``
+    on the held-out session's recordings with ``medrob predict``'s protocol (the traces' own
+    rate, ``warmup_s`` seconds of warm-up, :mod:`~medrob_gym.predictors.protocol`). Returns one
+    row per fold and horizon: ``held_out``, ``horizon_ms``, ``recordings``, the mean relative
+    RMS ``gru`` and ``ridge`` over the session's recordings, and ``ratio`` (``gru / ridge``).
+    ``progress``: a tqdm-like object, ``update(1)`` after each pre-training and each score.
+    Only train sessions are ever used; ``config.sample_rate_hz`` must be the recordings' rate.
+    """
+    check_positive(warmup_s, "warmup_s", allow_zero=True)
+    for hms in horizons_ms:
+        check_positive(hms, "horizons_ms")
+    pool = config.sessions if config.sessions is not None else EXTMARKER_SESSIONS["train"]
+    if not folds:
+        raise InvalidArgumentError("folds: needs at least one train session to hold out")
+    for held in folds:
+        if held not in pool:
+            raise InvalidArgumentError(
+                f"folds: {held} is not one of the config's train sessions "
+                f"({', '.join(pool)}); only these can be held out"
+            )
+        if len(pool) < 2:
+            raise InvalidArgumentError(
+                "folds: holding out the only session leaves nothing to train on"
+            )
+    recordings = split_traces(load_dataset("extmarker"), "train")
+    rows: list[dict[str, Any]] = []
+    with tempfile.TemporaryDirectory(prefix="medrob-gru-cv-") as tmp:
+        for held in folds:
+            traces = [uniform(tr) for tr in recordings if recording_of(tr) == held]
+            for tr in traces:
+                if abs(tr.sample_rate_hz - config.sample_rate_hz) > 0.02 * config.sample_rate_hz:
+                    raise InvalidArgumentError(
+                        f"config.sample_rate_hz: {config.sample_rate_hz:g} Hz, but the recordings "
+                        f"are scored at their own {tr.sample_rate_hz:g} Hz; validate a "
+                        f"{tr.sample_rate_hz:g} Hz config (--rate-hz 10)"
+                    )
+            fold_cfg = replace(config, sessions=tuple(s for s in pool if s != held))
+            path = str(Path(tmp) / f"gru-without-{held}.npz")
+            pretrain(fold_cfg).save(path)
+            if progress is not None:
+                progress.update(1)
+            for hms in horizons_ms:
+                scores: dict[str, list[float]] = {"gru": [], "ridge": []}
+                for tr in traces:
+                    Y = np.asarray(tr.position_mm)
+                    fs = tr.sample_rate_hz
+                    h = horizon_samples(hms, fs)
+                    start = check_trace(tr, warmup_s, h)
+                    for name in scores:
+                        p = (
+                            GRUPredictor(h, fs, weights=path)
+                            if name == "gru"
+                            else make_predictor(name, h, fs)
+                        )
+                        score = score_prediction(Y, p.predict_trace(Y), h, start)
+                        scores[name].append(score.relative_rms)
+                g, r = float(np.mean(scores["gru"])), float(np.mean(scores["ridge"]))
+                rows.append(
+                    {
+                        "held_out": held,
+                        "horizon_ms": float(hms),
+                        "recordings": [tr.name for tr in traces],
+                        "gru": g,
+                        "ridge": r,
+                        "ratio": g / r,
+                    }
+                )
+                if progress is not None:
+                    progress.update(1)
+    return rows
+
+
+def format_validation(rows: Sequence[dict[str, Any]]) -> str:
+    """:func:`cross_validate`'s rows as a Markdown table, with the mean ratio per horizon."""
+    lines = [
+        "| held-out session | horizon ms | gru | ridge | gru / ridge |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['held_out']} | {r['horizon_ms']:g} | {r['gru']:.4f} | {r['ridge']:.4f} | "
+            f"{r['ratio']:.4f} |"
+        )
+    for hms in dict.fromkeys(r["horizon_ms"] for r in rows):
+        ratios = [r["ratio"] for r in rows if r["horizon_ms"] == hms]
+        lines.append(f"| mean of {len(ratios)} | {hms:g} | | | **{np.mean(ratios):.4f}** |")
+    return "\n".join(lines)
+
+
 def config_for(rate_hz: float) -> PretrainConfig:
     """The shipped config of ``rate_hz``, or the 26 Hz one with its horizons scaled to 1 s."""
     rate = float(check_positive(rate_hz, "rate_hz"))
@@ -370,27 +491,45 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--rate-hz",
         type=float,
         nargs="+",
-        default=sorted(SHIPPED_WEIGHTS),
-        help="sample rates to train (default: the shipped ones, 10 26)",
+        help="sample rates to train (default: the shipped ones, 10 26; with --validate: 10)",
     )
     parser.add_argument(
         "--out",
-        required=True,
         help="folder (files named gru-<rate>hz.npz) or, with one rate, a .npz file",
     )
+    parser.add_argument(
+        "--validate",
+        action="store_true",
+        help="instead of writing weights: leave-one-session-out on the train sessions, gru vs "
+        "ridge on each held-out session (10 Hz; about 5 min of CPU per fold)",
+    )
+    parser.add_argument(
+        "--folds",
+        nargs="+",
+        default=list(VALIDATION_FOLDS),
+        help=f"with --validate: train sessions to hold out (default: {' '.join(VALIDATION_FOLDS)})",
+    )
+    parser.add_argument("--json", help="with --validate: also write the rows as JSON")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     parser.add_argument("--steps", type=int, help="optimiser steps (default: the config's)")
     parser.add_argument("--seed", type=int, help="seed (default: the config's)")
     args = parser.parse_args(argv)
     try:
+        changes: dict[str, Any] = {
+            k: v for k, v in (("steps", args.steps), ("seed", args.seed)) if v is not None
+        }
+        if args.validate:
+            return _validate_command(args, changes)
+        if args.out is None:
+            raise InvalidArgumentError("--out: required (a folder or a .npz file), or --validate")
+        if args.json is not None:
+            raise InvalidArgumentError("--json: only with --validate")
         out = Path(args.out)
-        if out.suffix == ".npz" and len(args.rate_hz) != 1:
+        rates = sorted(SHIPPED_WEIGHTS) if args.rate_hz is None else args.rate_hz
+        if out.suffix == ".npz" and len(rates) != 1:
             raise InvalidArgumentError("--out: a .npz file needs exactly one --rate-hz")
-        for rate in args.rate_hz:
-            config = config_for(rate)
-            changes = {
-                k: v for k, v in (("steps", args.steps), ("seed", args.seed)) if v is not None
-            }
-            config = replace(config, **changes)
+        for rate in rates:
+            config = replace(config_for(rate), **changes)
             path = out if out.suffix == ".npz" else out / f"gru-{rate:g}hz.npz"
             print(f"pre-training gru at {rate:g} Hz -> {path}", flush=True)
             weights = pretrain(config, verbose=True)
@@ -399,6 +538,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     except MedRobError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    return 0
+
+
+def _validate_command(args: argparse.Namespace, changes: dict[str, Any]) -> int:
+    if args.out is not None:
+        raise InvalidArgumentError("--out: not with --validate (it writes no weights)")
+    rates = [10.0] if args.rate_hz is None else args.rate_hz
+    if len(rates) != 1:
+        raise InvalidArgumentError(
+            "--validate: needs exactly one --rate-hz (10: the recordings' rate)"
+        )
+    check_output_paths({"--json": args.json})
+    config = replace(config_for(rates[0]), **changes)
+    horizons = (200.0, 400.0, 1000.0)
+    total = len(args.folds) * (1 + len(horizons))
+    with tqdm(total=total, desc="validate", unit="step", disable=args.no_progress) as bar:
+        rows = cross_validate(config, args.folds, horizons, progress=bar)
+    print(format_validation(rows))
+    if args.json is not None:
+        atomic_write_json(args.json, {"config": asdict(config), "rows": rows})
+        print(f"wrote {args.json}")
     return 0
 
 
