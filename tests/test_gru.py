@@ -298,6 +298,8 @@ def test_cross_validation_holds_the_session_out_and_scores_it_as_medrob_predict(
 def test_cross_validation_refuses_what_it_cannot_hold_out() -> None:
     with pytest.raises(InvalidArgumentError, match=r"^folds: 201205101522 is not one of"):
         cross_validate(CV, ("201205101522",))  # a test session
+    with pytest.raises(InvalidArgumentError, match=r"^folds: a session is listed twice"):
+        cross_validate(CV, ("201205101541", "201205101541"))
     with pytest.raises(InvalidArgumentError, match=r"leaves nothing to train on"):
         cross_validate(replace(TINY, sessions=("201205111055",)), ("201205111055",))
     with pytest.raises(InvalidArgumentError, match=r"^config.sample_rate_hz: 26 Hz.*own 10 Hz"):
@@ -326,4 +328,5 @@ def test_validate_command(
         (["--validate", "--folds", "201205101536"], "folds: 201205101536 is not one of"),
     ):
         assert main(bad) == 2, bad
-        assert message in capsys.readouterr().err
+        err = capsys.readouterr().err
+        assert message in err and "step/s" not in err  # refused before the progress bar

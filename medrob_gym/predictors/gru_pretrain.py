@@ -64,6 +64,7 @@ from medrob_gym.errors import InvalidArgumentError, MedRobError
 from medrob_gym.io import atomic_write_json, check_output_paths
 from medrob_gym.predictors import make_predictor
 from medrob_gym.predictors.gru import (
+    RATE_TOLERANCE,
     SHIPPED_WEIGHTS,
     TARGET_CLIP,
     GRUPredictor,
@@ -374,6 +375,44 @@ def pretrain(config: PretrainConfig, *, verbose: bool = False) -> GRUWeights:
 VALIDATION_FOLDS: tuple[str, ...] = ("201205101541", "201205101519")
 
 
+def _validation_folds(
+    config: PretrainConfig, folds: Sequence[str]
+) -> tuple[tuple[str, ...], dict[str, list[Trace]]]:
+    """The config's train sessions and, per fold, its recordings on the protocol's grid.
+
+    Raises InvalidArgumentError (before anything long runs) for a fold that cannot be held out
+    or a config whose rate is not the recordings' rate.
+    """
+    pool = config.sessions if config.sessions is not None else EXTMARKER_SESSIONS["train"]
+    if not folds:
+        raise InvalidArgumentError("folds: needs at least one train session to hold out")
+    if len(set(folds)) != len(folds):
+        raise InvalidArgumentError(f"folds: a session is listed twice ({' '.join(folds)})")
+    for held in folds:
+        if held not in pool:
+            raise InvalidArgumentError(
+                f"folds: {held} is not one of the config's train sessions "
+                f"({', '.join(pool)}); only these can be held out"
+            )
+        if len(pool) < 2:
+            raise InvalidArgumentError(
+                "folds: holding out the only session leaves nothing to train on"
+            )
+    recordings = split_traces(load_dataset("extmarker"), "train")
+    held_traces = {
+        held: [uniform(tr) for tr in recordings if recording_of(tr) == held] for held in folds
+    }
+    for traces in held_traces.values():
+        for tr in traces:
+            if abs(tr.sample_rate_hz - config.sample_rate_hz) > RATE_TOLERANCE * tr.sample_rate_hz:
+                raise InvalidArgumentError(
+                    f"config.sample_rate_hz: {config.sample_rate_hz:g} Hz, but the recordings "
+                    f"are scored at their own {tr.sample_rate_hz:g} Hz; validate a "
+                    f"{tr.sample_rate_hz:g} Hz config (--rate-hz 10)"
+                )
+    return pool, held_traces
+
+
 def cross_validate(
     config: PretrainConfig,
     folds: Sequence[str] = VALIDATION_FOLDS,
@@ -396,31 +435,10 @@ def cross_validate(
     check_positive(warmup_s, "warmup_s", allow_zero=True)
     for hms in horizons_ms:
         check_positive(hms, "horizons_ms")
-    pool = config.sessions if config.sessions is not None else EXTMARKER_SESSIONS["train"]
-    if not folds:
-        raise InvalidArgumentError("folds: needs at least one train session to hold out")
-    for held in folds:
-        if held not in pool:
-            raise InvalidArgumentError(
-                f"folds: {held} is not one of the config's train sessions "
-                f"({', '.join(pool)}); only these can be held out"
-            )
-        if len(pool) < 2:
-            raise InvalidArgumentError(
-                "folds: holding out the only session leaves nothing to train on"
-            )
-    recordings = split_traces(load_dataset("extmarker"), "train")
+    pool, held_traces = _validation_folds(config, folds)
     rows: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory(prefix="medrob-gru-cv-") as tmp:
-        for held in folds:
-            traces = [uniform(tr) for tr in recordings if recording_of(tr) == held]
-            for tr in traces:
-                if abs(tr.sample_rate_hz - config.sample_rate_hz) > 0.02 * config.sample_rate_hz:
-                    raise InvalidArgumentError(
-                        f"config.sample_rate_hz: {config.sample_rate_hz:g} Hz, but the recordings "
-                        f"are scored at their own {tr.sample_rate_hz:g} Hz; validate a "
-                        f"{tr.sample_rate_hz:g} Hz config (--rate-hz 10)"
-                    )
+        for held, traces in held_traces.items():
             fold_cfg = replace(config, sessions=tuple(s for s in pool if s != held))
             path = str(Path(tmp) / f"gru-without-{held}.npz")
             pretrain(fold_cfg).save(path)
@@ -551,6 +569,7 @@ def _validate_command(args: argparse.Namespace, changes: dict[str, Any]) -> int:
         )
     check_output_paths({"--json": args.json})
     config = replace(config_for(rates[0]), **changes)
+    _validation_folds(config, args.folds)  # a bad fold fails here, before the progress bar
     horizons = (200.0, 400.0, 1000.0)
     total = len(args.folds) * (1 + len(horizons))
     with tqdm(total=total, desc="validate", unit="step", disable=args.no_progress) as bar:
