@@ -36,8 +36,8 @@ after the first ``burn_in_s`` seconds of the window, each horizon weighted by 1 
 variance), so long and short horizons count alike; with ``loss_weighting="signal"`` (the 10 Hz
 config) each sample also by its axis's ``s[n]²`` over the signal's mean ``Σ_a s_a²``, so the
 loss is the squared 3-D error in mm relative to the signal's scale (what the relative RMS of
-``medrob predict`` scores), not every axis's normalised error alike. Adam with a cosine learning-rate decay,
-gradients clipped at norm 1.
+``medrob predict`` scores), not every axis's normalised error alike. Adam with a cosine
+learning-rate decay, gradients clipped at norm 1.
 
 **Determinism.** ``torch.set_num_threads(1)``, ``torch.use_deterministic_algorithms(True)``,
 ``torch.manual_seed(seed)`` and a NumPy generator seeded with ``seed`` for the data: the same
@@ -62,17 +62,19 @@ from tqdm import tqdm
 from medrob_gym._validation import check_int, check_positive
 from medrob_gym.errors import InvalidArgumentError, MedRobError
 from medrob_gym.io import atomic_write_json, check_output_paths
-from medrob_gym.predictors import make_predictor
 from medrob_gym.predictors.gru import (
     RATE_TOLERANCE,
     SHIPPED_WEIGHTS,
     TARGET_CLIP,
-    GRUPredictor,
     GRUWeights,
     causal_features,
 )
-from medrob_gym.predictors.metrics import score_prediction
-from medrob_gym.predictors.protocol import check_trace, horizon_samples, uniform
+from medrob_gym.predictors.protocol import (
+    DEFAULT_HORIZONS_MS,
+    DEFAULT_WARMUP_S,
+    evaluate,
+    uniform,
+)
 from medrob_gym.signals import BreathingModel, Trace, load_dataset, recording_of, resample
 from medrob_gym.signals.splits import EXTMARKER_SESSIONS, split_rng, split_traces
 from medrob_gym.typing import Float32Array, FloatArray
@@ -324,9 +326,8 @@ def pretrain(config: PretrainConfig, *, verbose: bool = False) -> GRUWeights:
         out, _ = gru(torch.from_numpy(xb))
         pred = head(out)
         m = torch.from_numpy(mask.astype(np.float32))
-        sq_err = (pred - torch.from_numpy(tb)) ** 2 * m * w_k
-        if config.loss_weighting != "axis":  # (the default multiplies by nothing: same bits)
-            sq_err = sq_err * torch.from_numpy(wb)
+        # "axis" weights are exactly 1.0: the same bits as a loss without them
+        sq_err = (pred - torch.from_numpy(tb)) ** 2 * m * w_k * torch.from_numpy(wb)
         loss = sq_err.sum() / m.sum().clamp(min=1.0)
         opt.zero_grad()
         loss.backward()  # type: ignore[no-untyped-call]
@@ -394,10 +395,8 @@ def _validation_folds(
                 f"folds: {held} is not one of the config's train sessions "
                 f"({', '.join(pool)}); only these can be held out"
             )
-        if len(pool) < 2:
-            raise InvalidArgumentError(
-                "folds: holding out the only session leaves nothing to train on"
-            )
+    if len(pool) < 2:
+        raise InvalidArgumentError("folds: holding out the only session leaves nothing to train on")
     recordings = split_traces(load_dataset("extmarker"), "train")
     held_traces = {
         held: [uniform(tr) for tr in recordings if recording_of(tr) == held] for held in folds
@@ -416,8 +415,8 @@ def _validation_folds(
 def cross_validate(
     config: PretrainConfig,
     folds: Sequence[str] = VALIDATION_FOLDS,
-    horizons_ms: Sequence[float] = (200.0, 400.0, 1000.0),
-    warmup_s: float = 20.0,
+    horizons_ms: Sequence[float] = DEFAULT_HORIZONS_MS,
+    warmup_s: float = DEFAULT_WARMUP_S,
     *,
     progress: Any = None,
 ) -> list[dict[str, Any]]:
@@ -432,7 +431,6 @@ def cross_validate(
     ``progress``: a tqdm-like object, ``update(1)`` after each pre-training and each score.
     Only train sessions are ever used; ``config.sample_rate_hz`` must be the recordings' rate.
     """
-    check_positive(warmup_s, "warmup_s", allow_zero=True)
     for hms in horizons_ms:
         check_positive(hms, "horizons_ms")
     pool, held_traces = _validation_folds(config, folds)
@@ -444,30 +442,22 @@ def cross_validate(
             pretrain(fold_cfg).save(path)
             if progress is not None:
                 progress.update(1)
+            results = evaluate(
+                traces, ("gru", "ridge"), horizons_ms, warmup_s, params={"gru": {"weights": path}}
+            )
+            by_run: dict[tuple[str, float], list[float]] = {}
+            for res in results:
+                by_run.setdefault((res.predictor, res.requested_ms), []).append(res.relative_rms)
             for hms in horizons_ms:
-                scores: dict[str, list[float]] = {"gru": [], "ridge": []}
-                for tr in traces:
-                    Y = np.asarray(tr.position_mm)
-                    fs = tr.sample_rate_hz
-                    h = horizon_samples(hms, fs)
-                    start = check_trace(tr, warmup_s, h)
-                    for name in scores:
-                        p = (
-                            GRUPredictor(h, fs, weights=path)
-                            if name == "gru"
-                            else make_predictor(name, h, fs)
-                        )
-                        score = score_prediction(Y, p.predict_trace(Y), h, start)
-                        scores[name].append(score.relative_rms)
-                g, r = float(np.mean(scores["gru"])), float(np.mean(scores["ridge"]))
+                mean = {name: float(np.mean(by_run[name, float(hms)])) for name in ("gru", "ridge")}
                 rows.append(
                     {
                         "held_out": held,
                         "horizon_ms": float(hms),
                         "recordings": [tr.name for tr in traces],
-                        "gru": g,
-                        "ridge": r,
-                        "ratio": g / r,
+                        "gru": mean["gru"],
+                        "ridge": mean["ridge"],
+                        "ratio": mean["gru"] / mean["ridge"],
                     }
                 )
                 if progress is not None:
@@ -570,10 +560,9 @@ def _validate_command(args: argparse.Namespace, changes: dict[str, Any]) -> int:
     check_output_paths({"--json": args.json})
     config = replace(config_for(rates[0]), **changes)
     _validation_folds(config, args.folds)  # a bad fold fails here, before the progress bar
-    horizons = (200.0, 400.0, 1000.0)
-    total = len(args.folds) * (1 + len(horizons))
+    total = len(args.folds) * (1 + len(DEFAULT_HORIZONS_MS))
     with tqdm(total=total, desc="validate", unit="step", disable=args.no_progress) as bar:
-        rows = cross_validate(config, args.folds, horizons, progress=bar)
+        rows = cross_validate(config, args.folds, progress=bar)
     print(format_validation(rows))
     if args.json is not None:
         atomic_write_json(args.json, {"config": asdict(config), "rows": rows})

@@ -21,7 +21,7 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -149,8 +149,12 @@ def evaluate(
     progress: Iterable[Any] | None = None,
     skip_unsupported: bool = False,
     on_skip: Callable[[str], None] | None = None,
+    params: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> list[EvalResult]:
     """Run the protocol (module docstring) on ``traces``; one :class:`EvalResult` per run.
+
+    ``params``: hyperparameters by predictor name that replace its defaults (e.g. ``{"gru":
+    {"weights": path}}``); ``medrob predict`` passes none.
 
     ``progress``: an optional tqdm-like object with ``update(n)`` called after each run.
     ``skip_unsupported``: a predictor that refuses a trace's rate or horizon (e.g. ``gru``
@@ -173,7 +177,7 @@ def evaluate(
             start = check_trace(trace, warmup_s, h)
             for name in predictors:
                 try:
-                    predictor = make_predictor(name, h, fs)
+                    predictor = make_predictor(name, h, fs, **(params or {}).get(name, {}))
                 except InvalidArgumentError as exc:
                     if not skip_unsupported:
                         raise

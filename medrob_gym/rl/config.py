@@ -971,20 +971,18 @@ def import_vector_wrappers(spec: list[Any] | None) -> Callable[[Any], Any] | Non
                 "train with --vec-env dummy"
             )
         wrappers.append((vector, kwargs))
-
-    def wrap(env: Any) -> Any:
-        for cls, kwargs in wrappers:
-            env = cls(env, **kwargs)
-        return env
-
-    return wrap
+    return _chain(wrappers)
 
 
 def import_wrappers(spec: list[Any] | None) -> Callable[[Any], Any] | None:
     """The ``env_wrapper`` entry as one callable ``env -> wrapped env`` (None: no wrapper)."""
     if not spec:
         return None
-    wrappers = _wrapper_list(spec)
+    return _chain(_wrapper_list(spec))
+
+
+def _chain(wrappers: list[tuple[Any, dict[str, Any]]]) -> Callable[[Any], Any]:
+    """``env -> wrapped env``: each ``(class, kwargs)`` applied in order."""
 
     def wrap(env: Any) -> Any:
         for cls, kwargs in wrappers:

@@ -260,7 +260,8 @@ def native_vector_env(cfg: AlgoConfig, vec_env: str = "auto") -> bool:
 
     It needs a ``vector_entry_point`` that resets finished envs in the same step (SB3's
     convention; Tracking's is made with ``autoreset_mode=SAME_STEP``) and, if the config has an
-    ``env_wrapper``, a vector version of each wrapper (``vector_wrapper``: the residual's). ``native`` when that is not so is an InvalidArgumentError saying why.
+    ``env_wrapper``, a vector version of each wrapper (``vector_wrapper``: the residual's).
+    ``native`` when that is not so is an InvalidArgumentError saying why.
     """
     check_choice(vec_env, "vec_env", VEC_ENVS)
     if vec_env == "dummy":
@@ -552,6 +553,7 @@ def train(args: Args) -> TrainResult:
     native = native_vector_env(cfg, args.vec_env)  # before the run folder: a bad --vec-env
     check_residual(args.env_id, cfg.env_wrapper)  # and a bad residual base or scale
     folder = run_dir(args, cfg)
+    name = agent_name(args.algo, cfg.env_wrapper)  # ppo, or ppo-residual
     if (folder / "agent.zip").exists() and not args.resume:
         raise InvalidArgumentError(
             f"out: {folder} already holds a finished run; pass --resume to continue it, or "
@@ -625,7 +627,7 @@ def train(args: Args) -> TrainResult:
     metadata = {
         "format": METADATA_FORMAT,
         "algo": args.algo,
-        "name": agent_name(args.algo, cfg.env_wrapper),
+        "name": name,
         "env_id": args.env_id,
         "seed": args.seed,
         "timesteps": int(model.num_timesteps),
@@ -654,7 +656,6 @@ def train(args: Args) -> TrainResult:
     if npz.is_file():
         plot_curve(npz, folder / "eval" / "curve.png", f"{args.algo.upper()} on {args.env_id}")
     if args.export is not None:
-        name = agent_name(args.algo, cfg.env_wrapper)
         export_agent(folder, Path(args.export) / f"{name}-{env_slug(args.env_id)}")
     venv.close()
     eval_venv.close()
