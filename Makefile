@@ -1,14 +1,20 @@
 # medrob_gym — the two set-up commands a new user needs: `make leaderboard` and `make test`.
 # Each creates .venv when missing and installs the project (with its dev extras) into it.
-# A second run reuses the venv: the install stamp is keyed on pyproject.toml's content.
+# A second run reuses the venv: the install stamp is keyed on pyproject.toml's and
+# constraints.txt's content. constraints.txt fixes the exact versions of every dependency (the
+# stack the CI gate's expected scores were recorded with); pyproject.toml keeps open ranges.
 
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
-STAMP  := $(VENV)/.installed-$(shell $(PYTHON) -c "import hashlib,sys;print(hashlib.sha1(open('pyproject.toml','rb').read()).hexdigest()[:12])")
+STAMP  := $(VENV)/.installed-$(shell $(PYTHON) -c "import hashlib;print(hashlib.sha1(open('pyproject.toml','rb').read()+open('constraints.txt','rb').read()).hexdigest()[:12])")
 # torch: the pinned CPU wheel is installed first (it is on the local disk); pyproject keeps an
 # open range (torch>=2.3), which the pinned version satisfies, so pip installs no CUDA build.
 TORCH_PIN := torch==2.13.0
+# constraints.txt was frozen on Python 3.11 (some pins, e.g. NumPy 2.4, need >= 3.11): another
+# Python installs the newest versions pyproject allows instead, and says so.
+LOCK_PY   := 3.11
+CONSTRAIN := $(shell $(PYTHON) -c "import sys;print('-c constraints.txt' if '%d.%d' % sys.version_info[:2] == '$(LOCK_PY)' else '')")
 export MUJOCO_GL ?= egl
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 
@@ -16,11 +22,12 @@ export PIP_DISABLE_PIP_VERSION_CHECK := 1
 
 venv: $(STAMP)
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml constraints.txt
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q $(TORCH_PIN)
-	$(BIN)/python -m pip install -q -e '.[dev]'
+	@test -n "$(CONSTRAIN)" || echo "note: constraints.txt is for Python $(LOCK_PY), $(PYTHON) is not; installing the newest allowed versions (the CI gate's expected scores may then differ in their last digits)"
+	$(BIN)/python -m pip install -q $(CONSTRAIN) -e '.[dev]'
 	@rm -f $(VENV)/.installed-*
 	@touch $@
 

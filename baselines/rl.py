@@ -16,7 +16,7 @@ from typing import Any
 
 from medrob_gym.baselines.registry import register_agent
 from medrob_gym.baselines.residual import agent_name, residual_spec
-from medrob_gym.baselines.sb3 import SB3Agent, read_metadata
+from medrob_gym.baselines.sb3 import ALGOS, SB3Agent, read_metadata
 
 from medrob_gym.envs import ENV_IDS
 
@@ -41,6 +41,13 @@ def shipped_agents(folder: Path | None = None) -> list[tuple[Path, dict[str, Any
 _HEADLINE = ("rmse_mm", "relative_rms", "tremor_reduction_pct", "itae", "overshoot_pct")
 
 
+def _algo_title(algo: str, what: str = "") -> str:
+    """``PPO (stable-baselines3)``, ``RecurrentPPO (sb3-contrib)``: the class, ``what`` (e.g.
+    `` residual on wflc+kalman``), then its library."""
+    module, name = ALGOS[algo].split(":")
+    return f"{name}{what} ({module.replace('_', '-')})"
+
+
 def _register() -> None:
     for zip_path, meta in shipped_agents():
         if meta["env_id"] not in ENV_IDS:
@@ -54,7 +61,7 @@ def _register() -> None:
             meta["env_id"],
             agent_name(meta["algo"], meta.get("env_wrapper")),
             SB3Agent,
-            f"{meta['algo'].upper()}{what} (stable-baselines3), {meta['timesteps']} steps, "
+            f"{_algo_title(meta['algo'], what)}, {meta['timesteps']} steps, "
             f"seed {meta['seed']}: trained/{zip_path.name} ({metrics})",
             kind="rl",
             path=str(zip_path),

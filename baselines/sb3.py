@@ -48,14 +48,16 @@ __all__ = [
 ]
 
 #: the algorithms (names as in stable-baselines3 / rl_zoo3 ``--algo``) -> ``module:class``; the
-#: one table that configs, training and agent files use (classes imported on first use: torch)
+#: one table that configs, training and agent files use (classes imported on first use: torch).
+#: ``ppo_lstm`` is sb3-contrib's RecurrentPPO (an LSTM policy; rl_zoo3's name for it).
 ALGOS: dict[str, str] = {
     "ppo": "stable_baselines3:PPO",
     "sac": "stable_baselines3:SAC",
     "td3": "stable_baselines3:TD3",
     "a2c": "stable_baselines3:A2C",
+    "ppo_lstm": "sb3_contrib:RecurrentPPO",
 }
-ON_POLICY: frozenset[str] = frozenset({"ppo", "a2c"})
+ON_POLICY: frozenset[str] = frozenset({"ppo", "a2c", "ppo_lstm"})
 OFF_POLICY: frozenset[str] = frozenset({"sac", "td3"})
 
 
@@ -132,8 +134,9 @@ class FrameStacker:
 class SB3Policy:
     """The deterministic policy of an SB3 model as ``obs -> action``, with the observation
     pipeline it was trained with: VecNormalize's transform (``normalizer``), then frame
-    stacking (``frame_stack``, rl_zoo3's order). Call :meth:`reset` at every episode start
-    (it matters only with frame stacking)."""
+    stacking (``frame_stack``, rl_zoo3's order). Call :meth:`reset` at every episode start:
+    it empties the frame stack and, for a recurrent policy (``ppo_lstm``), the LSTM's hidden
+    state, which is otherwise carried from step to step as SB3's ``evaluate_policy`` does."""
 
     def __init__(
         self, model: Any, normalizer: ObsNormalizer | None, frame_stack: int | None = None
@@ -141,6 +144,9 @@ class SB3Policy:
         self.model = model
         self.normalizer = normalizer
         self.stacker = None if frame_stack is None else FrameStacker(frame_stack)
+        #: a recurrent policy's hidden state (None: a stateless policy, or an episode's start:
+        #: SB3's ``predict`` starts from zeros then)
+        self.state_: Any = None
 
     @classmethod
     def from_metadata(cls, model: Any, metadata: dict[str, Any]) -> SB3Policy:
@@ -151,13 +157,15 @@ class SB3Policy:
     def reset(self) -> None:
         if self.stacker is not None:
             self.stacker.reset()
+        self.state_ = None
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         if self.normalizer is not None:
             obs = self.normalizer(obs)
         if self.stacker is not None:
             obs = self.stacker(obs)
-        action, _ = self.model.predict(obs, deterministic=True)
+        # the state in, the next state out (RecurrentPPO's LSTM; the others return None)
+        action, self.state_ = self.model.predict(obs, state=self.state_, deterministic=True)
         return np.asarray(action)
 
 

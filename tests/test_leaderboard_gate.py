@@ -175,6 +175,8 @@ _DELETE = object()
         (_set("sanity/0/worse", _DELETE), r"sanity\[0\]: missing key\(s\) 'worse'"),
         (_set("sanity/0/by", 3), r"sanity\[0\]: 'by' must be non-empty strings"),
         (_set("sanity", {}), r"'sanity' must be a list"),
+        (_set("versions", ["numpy", "2.4.6"]), r"'versions' must map package names to version"),
+        (_set("versions", {"numpy": 2.4}), r"'versions' must map package names to version"),
     ],
 )
 def test_a_malformed_expected_json_is_a_config_error_never_a_pass(edit: Any, pattern: str) -> None:
@@ -228,3 +230,22 @@ def test_update_keeps_rows_outside_the_run_only_for_envs_still_in_the_profile() 
     assert [r["metrics"]["rmse_mm"] for r in new["rows"] if r["env"] == "E-v0"] == [3.0]
     every = make_expected(current, previous, only_e)  # no profile given: all kept
     assert sorted(r["env"] for r in every["rows"]) == ["E-v0", "Kept-v0", "Old-v0"]
+
+
+def test_expected_json_records_the_versions_and_a_failure_names_the_ones_that_differ() -> None:
+    recorded = {"numpy": "2.4.6", "mujoco": "4.2.0", "torch": "2.13.0"}
+    exp = make_expected({"profile": "p", "rows": [_row("rmse_mm", 1.0)], "versions": recorded})
+    assert exp["versions"] == recorded
+    recorded["numpy"] = "0"  # a copy: the caller's dict is not the file's
+    assert exp["versions"]["numpy"] == "2.4.6"
+    newer = {"numpy": "2.4.6", "mujoco": "4.3.0", "scipy": "1.18"}  # torch not recorded now
+
+    def notes(current_value: float, versions: dict[str, str]) -> list[str]:
+        current = {"profile": "p", "rows": [_row("rmse_mm", current_value)], "versions": versions}
+        return [n for n in check(current, exp).notes if "library versions" in n]
+
+    (note,) = notes(1.01, newer)  # a failure on another stack: the differences, sorted
+    assert "mujoco 4.2.0 -> 4.3.0, torch 2.13.0 -> not recorded;" in note
+    assert "numpy" not in note and "scipy" not in note and "constraints.txt" in note
+    assert notes(1.0, newer) == []  # the scores pass: nothing to explain
+    assert notes(1.01, dict(exp["versions"])) == []  # same stack: the change is real

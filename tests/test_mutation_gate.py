@@ -333,7 +333,7 @@ def test_dumps_expected_is_sorted_one_row_per_line_and_round_trips() -> None:
     lines = text.splitlines()
     assert lines[0] == "{" and lines[-1] == "}" and text.endswith("}\n")
     keys = [ln.split('"')[1] for ln in lines if ln.startswith('  "')]
-    assert keys == ["about", "profile", "rows", "sanity", "tolerances"]
+    assert keys == ["about", "profile", "rows", "sanity", "tolerances", "versions"]
     assert '  "sanity": [],' in lines  # an empty list on one line
     row_lines = [ln for ln in lines if ln.startswith("    {")]
     assert len(row_lines) == 2 and row_lines[0].startswith('    {"agent": "a"')
@@ -374,7 +374,7 @@ def test_a_document_without_sanity_or_tolerances_is_valid() -> None:
         (
             {"extra": 1, "more": 2},
             "expected.json: missing key(s) 'profile', 'rows'; unknown key(s) 'extra', 'more' (a "
-            "expected.json document has profile, rows, tolerances, sanity, about)",
+            "expected.json document has profile, rows, tolerances, sanity, about, versions)",
         ),
         (_valid(profile=""), "expected.json: 'profile' must be a profile name, got ''"),
         (

@@ -19,6 +19,7 @@ from medrob_gym.rl.config import (
     CONFIG_DIR,
     NOT_IN_FILE,
     ZOO_KEYS,
+    default_policy,
     known_keys,
     load_config,
     parse_override,
@@ -56,8 +57,7 @@ def test_shipped_floats_are_written_with_a_dot(algo: str) -> None:
 @pytest.mark.parametrize("algo", ALGOS)
 def test_schema_keys_are_constructor_arguments(algo: str) -> None:
     """Every non-zoo key we accept is an argument of the SB3 class (guards against drift)."""
-    cls = getattr(stable_baselines3, algo.upper())
-    params = set(inspect.signature(cls).parameters)
+    params = set(inspect.signature(algo_class(algo)).parameters)
     for key in known_keys(algo):
         assert key in ZOO_KEYS or key in params, key
 
@@ -270,7 +270,7 @@ def test_every_constructor_argument_is_accepted_and_reaches_sb3(tmp_path: Path, 
         k: SAMPLES.get(k, d) for k, d in args.items() if k not in NOT_IN_FILE and k != "policy"
     }
     assert "stats_window_size" in values and len(values) >= 15
-    block = {"n_timesteps": 64, "policy": "MlpPolicy", **values}
+    block = {"n_timesteps": 64, "policy": default_policy(algo), **values}
     path = tmp_path / f"{algo}.yml"
     path.write_text(yaml.safe_dump({"default": block}), encoding="utf-8")
     assert set(values) <= set(known_keys(algo))

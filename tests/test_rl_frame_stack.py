@@ -9,13 +9,12 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.wrappers import TimeLimit
-from medrob_gym.baselines.agent import play_episode
-from medrob_gym.baselines.sb3 import FrameStacker, SB3Agent, load_agent
+from medrob_gym.baselines.sb3 import FrameStacker, load_agent
 from stable_baselines3.common.vec_env import DummyVecEnv, VecFrameStack, VecNormalize
+from tiny_training import assert_agent_replays_its_evaluation, train_tiny
 
 from medrob_gym.errors import InvalidArgumentError
-from medrob_gym.rl.evaluate import EVAL_SEED, evaluate_agent, make_eval_env, read_metadata
-from medrob_gym.rl.train import Args, train
+from medrob_gym.rl.evaluate import EVAL_SEED, evaluate_agent, make_eval_env
 
 
 def test_frame_stacker_equals_vec_frame_stack_across_episode_ends() -> None:
@@ -41,17 +40,8 @@ def test_frame_stacker_equals_vec_frame_stack_across_episode_ends() -> None:
 
 
 def _train(tmp_path: Path, env_id: str, **hyper: object) -> Path:
-    args = Args(
-        algo="ppo",
-        env_id=env_id,
-        timesteps=128,
-        out=tmp_path,
-        eval_freq=10_000,
-        eval_episodes=2,
-        progress_bar=False,
-        hyperparams={"n_steps": 32, "n_envs": 2, "batch_size": 32, "n_epochs": 1, **hyper},
-    )
-    return train(args).agent_path
+    tiny = {"n_steps": 32, "n_envs": 2, "batch_size": 32, "n_epochs": 1}
+    return train_tiny(tmp_path, "ppo", env_id, {**tiny, **hyper})
 
 
 def test_stored_score_is_sb3s_own_normalise_then_stack_pipeline(tmp_path: Path) -> None:
@@ -87,15 +77,8 @@ def test_leaderboard_agent_stacks_and_resets_per_episode(tmp_path: Path) -> None
     """SB3Agent (the leaderboard's) plays a stacked agent as its own evaluation does, also for
     a second episode in a row (catches a stack not cleared at reset)."""
     path = _train(tmp_path, "MedRob/PIDTuning-v0", frame_stack=2)
-    meta = read_metadata(path)
-    env = gym.make("MedRob/PIDTuning-v0", **meta["env_kwargs"])
-    agent = SB3Agent(path)
-    for i in range(2):
-        played = play_episode(env, agent, EVAL_SEED + i)
-        stored, _ = evaluate_agent(path, episodes=1, seed=EVAL_SEED + i)
-        # every step's reward (a wrong first stack changes the first trial's gains)
-        assert sum(played.rewards) == pytest.approx(stored.returns[0], rel=1e-6)
-        assert played.metrics["itae"] == pytest.approx(stored.metrics["itae"], rel=1e-6)
+    # every step's reward and metric (a wrong first stack changes the first trial's gains)
+    assert_agent_replays_its_evaluation(path, "MedRob/PIDTuning-v0")
 
 
 def test_frame_stack_on_a_non_flat_observation_is_a_clear_error(tmp_path: Path) -> None:

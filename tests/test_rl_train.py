@@ -32,6 +32,9 @@ def tiny(algo: str) -> dict[str, Any]:
     if algo in OFF_POLICY:
         return {"learning_starts": 64, "buffer_size": 2000, "batch_size": 32, **SHORT}
     small = {"n_steps": 32, "n_envs": 2, **SHORT}
+    if algo == "ppo_lstm":  # a small LSTM: the smoke runs stay cheap
+        lstm = {"net_arch": [16], "lstm_hidden_size": 8}
+        return {**small, "batch_size": 32, "n_epochs": 2, "policy_kwargs": lstm}
     return {**small, "batch_size": 32, "n_epochs": 2} if algo == "ppo" else small
 
 
@@ -78,9 +81,10 @@ def test_smoke_training_of_every_configured_pair(tmp_path: Path, algo: str, env_
     assert (result.run_dir / "eval" / "curve.png").stat().st_size > 0
 
 
-def test_saved_agent_reloads_and_reproduces_its_stored_score(tmp_path: Path) -> None:
+@pytest.mark.parametrize("algo", ["ppo", "ppo_lstm"])
+def test_saved_agent_reloads_and_reproduces_its_stored_score(tmp_path: Path, algo: str) -> None:
     env_id = "MedRob/Tracking-v0"
-    result = train(quick_args(tmp_path, "ppo", env_id, eval_episodes=3))
+    result = train(quick_args(tmp_path, algo, env_id, eval_episodes=3))
     # the metadata inside the zip (json in its `data` entry) is the sidecar's
     with zipfile.ZipFile(result.agent_path) as zf:
         inside = json.loads(zf.read("data"))["medrob_metadata"]
@@ -202,7 +206,12 @@ def test_command_line_train_and_evaluate(
     assert main(["evaluate", "--agent", str(agent), "--episodes", "1"]) == 0
     # --rescore stores the (here: unchanged) score again and keeps the old one
     stored = read_metadata(agent)["evaluation"]
+    size = agent.stat().st_size
     assert main(["evaluate", "--agent", str(agent), "--rescore"]) == 0
+    # rewritten deflated, as train() writes it (SB3's save stores the members uncompressed)
+    with zipfile.ZipFile(agent) as zf:
+        assert {i.compress_type for i in zf.infolist()} == {zipfile.ZIP_DEFLATED}
+    assert agent.stat().st_size < 1.05 * size
     meta = read_metadata(agent)
     assert meta["evaluation_history"] == [stored]
     assert same_score(meta["evaluation"]["mean_return"], stored["mean_return"])

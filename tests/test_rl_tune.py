@@ -64,6 +64,21 @@ def test_the_ppo_space_maps_names_and_fits_the_batch_into_the_rollout() -> None:
     assert sample_params("ppo", optuna.trial.FixedTrial(_FIXED), n_envs=32)["batch_size"] == 256
 
 
+def test_the_ppo_lstm_space_adds_the_lstm_width_and_is_a_valid_block() -> None:
+    # bugs caught: PPO's net_arch dropped when the LSTM's width is added, or a key that
+    # RecurrentPPO's config check refuses (the study would fail at its first trial)
+    params = sample_params(
+        "ppo_lstm", optuna.trial.FixedTrial({**_FIXED, "lstm_hidden_size": 32}), 4
+    )
+    assert params["policy_kwargs"] == {"net_arch": [256, 256], "lstm_hidden_size": 32}
+    cfg = load_config("ppo_lstm", "MedRob/Teleop-v1")
+    from medrob_gym.rl.config import parse_override
+
+    block = parse_override(cfg, {k: json.dumps(v) for k, v in params.items()})
+    assert block.algo_kwargs["policy_kwargs"]["lstm_hidden_size"] == 32
+    assert block.algo_kwargs["n_steps"] == 16
+
+
 def test_a_study_trains_on_train_scores_by_its_metric_and_writes_the_best_block(
     tmp_path: Path,
 ) -> None:

@@ -22,6 +22,7 @@ ENV_ID = "MedRob/Tracking-v0"
 #: a tiny budget: rl_zoo3's `-params` overrides (it evaluates them; our files need no eval)
 TINY = {
     "ppo": ["n_envs:1", "n_steps:64", "batch_size:64", "n_epochs:1"],
+    "ppo_lstm": ["n_envs:1", "n_steps:64", "batch_size:64", "n_epochs:1"],
     "a2c": ["n_envs:1", "n_steps:8"],
     "sac": ["learning_starts:64", "buffer_size:1000", "batch_size:32"],
     "td3": ["learning_starts:64", "buffer_size:1000", "batch_size:32"],
@@ -50,6 +51,7 @@ _ZooLoader.add_multi_constructor(
         "td3",
         pytest.param("sac", marks=pytest.mark.slow),
         pytest.param("a2c", marks=pytest.mark.slow),
+        pytest.param("ppo_lstm", marks=pytest.mark.slow),
     ],
 )
 def test_rl_zoo3_trains_our_id_from_our_config(tmp_path: Path, algo: str) -> None:

@@ -9,6 +9,9 @@
      "rows": [{"env", "agent", "dataset", "seeds", "return_mean", "metrics"}]}
 
 A value may move by ``max(abs, rel * |expected|)``; the default is ``rel = 1e-6, abs = 0``.
+The file also records ``"versions"``, the library versions of the run that wrote it (the
+leaderboard's ``versions``); when a score fails on a run with other versions, the report names
+the differences (the checkout's venv is installed from ``constraints.txt``, the recorded stack).
 Every cell is a seeded, deterministic episode, so on the same library versions a score is
 reproduced to the last bit; 1e-6 only absorbs the float round-off of summing the same numbers
 in another order, far below any real change (a 1 % change of one metric of one row fails). No
@@ -96,7 +99,14 @@ Scope = Callable[[str, str], bool]
 
 # -- the schema of expected.json --------------------------------------------------------------
 
-_TOP_KEYS = {"profile": True, "rows": True, "tolerances": False, "sanity": False, "about": False}
+_TOP_KEYS = {
+    "profile": True,
+    "rows": True,
+    "tolerances": False,
+    "sanity": False,
+    "about": False,
+    "versions": False,
+}
 _ROW_KEYS = ("env", "agent", "dataset", "seeds", "return_mean", "metrics")
 _OPTIONAL_ROW_KEYS = ("rank",)
 _SANITY_KEYS = {"env": True, "better": True, "worse": True, "dataset": False, "by": False}
@@ -196,6 +206,13 @@ def validate_expected(doc: Any, source: str = "expected.json") -> None:
                     f"{where}: {part!r} must be a finite number >= 0, got {value!r} "
                     "(a negative or infinite tolerance changes what the gate lets through)"
                 )
+    versions = doc.get("versions", {})
+    if not isinstance(versions, dict) or not all(
+        _nonempty_str(k) and _nonempty_str(v) for k, v in versions.items()
+    ):
+        raise ConfigError(
+            f"{source}: 'versions' must map package names to version strings, got {versions!r}"
+        )
     sanity = doc.get("sanity", [])
     if not isinstance(sanity, list):
         raise ConfigError(f"{source}: 'sanity' must be a list of rules")
@@ -432,7 +449,25 @@ def check(
     res.failures += sanity_failures(
         list(current["rows"]), expected.get("sanity", DEFAULT_SANITY), scope
     )
+    if res.failures:
+        differ = version_differences(expected.get("versions", {}), current.get("versions", {}))
+        if differ:
+            res.notes.append(
+                "expected.json was recorded with other library versions: "
+                + ", ".join(differ)
+                + "; a dependency release can move scores past the tolerance, so compare on the "
+                "recorded stack (pip install -c constraints.txt, as make does)"
+            )
     return res
+
+
+def version_differences(recorded: Mapping[str, str], current: Mapping[str, str]) -> list[str]:
+    """``"name recorded -> current"`` for each package whose version differs (sorted)."""
+    return [
+        f"{name} {recorded[name]} -> {current.get(name, 'not recorded')}"
+        for name in sorted(recorded)
+        if current.get(name) != recorded[name]
+    ]
 
 
 def make_expected(
@@ -481,6 +516,7 @@ def make_expected(
         # copies: a caller editing the result must not edit the defaults
         "tolerances": copy.deepcopy(DEFAULT_TOLERANCES),
         "sanity": copy.deepcopy(previous.get("sanity", DEFAULT_SANITY)),
+        "versions": dict(current.get("versions", {})),
         "rows": rows,
     }
 

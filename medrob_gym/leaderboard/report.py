@@ -42,7 +42,21 @@ __all__ = [
 README_BEGIN = "<!-- leaderboard:begin -->"
 README_END = "<!-- leaderboard:end -->"
 
-_VERSION_OF = ("medrob_gym", "gymnasium", "numpy", "scipy", "mujoco", "stable_baselines3", "torch")
+#: the distributions whose versions a leaderboard run records (the ones that compute its numbers:
+#: the envs, the SVR and Kalman baselines, the numba PID simulator, the RL policies)
+_VERSION_OF = (
+    "medrob_gym",
+    "gymnasium",
+    "numpy",
+    "scipy",
+    "mujoco",
+    "scikit-learn",
+    "filterpy",
+    "numba",
+    "stable_baselines3",
+    "sb3_contrib",
+    "torch",
+)
 
 
 def _sig(x: float | None, digits: int = 9) -> float | None:

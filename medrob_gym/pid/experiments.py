@@ -291,9 +291,9 @@ def joint_frequency_response(
 ) -> NDArray[np.complex128]:
     """G(jω) = e^{−jω(L + extra)} / (I (jω)² + b jω + m g l) of the small-angle joint."""
     inertia, b, k = plant.linearised()
-    s = 1j * np.asarray(w_rads, dtype=np.float64)
+    s = 1j * np.asarray(w_rads, dtype=np.complex128)
     delay = plant.motor_delay_s + extra_delay_s
-    return np.exp(-s * delay) / (inertia * s**2 + b * s + k)
+    return np.asarray(np.exp(-s * delay) / (inertia * s**2 + b * s + k), dtype=np.complex128)
 
 
 def ultimate_point(

@@ -92,6 +92,7 @@ __all__ = [
     "ZOO_UNSUPPORTED",
     "AlgoConfig",
     "config_path",
+    "default_policy",
     "import_vector_wrappers",
     "import_wrappers",
     "known_keys",
@@ -468,7 +469,6 @@ def _env_wrapper_conv(v: Any) -> list[Any]:
 _ZOO_TYPES: dict[str, _Type] = {
     "n_timesteps": _int(1),
     "n_envs": _int(1),
-    "policy": _choice("MlpPolicy", "MultiInputPolicy", "CnnPolicy"),
     "normalize": _Type("bool | mapping of VecNormalize arguments", _normalize_conv),
     "env_kwargs": _mapping(expression=False),
     "env_wrapper": _Type("dotted gymnasium.Wrapper class name | list of them", _env_wrapper_conv),
@@ -478,7 +478,7 @@ _ZOO_TYPES: dict[str, _Type] = {
 }
 
 #: keys that rl_zoo3 consumes itself; the rest are stable-baselines3 constructor arguments
-ZOO_KEYS: frozenset[str] = frozenset(_ZOO_TYPES)
+ZOO_KEYS: frozenset[str] = frozenset({*_ZOO_TYPES, "policy"})  # policy: per algorithm
 
 #: keys rl_zoo3 knows that ``medrob train`` does not support (rejected with this reason)
 ZOO_UNSUPPORTED: dict[str, str] = {
@@ -574,12 +574,20 @@ def _key_types(algo: str) -> dict[str, _Type]:
         or _ARG_TYPES.get(key)
         or _type_of_default(default)
         for key, default in params.items()
-        if key not in NOT_IN_FILE and key not in _ZOO_TYPES
+        if key not in NOT_IN_FILE and key not in ZOO_KEYS
     }
     for key, t in _ZOO_TYPES.items():
         if key not in ("noise_type", "noise_std") or "action_noise" in params:
             types[key] = t
+    # the policy names are the class's own (RecurrentPPO's are MlpLstmPolicy, ...)
+    types["policy"] = _choice(*algo_class(algo).policy_aliases)
     return types
+
+
+def default_policy(algo: str) -> str:
+    """The policy of a block with no ``policy`` key: the class's first alias (``MlpPolicy``;
+    ``MlpLstmPolicy`` for ``ppo_lstm``)."""
+    return next(iter(algo_class(algo).policy_aliases))
 
 
 def known_keys(algo: str) -> list[str]:
@@ -669,7 +677,7 @@ def _check_cross(algo: str, where: str, out: dict[str, Any]) -> None:
         raise ConfigError(f"{where}: key 'noise_type' needs 'noise_std' too")
     params = _constructor(algo)
     if out.get("policy_kwargs"):
-        cls = algo_class(algo).policy_aliases[out.get("policy", "MlpPolicy")]
+        cls = algo_class(algo).policy_aliases[out.get("policy", default_policy(algo))]
         _check_nested(where, "policy_kwargs", out, _policy_types(cls))
     for key, module, name in (
         ("replay_buffer_kwargs", "stable_baselines3.common.buffers", "ReplayBuffer"),
@@ -922,7 +930,7 @@ def _build(
         raw=dict(raw),
         n_timesteps=block.pop("n_timesteps"),
         n_envs=block.pop("n_envs", 1),
-        policy=block.pop("policy", "MlpPolicy"),
+        policy=block.pop("policy", default_policy(algo)),
         normalize=None if normalize is False else ({} if normalize is True else normalize),
         env_kwargs=block.pop("env_kwargs", {}),
         env_wrapper=block.pop("env_wrapper", None),

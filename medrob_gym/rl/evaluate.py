@@ -20,6 +20,7 @@ each ``env.unwrapped.episode_metrics()`` key (``rmse_mm``, ``itae``, ...).
 from __future__ import annotations
 
 import math
+import zipfile
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -125,7 +126,7 @@ def evaluate_policy_fn(
         try:
             obs, _ = env.reset(seed=seed + i)
             reset = getattr(policy, "reset", None)
-            if callable(reset):  # a stateful policy (frame stacking): a new episode
+            if callable(reset):  # a stateful policy (frame stacking, an LSTM): a new episode
                 reset()
             total, n = 0.0, 0
             while True:
@@ -267,6 +268,16 @@ def _render_fps(env_id: str) -> int:
         env.close()
 
 
+def deflate_zip(path: Path) -> None:
+    """Rewrite the zip at ``path`` with its members deflated (SB3's ``save`` stores them
+    uncompressed; weights and their JSON metadata shrink by ~12 %); the members are unchanged."""
+    with zipfile.ZipFile(path) as src:
+        members = [(info.filename, src.read(info)) for info in src.infolist()]
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=9) as out:
+        for name, data in members:
+            out.writestr(name, data)
+
+
 def rescore_agent(path: str | Path) -> tuple[EvalResult, dict[str, Any]]:
     """Re-evaluate an agent on the current env code and store the new score in it.
 
@@ -290,5 +301,6 @@ def rescore_agent(path: str | Path) -> tuple[EvalResult, dict[str, Any]]:
     model.medrob_metadata = meta
     with atomic_path(file, suffix=".zip") as tmp:
         model.save(tmp)
+        deflate_zip(tmp)  # as train() writes it: a committed agent stays under 1 MB
     atomic_write_json(metadata_path(file), meta)
     return result, meta

@@ -36,7 +36,6 @@ import json
 import platform
 import shlex
 import sys
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -77,6 +76,7 @@ from medrob_gym.rl.evaluate import (
     EVAL_SEED,
     EvalResult,
     check_env_id,
+    deflate_zip,
     evaluate_policy_fn,
 )
 from medrob_gym.rl.vec import GymnasiumVecEnv
@@ -97,7 +97,8 @@ class Args:
     """Everything ``medrob train`` can be told (one field per command-line option)."""
 
     algo: str = "ppo"
-    """the algorithm: ppo, sac, td3 or a2c (stable-baselines3)"""
+    """the algorithm: ppo, sac, td3 or a2c (stable-baselines3), or ppo_lstm (sb3-contrib's
+    RecurrentPPO)"""
     env_id: str = "MedRob/Tracking-v0"
     """the environment id (any registered gymnasium id; ``medrob_gym`` is imported)"""
     timesteps: int | None = None
@@ -472,7 +473,7 @@ def library_versions() -> dict[str, str]:
     import importlib.metadata as md
 
     versions = {"python": platform.python_version(), "medrob_gym": medrob_gym.__version__}
-    for dist in ("stable_baselines3", "torch", "gymnasium", "numpy", "mujoco"):
+    for dist in ("stable_baselines3", "sb3_contrib", "torch", "gymnasium", "numpy", "mujoco"):
         try:
             versions[dist] = md.version(dist)
         except md.PackageNotFoundError:
@@ -660,16 +661,6 @@ def train(args: Args) -> TrainResult:
     venv.close()
     eval_venv.close()
     return TrainResult(folder, agent_path, int(model.num_timesteps), evaluation, metadata, model)
-
-
-def deflate_zip(path: Path) -> None:
-    """Rewrite the zip at ``path`` with its members deflated (SB3's ``save`` stores them
-    uncompressed; weights and their JSON metadata shrink by ~12 %); the members are unchanged."""
-    with zipfile.ZipFile(path) as src:
-        members = [(info.filename, src.read(info)) for info in src.infolist()]
-    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=9) as out:
-        for name, data in members:
-            out.writestr(name, data)
 
 
 def _shown_path(path: str) -> str:

@@ -74,6 +74,14 @@ def _ppo(trial: Any, n_envs: int) -> dict[str, Any]:
     }
 
 
+def _ppo_lstm(trial: Any, n_envs: int) -> dict[str, Any]:
+    """PPO's space and the LSTM's width (rl_zoo3's sample_ppo_lstm_params, trimmed)."""
+    params = _ppo(trial, n_envs)
+    lstm = trial.suggest_categorical("lstm_hidden_size", [16, 32, 64, 128])
+    params["policy_kwargs"] = {**params["policy_kwargs"], "lstm_hidden_size": lstm}
+    return params
+
+
 def _a2c(trial: Any, n_envs: int) -> dict[str, Any]:
     net = trial.suggest_categorical("net_arch", list(_NET_ARCHS))
     return {
@@ -101,6 +109,7 @@ def _off_policy(trial: Any, n_envs: int) -> dict[str, Any]:
 #: algorithm -> its search space (a function of an optuna Trial and n_envs -> block overrides)
 SPACES: dict[str, Callable[[Any, int], dict[str, Any]]] = {
     "ppo": _ppo,
+    "ppo_lstm": _ppo_lstm,
     "a2c": _a2c,
     "sac": _off_policy,
     "td3": _off_policy,
@@ -117,7 +126,7 @@ class TuneArgs:
     """Everything ``medrob tune`` can be told (one field per command-line option)."""
 
     algo: str = "ppo"
-    """the algorithm whose hyperparameters are searched: ppo, a2c, sac or td3"""
+    """the algorithm whose hyperparameters are searched: ppo, ppo_lstm, a2c, sac or td3"""
     env_id: str = "MedRob/PIDTuning-v0"
     """the environment id (trained and evaluated on ``split="train"`` when it has splits)"""
     trials: int = 10
