@@ -117,6 +117,11 @@ def _write(tmp_path: Path, text: str, name: str = "broken.csv") -> Path:
         (HEADER + "\n", "line 1: header only"),
         ("time,x\n0,1\n0.1,nan\n", "line 3: column 'x' is 'nan'"),
         ("time,x\n0,1\n0.1,abc\n", "line 3: column 'x' is not a number: 'abc'"),
+        # the file's own header names the column; without one (or not fitting), time/x/y/z
+        ("time_s,z_mm\n0,1\n0.1,abc\n", "line 3: column 'z_mm' is not a number: 'abc'"),
+        ("t,a,b\n0,1,2\n0.1,2,abc\n", "line 3: column 'b' is not a number"),
+        ("0,1\n0.1,abc\n", "line 2: column 'x' is not a number"),
+        ("t,a\n0,1,2\n0.1,2,abc\n", "line 3: column 'y' is not a number"),
         (HEADER + "\n0;0;1,5;2;3\n6;100;1;x;3\n", "line 3: column 'y' is not a number"),
         (HEADER + "\n0;0;NaN;2;3\n", "line 2: column 'x' is 'NaN'"),
         ("time;x\n0;1\n0,1;2\n", "line 1: fields are separated by ';'"),
@@ -257,6 +262,17 @@ def test_absurd_positions_are_errors(tmp_path: Path, value: float, column: int, 
         with pytest.raises(DataError, match=f"line 22: column '{name}' is .* beyond ±10000 mm"):
             load_trace(p)
     assert MAX_ABS_POSITION_MM == 10_000.0
+
+
+def test_absurd_position_is_named_by_the_files_header(tmp_path: Path) -> None:
+    # bug caught: the message names our internal axis ('y') instead of the user's column
+    t, pos = _breathing(50)
+    pos[20, 1] = 2.0e4
+    rows = np.column_stack([t, pos])
+    p = tmp_path / "far.csv"
+    p.write_text("t_s,lr_mm,ap_mm,si_mm\n" + "\n".join(",".join(map(str, r)) for r in rows))
+    with pytest.raises(DataError, match="line 22: column 'ap_mm' is 20000 mm, beyond"):
+        load_trace(p)
 
 
 def test_constant_trace_error_names_the_file(tmp_path: Path) -> None:

@@ -85,6 +85,25 @@ def test_key_of_another_algorithm_is_rejected_with_a_hint(tmp_path: Path) -> Non
 
 
 @pytest.mark.parametrize(
+    ("algo", "key", "policy"),
+    [("ppo_lstm", "lstm_hidden_size", "MlpLstmPolicy"), ("sac", "net_arch", "MlpPolicy")],
+)
+def test_policy_argument_at_the_top_level_points_to_policy_kwargs(
+    tmp_path: Path, algo: str, key: str, policy: str
+) -> None:
+    # bug caught: the hint names no place for the key, or the wrong policy class
+    path = write(tmp_path, f"default:\n  n_timesteps: 100\n  {key}: 64\n")
+    with pytest.raises(
+        ConfigError,
+        match=rf"'{key}' for {algo} \(it is an argument of the "
+        rf"policy {policy}: write policy_kwargs: \{{{key}: \.\.\.\}}\)",
+    ):
+        load_config(algo, "X-v0", path)
+    with pytest.raises(ConfigError, match=r"unknown key 'bogus' for ppo; known"):
+        load_config("ppo", "X-v0", write(tmp_path, "default:\n  n_timesteps: 100\n  bogus: 1\n"))
+
+
+@pytest.mark.parametrize(
     ("line", "pattern"),
     [
         ("n_steps: abc", r"'n_steps' must be int"),

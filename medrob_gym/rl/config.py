@@ -761,6 +761,10 @@ def _unknown_key(algo: str, where: str, key: Any) -> ConfigError:
         )
     other = [a for a in ALGOS if a != algo and key in _key_types(a)]
     hint = f" (it is a {'/'.join(other)} key)" if other else ""
+    policy = default_policy(algo)
+    if not other and key in _policy_types(algo_class(algo).policy_aliases[policy]):
+        # e.g. lstm_hidden_size or net_arch at the top level: the policy's, not the algorithm's
+        hint = f" (it is an argument of the policy {policy}: write policy_kwargs: {{{key}: ...}})"
     return ConfigError(
         f"{where}: unknown key {key!r} for {algo}{hint}; known keys: {', '.join(known_keys(algo))}"
     )

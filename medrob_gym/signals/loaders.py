@@ -253,6 +253,8 @@ def _load_plain_csv(path: Path, lines: list[tuple[int, str]]) -> _Parsed:
         body = lines
     n_cols = None
     cols = ("time", "x", "y", "z")
+    # a bad value is named by the file's own header (the user's 'z_mm', not our 'x')
+    named = tuple(first_fields) if has_header and 2 <= len(first_fields) <= 4 else cols
     values: list[list[float]] = []
     for no, ln in body:
         fields = ln.split(",")
@@ -272,7 +274,8 @@ def _load_plain_csv(path: Path, lines: list[tuple[int, str]]) -> _Parsed:
             raise DataError(
                 f"{path}: line {no}: {len(fields)} fields, but the first sample has {n_cols}"
             )
-        values.append([_number(path, no, cols[c], f, comma=False) for c, f in enumerate(fields)])
+        names = named if len(named) == len(fields) else cols
+        values.append([_number(path, no, names[c], f, comma=False) for c, f in enumerate(fields)])
     arr = np.asarray(values, dtype=np.float64)
     line_nos = [no for no, _ in body]
     repairs: list[str] = []
@@ -289,7 +292,7 @@ def _load_plain_csv(path: Path, lines: list[tuple[int, str]]) -> _Parsed:
             f"{path}: line {line_nos[i]}: time {arr[i, 0]:g} does not increase (previous "
             f"{arr[i - 1, 0]:g}); times must increase strictly"
         )
-    axes = cols[1 : arr.shape[1]]
+    axes = (named if len(named) == arr.shape[1] else cols)[1 : arr.shape[1]]
     return _Parsed(arr[:, 0] * scale_to_s, arr[:, 1:], axes, line_nos, repairs)
 
 
