@@ -6,8 +6,11 @@ message begins with the argument's name, so a user sees at once which argument t
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import Any
+import difflib
+import functools
+import inspect
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -20,6 +23,8 @@ __all__ = [
     "check_in_range",
     "check_int",
     "check_positive",
+    "checked_keywords",
+    "unknown_argument_error",
 ]
 
 
@@ -30,17 +35,24 @@ def as_finite_array(
     shape: Sequence[int | None] | None = None,
     ndim: int | None = None,
     dtype: type = np.float64,
+    layout: str | None = None,
 ) -> FloatArray:
     """Return ``value`` as a float array, checking that it is finite and of the expected shape.
 
-    ``shape`` may contain ``None`` for a free dimension, e.g. ``(None, 3)``.
+    ``shape`` may contain ``None`` for a free dimension, e.g. ``(None, 3)``. ``layout`` names
+    the dimensions in the error of a wrong ``ndim`` (e.g. ``"(samples, axes)"``); a NaN or inf
+    is reported with the index of the first one.
     """
     try:
         arr: FloatArray = np.asarray(value, dtype=dtype)
     except (TypeError, ValueError) as exc:
         raise InvalidArgumentError(f"{name}: expected numbers, got {value!r:.80}") from exc
     if ndim is not None and arr.ndim != ndim:
-        raise InvalidArgumentError(f"{name}: expected a {ndim}-D array, got shape {arr.shape}")
+        what = f"a {ndim}-D array" + (f" {layout}" if layout else "")
+        hint = ""
+        if layout and arr.ndim == ndim - 1:  # e.g. one axis given as a 1-D trace
+            hint = "; one series needs a last dimension of length 1: x[..., None]"
+        raise InvalidArgumentError(f"{name}: expected {what}, got shape {arr.shape}{hint}")
     if shape is not None:
         ok = arr.ndim == len(shape) and all(
             want is None or want == got for want, got in zip(shape, arr.shape, strict=False)
@@ -48,8 +60,14 @@ def as_finite_array(
         if not ok:
             want_s = "(" + ", ".join("n" if s is None else str(s) for s in shape) + ")"
             raise InvalidArgumentError(f"{name}: expected shape {want_s}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise InvalidArgumentError(f"{name}: contains NaN or inf ({value!r:.80})")
+    finite = np.isfinite(arr)
+    if not np.all(finite):
+        first = tuple(int(i) for i in np.argwhere(~finite)[0])
+        where = first[0] if len(first) == 1 else first
+        raise InvalidArgumentError(
+            f"{name}: contains NaN or inf ({int(np.sum(~finite))} of {arr.size} values; the "
+            f"first at index {where}: {float(arr[first])})"
+        )
     return arr
 
 
@@ -96,3 +114,36 @@ def check_choice(value: Any, name: str, choices: Sequence[Any]) -> Any:
             f"{name}: must be one of {', '.join(map(repr, choices))}; got {value!r}"
         )
     return value
+
+
+def unknown_argument_error(owner: str, key: str, known: Iterable[str]) -> InvalidArgumentError:
+    """The error for a keyword argument ``key`` that ``owner`` does not take: the closest
+    known name (a typo such as ``latency`` for ``latency_ms``) and the whole list."""
+    names = sorted(known)
+    close = difflib.get_close_matches(key, names, n=1, cutoff=0.6)
+    guess = f" (did you mean {close[0]!r}?)" if close else ""
+    return InvalidArgumentError(
+        f"{key}: not an argument of {owner}{guess}; its arguments: {', '.join(names)}"
+    )
+
+
+_Init = TypeVar("_Init", bound=Callable[..., None])
+
+
+def checked_keywords(init: _Init) -> _Init:
+    """Decorate an ``__init__``: an unknown keyword argument raises
+    :func:`unknown_argument_error` instead of Python's bare ``TypeError``, which gymnasium
+    re-raises from ``gym.make`` as "... was raised from the environment creator".
+
+    The signature is unchanged (``inspect.signature`` sees the wrapped function)."""
+    params = list(inspect.signature(init).parameters.values())[1:]  # without self
+    names = {p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
+
+    @functools.wraps(init)
+    def wrapper(self: Any, *args: Any, **kwargs: Any) -> None:
+        for key in kwargs:
+            if key not in names:
+                raise unknown_argument_error(type(self).__name__, key, names)
+        init(self, *args, **kwargs)
+
+    return wrapper  # type: ignore[return-value]

@@ -329,6 +329,13 @@ BAD_ARGUMENTS: list[tuple[str, dict[str, Any], str, str]] = [
     ("MedRob/PIDTuning-v0", {"kp_range": "12"}, "kp_range", "pair"),
     ("MedRob/PIDTuning-v0", {"feedforward": "yes"}, "feedforward", "True or False"),
     ("MedRob/PIDTuning-v0", {"setpoint_rad": None}, "setpoint_rad", "number"),
+    # a misspelt keyword: our error with the closest name, not gymnasium's re-raised TypeError
+    ("MedRob/Tracking-v0", {"latency": 1}, "latency", "TrackingEnv (did you mean 'latency_ms'?)"),
+    ("MedRob/Tracking-v1", {"splits": "test"}, "splits", "(did you mean 'split'?)"),
+    ("MedRob/Correlation-v0", {"xray_delay": 1}, "xray_delay", "(did you mean 'xray_delay_ms'?)"),
+    ("MedRob/Teleop-v1", {"delay": 50}, "delay", "(did you mean 'delay_ms'?)"),
+    ("MedRob/PIDTuning-v0", {"iteration": 3}, "iteration", "(did you mean 'iterations'?)"),
+    (VECTOR, {"latncy_ms": 1}, "latncy_ms", "TrackingVectorEnv (did you mean 'latency_ms'?)"),
     (VECTOR, {"dataset": 123}, "dataset", "'synthetic'"),
     (VECTOR, {"num_envs": 2.0}, "num_envs", "integer"),
 ]

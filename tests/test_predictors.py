@@ -215,6 +215,40 @@ def test_make_predictor_rejects_bad_input() -> None:
         p.update([1.0, np.nan, 3.0])
 
 
+def test_trace_input_errors_name_the_layout_the_fix_and_the_first_gap() -> None:
+    # bugs caught: a 1-D trace rejected without saying how to pass one axis; a NaN reported
+    # without where it is (a user's recording with a gap), or at a wrong index
+    p = make_predictor("nlms", 2)
+    with pytest.raises(
+        InvalidArgumentError,
+        match=r"^Y: expected a 2-D array \(samples, axes\), got shape \(4,\); one series "
+        r"needs a last dimension of length 1: x\[\.\.\., None\]$",
+    ):
+        p.predict_trace([1.0, 2.0, 3.0, 4.0])
+    np.testing.assert_array_equal(  # the fix the message gives works
+        p.predict_trace(np.array([1.0, 2.0, 3.0, 4.0])[..., None]).shape, (4, 1)
+    )
+    with pytest.raises(
+        InvalidArgumentError,
+        match=r"^Y: expected a 2-D array \(samples, axes\), "
+        r"got shape \(2, 2, 2\)$",
+    ):  # no 1-D hint for too many dimensions
+        p.predict_trace(np.zeros((2, 2, 2)))
+    with pytest.raises(InvalidArgumentError, match=r"expected a 3-D array \(streams, samples, "):
+        p.predict_streams(np.zeros((5, 2)))
+    with pytest.raises(
+        InvalidArgumentError, match=r"expected a 1-D array \(axes,\), got shape \(\)"
+    ):
+        make_predictor("nlms", 2).update(1.0)
+    y = np.ones((6, 2))
+    y[3, 1] = np.nan
+    y[5, 0] = np.inf
+    with pytest.raises(
+        InvalidArgumentError, match=r"2 of 12 values; the first at index \(3, 1\): nan\)"
+    ):
+        p.predict_trace(y)
+
+
 def test_params_and_reset_follow_the_sklearn_idiom() -> None:
     p = make_predictor("nlms", 4, 10.0, mu=0.2, taps=5)
     assert p.get_params() == {

@@ -11,7 +11,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
-from medrob_gym._validation import check_choice, check_int
+from medrob_gym._validation import check_choice, check_int, checked_keywords
 from medrob_gym.envs._checks import (
     check_action,
     check_buffer,
@@ -347,6 +347,7 @@ class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
     #: mm per observation unit of the surrogate
     surrogate_scale_mm = SURROGATE_SCALE_MM
 
+    @checked_keywords
     def __init__(
         self,
         axes: int = 1,

@@ -11,7 +11,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from medrob_gym._validation import check_choice, check_int
+from medrob_gym._validation import check_choice, check_int, checked_keywords
 from medrob_gym.envs._checks import (
     brief,
     check_action,
@@ -248,6 +248,7 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}  # noqa: RUF012 (gymnasium API)
 
+    @checked_keywords
     def __init__(
         self,
         iterations: int = 10,

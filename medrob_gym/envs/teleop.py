@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import inspect
 from typing import Any
 
 import mujoco
@@ -11,7 +12,7 @@ from gymnasium import spaces, utils
 from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 from scipy import signal
 
-from medrob_gym._validation import check_choice, check_int
+from medrob_gym._validation import check_choice, check_int, unknown_argument_error
 from medrob_gym.envs._checks import (
     check_action,
     check_count,
@@ -444,10 +445,11 @@ class TeleopEnv(MujocoEnv, utils.EzPickle, MasterFeed):
         check_count(width, "width", 1, 4096)
         check_count(height, "height", 1, 4096)
         unknown = sorted(set(kwargs) - set(_MUJOCO_KWARGS))
-        if unknown:
-            raise InvalidArgumentError(
-                f"{unknown[0]}: not an argument of TeleopEnv (its extra keyword arguments go "
-                f"to MujocoEnv: {', '.join(_MUJOCO_KWARGS)})"
+        if unknown:  # its own arguments and the ones it passes on to MujocoEnv
+            own = inspect.signature(TeleopEnv.__init__).parameters
+            known = [k for k, p in own.items() if k != "self" and p.kind != p.VAR_KEYWORD]
+            raise unknown_argument_error(
+                "TeleopEnv or its MujocoEnv", unknown[0], [*known, *_MUJOCO_KWARGS]
             )
         check_instance(master_params, "master_params", MasterParams)
         if master_params is None:

@@ -12,6 +12,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
+from medrob_gym._validation import checked_keywords
 from medrob_gym.envs._checks import check_action, check_buffer
 from medrob_gym.envs._time_limit import own_time_limit
 from medrob_gym.envs._tracking_core import (
@@ -200,6 +201,7 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 26}  # noqa: RUF012 (gymnasium convention)
 
+    @checked_keywords
     def __init__(
         self,
         dataset: str | Path | Sequence[str | Path] = "synthetic",

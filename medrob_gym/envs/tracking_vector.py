@@ -20,6 +20,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import ArrayLike
 
+from medrob_gym._validation import checked_keywords
 from medrob_gym.envs._checks import brief, check_action, check_buffer
 from medrob_gym.envs._tracking_core import (
     TrackingParams,
@@ -96,6 +97,7 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}  # noqa: RUF012
 
+    @checked_keywords
     def __init__(
         self,
         num_envs: int = 1,

@@ -90,7 +90,7 @@ class Predictor(BaseEstimator):  # type: ignore[misc]
 
     def update(self, y: Any) -> FloatArray:
         """Feed the newest sample ``y`` (``(d,)``, mm); return the prediction of ``y[n+horizon]``."""
-        arr = as_finite_array(y, "y", ndim=1)
+        arr = as_finite_array(y, "y", ndim=1, layout="(axes,)")
         if not self.is_started:
             self._begin(1, arr.shape[0])
         elif self.n_streams_ != 1 or self.n_axes_ != arr.shape[0]:
@@ -109,7 +109,7 @@ class Predictor(BaseEstimator):  # type: ignore[misc]
         ``reset()`` followed by ``[update(y) for y in Y]``. The predictor is left in the state
         after the last sample, so :meth:`update` can continue the stream.
         """
-        arr = as_finite_array(Y, "Y", ndim=2)
+        arr = as_finite_array(Y, "Y", ndim=2, layout="(samples, axes)")
         return self.predict_streams(arr[None])[0]
 
     def predict_streams(self, Y: Any) -> FloatArray:
@@ -117,7 +117,7 @@ class Predictor(BaseEstimator):  # type: ignore[misc]
 
         ``out[s]`` equals ``predict_trace(Y[s])``; all streams are advanced together in NumPy.
         """
-        arr = as_finite_array(Y, "Y", ndim=3)
+        arr = as_finite_array(Y, "Y", ndim=3, layout="(streams, samples, axes)")
         self.reset()
         n_streams, n_t, n_axes = arr.shape
         self._begin(n_streams, n_axes)
