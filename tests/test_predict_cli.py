@@ -139,6 +139,8 @@ def test_json_schema_protocol_and_rounding(
         (["--data", "{good}", "{good}"], "good.csv: given twice"),
         (["--data", "{still}"], "still.csv: the position does not change 2 samples ahead"),
         (["--data", "synthetic"], "synthetic: no such file or folder, nor a built-in dataset"),
+        (["--data", "{good}", "--rate-hz", "0"], "--rate-hz: must be finite and > 0, got 0.0"),
+        (["--data", "{good}", "--rate-hz", "0.01"], "--rate-hz: "),  # < 2 samples in 40 s
     ],
 )
 def test_bad_input_is_one_line_without_traceback(
@@ -205,6 +207,48 @@ def test_the_default_predictor_list_skips_a_predictor_without_weights_for_the_ra
     # an extra predictor runs when named (bug caught: the CLI checked the leaderboard's list)
     assert cli.main([*args, "--predictor", "knn", "none"]) == 0
     assert "| knn |" in capsys.readouterr().out
+
+
+def test_uniform_at_another_rate_holds_the_newest_sample_at_or_before_each_grid_point() -> None:
+    # bugs caught: the next sample taken (interpolation's look-ahead), an off-by-one grid,
+    # the native rate kept, the grid not starting at the first sample
+    from medrob_gym.predictors.protocol import uniform
+    from medrob_gym.signals import Trace
+
+    t = np.arange(250) / 25.0  # 25 Hz, 10 s; sample k holds the value k
+    tr = Trace(name="x", t_s=t, position_mm=np.arange(250.0)[:, None], sample_rate_hz=25.0)
+    down = uniform(tr, 10.0)
+    assert down.sample_rate_hz == 10.0 and down.is_uniform and down.t_s[0] == 0.0
+    j = np.arange(down.n_samples)
+    np.testing.assert_array_equal(down.position_mm[:, 0], np.floor(2.5 * j + 1e-9))
+    up = uniform(tr, 26.0)  # one sample in 25 repeated
+    k = np.arange(up.n_samples)
+    np.testing.assert_array_equal(up.position_mm[:, 0], np.floor(k * 25.0 / 26.0 + 1e-9))
+    assert uniform(tr, 25.0) is tr  # its own rate: unchanged
+
+
+def test_rate_hz_lets_gru_run_on_a_recording_at_another_rate(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # a 25 Hz trace: gru has no weights for it (a one-line error); --rate-hz 26 runs it on a
+    # 26 Hz grid, and the JSON says so (bug caught: the option parsed but not applied)
+    path = write_csv(tmp_path / "r25.csv", seconds=60.0, rate=25.0)
+    args = ["predict", "--data", str(path), "--predictor", "gru", "none", "--horizon-ms", "400"]
+    assert main([*args, "--no-progress"]) == 2
+    assert "not 25 Hz" in capsys.readouterr().err
+    out = tmp_path / "r.json"
+    assert main([*args, "--rate-hz", "26", "--json", str(out), "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    assert "r25: 25 Hz put on a 26 Hz grid (causal sample-and-hold)" in err
+    doc = json.loads(out.read_text())
+    assert doc["protocol"]["rate_hz"] == 26.0
+    assert doc["protocol"]["sample_rates_hz"] == {"r25": 26.0}
+    assert "at 26 Hz" in doc["protocol"]["resampling"]
+    gru = next(r for r in doc["results"] if r["predictor"] == "gru")
+    assert gru["horizon_ms"] == pytest.approx(10 * 1000 / 26)  # 400 ms -> 10 samples at 26 Hz
+    # a 60 s span at 26 Hz: 1561 grid points; 20 s warm-up (520), the horizon (10)
+    assert gru["n_samples"] == 1561 - 520 - 10
+    assert 0.0 < gru["relative_rms"] < 1.0
 
 
 def _sine_recording(folder: Path, n_rows: int, period: int = 23) -> list[str]:
@@ -279,6 +323,7 @@ def test_pohl2022_protocol_json_tables_and_closed_form(
         (["--predictor", "gru"], "--predictor: gru is not run by --protocol pohl2022"),
         (["--predictor", "oracle"], "unknown predictor 'oracle'"),
         (["--horizon-ms", "3000"], "needs at least 632"),  # 30 samples: 600 + 30 + 2 rows
+        (["--rate-hz", "26"], "--rate-hz: not used by --protocol pohl2022"),
     ],
 )
 def test_pohl2022_bad_input_is_one_line(

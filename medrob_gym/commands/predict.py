@@ -86,6 +86,16 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help=f"seconds at the start of each trace used for learning only, not scored (default "
         f"{DEFAULT_WARMUP_S:g}; not with --protocol pohl2022, which has its own split)",
     )
+    parser.add_argument(
+        "--rate-hz",
+        type=float,
+        default=None,
+        metavar="R",
+        help="put every trace on a uniform grid at R Hz first, by causal sample-and-hold (each "
+        "grid point holds the newest sample recorded at or before it), e.g. 10 or 26 to run gru "
+        "on a recording at another rate (default: each trace at its own rate; not with "
+        "--protocol pohl2022)",
+    )
     parser.add_argument("--json", type=Path, metavar="FILE", help="write the results as JSON")
     parser.add_argument("--plot", type=Path, metavar="FILE", help="write a PNG plot")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
@@ -265,6 +275,11 @@ def _run_pohl(args: argparse.Namespace) -> int:
         raise InvalidArgumentError(
             "--plot: not available with --protocol pohl2022; use --json and plot from it"
         )
+    if args.rate_hz is not None:
+        raise InvalidArgumentError(
+            "--rate-hz: not used by --protocol pohl2022 (it runs at the recordings' 10 Hz, as "
+            "the paper); leave it out"
+        )
     methods = list(pohl2022.METHODS) if args.predictor is None else list(args.predictor)
     pohl2022.check_methods(methods)
     hms = args.horizon_ms or [100.0 * k for k in pohl2022.HORIZONS]
@@ -323,14 +338,28 @@ def run(args: argparse.Namespace) -> int:
     for h in args.horizon_ms:
         check_positive(h, "--horizon-ms")
     check_positive(args.warmup_s, "--warmup-s", allow_zero=True)
+    if args.rate_hz is not None:
+        check_positive(args.rate_hz, "--rate-hz")
     check_output_paths({"--json": args.json, "--plot": args.plot})
     traces = _load(args.data)
+    if args.rate_hz is not None:  # before the checks: every later step sees the new grid
+        for k, tr in enumerate(traces):
+            try:
+                traces[k] = uniform(tr, args.rate_hz)
+            except InvalidArgumentError as exc:
+                raise InvalidArgumentError(f"--rate-hz: {tr.source or tr.name}: {exc}") from None
+            if traces[k] is not tr:
+                print(
+                    f"medrob predict: note: {tr.name}: {tr.sample_rate_hz:.4g} Hz put on a "
+                    f"{args.rate_hz:g} Hz grid (causal sample-and-hold)",
+                    file=sys.stderr,
+                )
     for tr in traces:  # fail fast, before any long run
         u = uniform(tr)
         for hms in args.horizon_ms:
             h = horizon_samples(hms, u.sample_rate_hz)
             _check_scorable(u, check_trace(u, args.warmup_s, h), h, args.warmup_s)
-    protocol = protocol_dict(traces, args.horizon_ms, args.warmup_s, args.predictor)
+    protocol = protocol_dict(traces, args.horizon_ms, args.warmup_s, args.predictor, args.rate_hz)
     for item in protocol["horizon_rounding"]:
         print(
             f"medrob predict: note: {item['trace']}: horizon {item['requested_ms']:g} ms rounded "

@@ -277,7 +277,8 @@ def shipped_weights_path(sample_rate_hz: float) -> Any:
     have = ", ".join(f"{r:g} Hz" for r in SHIPPED_WEIGHTS)
     raise InvalidArgumentError(
         f"sample_rate_hz: gru has pretrained weights for {have} (±{RATE_TOLERANCE:.0%}), not "
-        f"{rate:g} Hz; resample the signal to one of these rates, or pre-train weights for it "
+        f"{rate:g} Hz; resample the signal to one of these rates (medrob predict --rate-hz R; "
+        "in Python medrob_gym.predictors.protocol.uniform(trace, R)), or pre-train weights for it "
         f"(python -m medrob_gym.predictors.gru_pretrain --rate-hz {rate:g} --out FILE) and pass "
         "weights=FILE"
     )

@@ -6,7 +6,11 @@
   recorded sample at or before it (:func:`medrob_gym.signals.causal.hold`): no grid point ever
   contains a sample recorded after it, so inputs and targets are what a real-time system has
   seen at that time (interpolation would blend in the next sample, up to one period later). The
-  predictors run at that native rate — no up-sampling that would invent samples.
+  predictors run at that native rate — no up-sampling that would invent samples. Only when
+  asked (``rate_hz``, ``medrob predict --rate-hz``: e.g. a 25 Hz recording for ``gru``, which
+  has weights for 10 and 26 Hz) is the grid at another rate, with the same causal hold: grid
+  point ``t0 + k / rate_hz`` holds the newest sample recorded at or before it (down-sampling
+  keeps a subset of the samples, without a low-pass filter; up-sampling repeats samples).
 - A horizon in ms becomes ``h = round(horizon_ms · f_s / 1000)`` samples (half up, at least 1); when that
   is not exact, the horizon actually used (``h / f_s``) is reported.
 - Every predictor runs causally over the whole trace with its *default* hyperparameters (fixed in
@@ -58,14 +62,22 @@ PROTOCOL_TEXT = (
 )
 
 
-def uniform(trace: Trace) -> Trace:
-    """``trace`` on a uniform grid at its nominal rate (unchanged if already uniform).
+def uniform(trace: Trace, rate_hz: float | None = None) -> Trace:
+    """``trace`` on a uniform grid at its nominal rate (unchanged if already uniform), or at
+    ``rate_hz`` (Hz) if given.
 
-    The grid's phase is :func:`medrob_gym.signals.grid_phase_s`: the one that keeps the most
-    recorded samples as they are. Each grid point holds the newest recorded sample at or before
-    it (never a later one: an interpolated point would contain the next recorded sample, which a
-    real-time system has not seen yet at that time).
+    At the nominal rate the grid's phase is :func:`medrob_gym.signals.grid_phase_s`: the one
+    that keeps the most recorded samples as they are; at another rate the grid starts at the
+    first sample. Each grid point holds the newest recorded sample at or before it (never a
+    later one: an interpolated point would contain the next recorded sample, which a real-time
+    system has not seen yet at that time).
     """
+    if rate_hz is not None:
+        rate = check_positive(rate_hz, "rate_hz")
+        if abs(rate - trace.sample_rate_hz) > 1e-9 * rate:
+            grid = resample(trace, rate)  # the grid times from t_s[0] (and validation)
+            held, _ = hold(trace.t_s, trace.position_mm, grid.t_s)
+            return Trace(trace.name, grid.t_s, held, rate, trace.source, trace.repairs)
     if trace.is_uniform:
         return trace
     rate = trace.sample_rate_hz
@@ -217,8 +229,10 @@ def protocol_dict(
     horizons_ms: Sequence[float],
     warmup_s: float,
     predictors: Sequence[str],
+    rate_hz: float | None = None,
 ) -> dict[str, Any]:
-    """The ``"protocol"`` block of the JSON output."""
+    """The ``"protocol"`` block of the JSON output (``traces`` already at ``rate_hz`` if the
+    run asked for one)."""
     rounding = []
     for tr in traces:
         fs = tr.sample_rate_hz  # uniform() keeps the nominal rate
@@ -238,7 +252,12 @@ def protocol_dict(
             "causal sample-and-hold onto a uniform grid at each trace's native rate (each grid "
             "point holds the newest recorded sample at or before it), its phase chosen to hit "
             "the most recorded samples"
+            if rate_hz is None
+            else f"causal sample-and-hold onto a uniform grid at {float(rate_hz):g} Hz from each "
+            "trace's first sample (--rate-hz; each grid point holds the newest recorded sample "
+            "at or before it)"
         ),
+        "rate_hz": None if rate_hz is None else float(rate_hz),
         "sample_rates_hz": {tr.name: tr.sample_rate_hz for tr in traces},
         "horizon_rounding": rounding,
         "error": "3-D Euclidean distance, mm",
