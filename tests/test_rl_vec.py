@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -55,6 +57,29 @@ def test_ppo_through_the_adapter_equals_ppo_through_dummy_vec_env() -> None:
 def test_a_next_step_vector_env_is_refused() -> None:
     with pytest.raises(InvalidArgumentError, match="SAME_STEP"):
         GymnasiumVecEnv(_vector(AutoresetMode.NEXT_STEP))
+
+
+@pytest.mark.parametrize(
+    ("mode", "how"),
+    [
+        ("vector_entry_point", {"autoreset_mode": AutoresetMode.SAME_STEP}),
+        ("sync", {"vector_kwargs": {"autoreset_mode": AutoresetMode.SAME_STEP}}),
+    ],
+)
+def test_the_refusal_gives_the_make_vec_call_that_works(mode: str, how: dict[str, Any]) -> None:
+    # bug caught: the message told a native vector env to use vector_kwargs, which gymnasium
+    # refuses for a vector_entry_point env ("can be passed arguments only through kwargs")
+    kw = {"num_envs": 2, "vectorization_mode": mode}
+    with pytest.raises(InvalidArgumentError) as exc:
+        GymnasiumVecEnv(gym.make_vec("MedRob/Tracking-v1", **kw))
+    key = next(iter(how))
+    shown = (
+        "{'autoreset_mode': AutoresetMode.SAME_STEP}"
+        if key == "vector_kwargs"
+        else ("AutoresetMode.SAME_STEP")
+    )
+    assert f"gym.make_vec(..., {key}={shown})" in str(exc.value)
+    assert GymnasiumVecEnv(gym.make_vec("MedRob/Tracking-v1", **kw, **how)).num_envs == 2
 
 
 # -- medrob train on the native vector envs ---------------------------------------------------

@@ -49,10 +49,17 @@ class GymnasiumVecEnv(VecEnv):
         mode = env.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
         mode = AutoresetMode(mode) if isinstance(mode, str) else mode
         if mode == AutoresetMode.NEXT_STEP:
+            # gymnasium takes the mode in vector_kwargs for its own vector envs, but refuses
+            # vector_kwargs for a vector_entry_point env, which takes it as a plain keyword
+            wrapped = env.unwrapped if isinstance(env, gym.vector.VectorWrapper) else env
+            if isinstance(wrapped, gym.vector.SyncVectorEnv | gym.vector.AsyncVectorEnv):
+                how = "vector_kwargs={'autoreset_mode': AutoresetMode.SAME_STEP}"
+            else:
+                how = "autoreset_mode=AutoresetMode.SAME_STEP"
             raise InvalidArgumentError(
                 "env: the vector env resets finished sub-envs on the NEXT step; SB3 needs them "
-                "reset in the same step: make it with autoreset_mode=AutoresetMode.SAME_STEP "
-                "(gym.make_vec(..., vector_kwargs={'autoreset_mode': ...}))"
+                f"reset in the same step: make it with gym.make_vec(..., {how}) (from "
+                "gymnasium.vector import AutoresetMode)"
             )
         self.venv = env
         self._mode = mode
