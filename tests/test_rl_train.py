@@ -154,6 +154,36 @@ def test_resume_restores_vecnormalize_statistics(tmp_path: Path) -> None:
     assert count_2 == pytest.approx(count_1 + 128, abs=8)  # continued, not restarted
 
 
+def test_a_video_plays_in_real_time_at_most_30_fps() -> None:
+    # bugs caught: a frame per step at Teleop's 200 Hz (a GIF no viewer plays at 200 fps, and
+    # 1.4 GB of frames), a stride that drops the first frame, a wrong fps for the stride
+    from medrob_gym.rl.evaluate import VIDEO_MAX_FPS, evaluate_policy_fn, video_rate
+
+    assert VIDEO_MAX_FPS == 30.0
+    assert video_rate("MedRob/Teleop-v1") == (7, pytest.approx(200 / 7))
+    assert video_rate("MedRob/Tracking-v1") == (1, 26.0)
+    assert video_rate("MedRob/PIDTuning-v0") == (1, 4.0)
+    env = gym.make("MedRob/Teleop-v1")
+    policy = lambda obs: np.zeros(env.action_space.shape, dtype=np.float32)  # noqa: E731
+    frames: list[np.ndarray] = []
+    steps: list[int] = []
+
+    class Count:
+        total: int | None = None
+
+        def update(self, n: int) -> None:
+            steps.append(n)
+
+    kw = {"episodes": 2, "seed": 5, "env_kwargs": {"max_episode_steps": 15}}
+    bar = Count()
+    with_video = evaluate_policy_fn(policy, "MedRob/Teleop-v1", frames=frames, progress=bar, **kw)
+    assert bar.total == 2 * 15  # set from the env's (overridden) episode length
+    assert len(frames) == 3  # before steps 0, 7 and 14 of the first episode
+    assert frames[0].shape == (480, 480, 3) and not np.array_equal(frames[0], frames[2])
+    assert steps == [1] * 30  # the progress bar hears of every step of both episodes
+    assert with_video.returns == evaluate_policy_fn(policy, "MedRob/Teleop-v1", **kw).returns
+
+
 def test_resume_without_checkpoint_is_an_error(tmp_path: Path) -> None:
     with pytest.raises(InvalidArgumentError, match="no checkpoint"):
         train(quick_args(tmp_path, "ppo", "Pendulum-v1", resume=True))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from medrob_gym.errors import InvalidArgumentError
@@ -41,8 +42,15 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
     from medrob_gym.io import check_output_paths
-    from medrob_gym.rl.evaluate import evaluate_agent, rescore_agent, same_score, write_video
+    from medrob_gym.rl.evaluate import (
+        evaluate_agent,
+        rescore_agent,
+        same_score,
+        write_video,
+    )
 
     if args.rescore:
         given = [
@@ -65,9 +73,18 @@ def run(args: argparse.Namespace) -> int:
     if args.video is not None and args.video.suffix.lower() not in (".gif", ".mp4"):
         raise InvalidArgumentError(f"--video: use a .gif or .mp4 file name, got {args.video}")
     frames: list | None = [] if args.video is not None else None
-    result, meta = evaluate_agent(
-        args.agent, env_id=args.env, episodes=args.episodes, seed=args.seed, frames=frames
-    )
+    desc = "evaluate" + (" + video (first episode)" if args.video is not None else "")
+    # the total (episodes x steps) is set by the evaluation once it has made the env
+    bar = tqdm(total=None, desc=desc, unit="step", file=sys.stderr, leave=False, delay=1.0)
+    with bar:
+        result, meta = evaluate_agent(
+            args.agent,
+            env_id=args.env,
+            episodes=args.episodes,
+            seed=args.seed,
+            frames=frames,
+            progress=bar,
+        )
     print(f"{meta.get('name', meta['algo'])} on {result.env_id}: {result.summary()}")
     stored = meta["evaluation"]
     same_setup = (result.env_id, result.episodes, result.seed) == (
@@ -77,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
     )
     if args.video is not None and frames is not None:
         fps = write_video(args.video, frames, result.env_id)
-        print(f"video: {args.video} ({len(frames)} frames at {fps} fps)")
+        print(f"video: {args.video} ({len(frames)} frames at {fps:.3g} fps, real time)")
     if not same_setup:
         return 0
     ok = same_score(result.mean_return, stored["mean_return"])

@@ -50,11 +50,16 @@ __all__ = [
     "load_agent",
     "metadata_path",
     "read_metadata",
+    "video_rate",
 ]
 
 #: the first seed of the final evaluation (episodes use EVAL_SEED, EVAL_SEED + 1, ...);
 #: far from the training seeds (0, 1, ... for the n_envs training envs)
 EVAL_SEED = 1_000_000
+#: a video keeps every k-th step so that it plays at most this many frames per second in real
+#: time (Teleop steps at 200 Hz: a frame per step would be 2000 frames that no GIF viewer plays
+#: at 200 fps, browsers clamp such GIF delays to 100 ms, and ~1.4 GB of frames in memory)
+VIDEO_MAX_FPS = 30.0
 
 
 @dataclass
@@ -112,17 +117,26 @@ def evaluate_policy_fn(
     env_kwargs: dict[str, Any] | None = None,
     env_wrapper: list[Any] | None = None,
     frames: list[np.ndarray] | None = None,
+    progress: Any | None = None,
 ) -> EvalResult:
     """Run ``policy(obs) -> action`` for ``episodes`` episodes seeded ``seed, seed + 1, ...``.
 
-    If ``frames`` is a list, the first episode is rendered (``render_mode="rgb_array"``) into it.
+    If ``frames`` is a list, the first episode is rendered (``render_mode="rgb_array"``) into
+    it: the frame before every ``video_rate(env_id)[0]``-th step. ``progress``: an optional
+    tqdm-like object whose ``update(1)`` is called after every step (and whose ``total``, if
+    None, is set to ``episodes`` x the env's ``spec.max_episode_steps`` when that is known).
     """
+    stride = video_rate(env_id)[0] if frames is not None else 1
     returns: list[float] = []
     lengths: list[int] = []
     metrics: dict[str, list[float]] = {}
     for i in range(episodes):
         record = frames is not None and i == 0
         env = make_eval_env(env_id, env_kwargs, env_wrapper, "rgb_array" if record else None)
+        length = env.spec.max_episode_steps if env.spec is not None else None
+        if i == 0 and progress is not None and getattr(progress, "total", 0) is None and length:
+            progress.total = episodes * length
+            getattr(progress, "refresh", lambda: None)()
         try:
             obs, _ = env.reset(seed=seed + i)
             reset = getattr(policy, "reset", None)
@@ -130,11 +144,13 @@ def evaluate_policy_fn(
                 reset()
             total, n = 0.0, 0
             while True:
-                if record:
+                if record and n % stride == 0:
                     frames.append(_render(env, env_id))  # type: ignore[union-attr]
                 obs, reward, terminated, truncated, _ = env.step(policy(obs))
                 total += float(reward)
                 n += 1
+                if progress is not None:
+                    progress.update(1)
                 if terminated or truncated:
                     break
             returns.append(total)
@@ -164,10 +180,11 @@ def evaluate_agent(
     episodes: int | None = None,
     seed: int | None = None,
     frames: list[np.ndarray] | None = None,
+    progress: Any | None = None,
 ) -> tuple[EvalResult, dict[str, Any]]:
     """Re-evaluate an agent file; defaults (env, episodes, seed) are those stored in it."""
     model, meta = load_agent(path)
-    result = _evaluate_model(model, meta, env_id, episodes, seed, frames)
+    result = _evaluate_model(model, meta, env_id, episodes, seed, frames, progress)
     return result, meta
 
 
@@ -178,6 +195,7 @@ def _evaluate_model(
     episodes: int | None = None,
     seed: int | None = None,
     frames: list[np.ndarray] | None = None,
+    progress: Any | None = None,
 ) -> EvalResult:
     stored = meta["evaluation"]
     env_id = check_env_id(env_id or meta["env_id"])
@@ -190,6 +208,7 @@ def _evaluate_model(
         env_kwargs=meta.get("env_kwargs"),
         env_wrapper=meta.get("env_wrapper"),
         frames=frames,
+        progress=progress,
     )
 
 
@@ -227,16 +246,26 @@ def same_score(a: float, b: float) -> bool:
     return math.isclose(a, b, rel_tol=1e-6, abs_tol=1e-9)
 
 
-def write_video(path: str | Path, frames: list[np.ndarray], env_id: str) -> int:
-    """Write rendered ``frames`` to ``path`` (.gif with Pillow, .mp4 with imageio-ffmpeg).
+def video_rate(env_id: str) -> tuple[int, float]:
+    """``(stride, fps)`` of a video of ``env_id``: a frame every ``stride`` steps, played at
+    ``fps`` = steps per second / ``stride`` (real time, at most :data:`VIDEO_MAX_FPS`); the
+    steps per second are the env's ``metadata["render_fps"]`` (default 30)."""
+    steps_per_s = float(_render_fps(env_id))
+    stride = max(1, math.ceil(steps_per_s / VIDEO_MAX_FPS - 1e-9))
+    return stride, steps_per_s / stride
 
-    Returns the frame rate used (the env's ``metadata["render_fps"]``, default 30).
+
+def write_video(path: str | Path, frames: list[np.ndarray], env_id: str) -> float:
+    """Write rendered ``frames`` (one every ``video_rate(env_id)[0]`` steps) to ``path``
+    (.gif with Pillow, .mp4 with imageio-ffmpeg), played in real time.
+
+    Returns the frame rate used (``video_rate(env_id)[1]``).
     """
     from medrob_gym.io import atomic_path
 
     if not frames:
         raise InvalidArgumentError(f"video: {env_id} rendered no frames")
-    fps = _render_fps(env_id)
+    fps = video_rate(env_id)[1]
     target = Path(path)
     suffix = target.suffix.lower()
     with atomic_path(target, suffix=suffix) as tmp:
