@@ -233,7 +233,8 @@ def test_command_line_train_and_evaluate(
     assert main(["evaluate", "--agent", str(agent), "--video", str(tmp_path / "ep.gif")]) == 0
     out = capsys.readouterr().out
     assert "reproduces" in out and (tmp_path / "ep.gif").stat().st_size > 0
-    assert main(["evaluate", "--agent", str(agent), "--episodes", "1"]) == 0
+    assert main(["evaluate", "--agent", str(agent), "--episodes", "1", "--no-progress"]) == 0
+    assert "reproduces" not in capsys.readouterr().out  # 1 episode: not the stored setup
     # --rescore stores the (here: unchanged) score again and keeps the old one
     stored = read_metadata(agent)["evaluation"]
     size = agent.stat().st_size

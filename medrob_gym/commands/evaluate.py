@@ -37,8 +37,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="store the new score in the agent file (after an env changed; keeps the old one)",
     )
     parser.add_argument(
-        "--video", type=Path, metavar="FILE", help="record the first episode (.gif or .mp4)"
+        "--video",
+        type=Path,
+        metavar="FILE",
+        help="record the first episode (.gif or .mp4; real time, at most 30 frames per second)",
     )
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -75,7 +79,15 @@ def run(args: argparse.Namespace) -> int:
     frames: list | None = [] if args.video is not None else None
     desc = "evaluate" + (" + video (first episode)" if args.video is not None else "")
     # the total (episodes x steps) is set by the evaluation once it has made the env
-    bar = tqdm(total=None, desc=desc, unit="step", file=sys.stderr, leave=False, delay=1.0)
+    bar = tqdm(
+        total=None,
+        desc=desc,
+        unit="step",
+        file=sys.stderr,
+        leave=False,
+        delay=1.0,  # short runs (and errors) show no bar
+        disable=args.no_progress,
+    )
     with bar:
         result, meta = evaluate_agent(
             args.agent,
