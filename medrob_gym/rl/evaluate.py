@@ -133,10 +133,11 @@ def evaluate_policy_fn(
     for i in range(episodes):
         record = frames is not None and i == 0
         env = make_eval_env(env_id, env_kwargs, env_wrapper, "rgb_array" if record else None)
-        length = env.spec.max_episode_steps if env.spec is not None else None
-        if i == 0 and progress is not None and getattr(progress, "total", 0) is None and length:
-            progress.total = episodes * length
-            getattr(progress, "refresh", lambda: None)()
+        if i == 0 and progress is not None and getattr(progress, "total", 0) is None:
+            length = env.spec.max_episode_steps if env.spec is not None else None
+            if length:
+                progress.total = episodes * length
+                getattr(progress, "refresh", lambda: None)()
         try:
             obs, _ = env.reset(seed=seed + i)
             reset = getattr(policy, "reset", None)
@@ -290,11 +291,13 @@ def write_video(path: str | Path, frames: list[np.ndarray], env_id: str) -> floa
 
 
 def _render_fps(env_id: str) -> int:
-    env = gym.make(env_id)
-    try:
-        return int(env.metadata.get("render_fps") or 30)
-    finally:
-        env.close()
+    """The env's ``metadata["render_fps"]`` (default 30), read from its registered creator as
+    ``gym.make`` does, without building an env (a MuJoCo model for Teleop)."""
+    from gymnasium.envs.registration import load_env_creator
+
+    entry = gym.spec(env_id).entry_point
+    creator = load_env_creator(entry) if isinstance(entry, str) else entry
+    return int(getattr(creator, "metadata", {}).get("render_fps") or 30)
 
 
 def deflate_zip(path: Path) -> None:
