@@ -19,8 +19,9 @@ from medrob_gym.baselines.residual import agent_name, residual_spec
 from medrob_gym.baselines.sb3 import ALGOS, SB3Agent, read_metadata
 
 from medrob_gym.envs import ENV_IDS
+from medrob_gym.errors import InvalidArgumentError
 
-__all__ = ["AGENT_DIR", "shipped_agents"]
+__all__ = ["AGENT_DIR", "resolve_agent_file", "shipped_agents"]
 
 
 #: the folder of the shipped agent files: the package data ``medrob_gym.baselines.trained``
@@ -35,6 +36,27 @@ def shipped_agents(folder: Path | None = None) -> list[tuple[Path, dict[str, Any
         if zip_path.with_suffix(".json").is_file():
             found.append((zip_path, read_metadata(zip_path)))
     return found
+
+
+def resolve_agent_file(agent: str | Path) -> Path:
+    """``agent`` as an agent file: a path as given, or the name of a shipped agent
+    (``ppo-Tracking-v1``: :data:`AGENT_DIR` ``/ppo-Tracking-v1.zip``, wherever the package is
+    installed).
+
+    A bare name (no folder, no suffix) that is not a file in the current folder is looked up
+    among the shipped agents; InvalidArgumentError lists them when it is not one of them.
+    """
+    path = Path(agent)
+    if path.exists() or path.suffix or len(path.parts) != 1:
+        return path
+    shipped = AGENT_DIR / f"{path.name}.zip"
+    if shipped.is_file() and shipped.with_suffix(".json").is_file():
+        return shipped
+    names = ", ".join(p.stem for p, _ in shipped_agents())
+    raise InvalidArgumentError(
+        f"agent: {agent} is neither a file nor a shipped agent; give an agent .zip path or "
+        f"one of the shipped agents: {names}"
+    )
 
 
 #: the metrics quoted in an agent's description (the contracts' keys)

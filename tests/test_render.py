@@ -42,6 +42,20 @@ def _actions(env: gym.Env[Any, Any]) -> Iterator[np.ndarray]:
         yield rng.uniform(-0.3, 0.3, env.action_space.shape).astype(np.float32)
 
 
+def _two_frames(env_id: str, seed: int) -> tuple[gym.Env[Any, Any], np.ndarray, np.ndarray]:
+    """A rendering env and its frames after ``STEPS[env_id]``: after the first steps, and
+    after the steps between."""
+    env = gym.make(env_id, render_mode="rgb_array")
+    env.reset(seed=seed)
+    actions = _actions(env)
+    frames = []
+    for n in STEPS[env_id]:
+        for _ in range(n):
+            env.step(next(actions))
+        frames.append(_frame(env))
+    return env, frames[0], frames[1]
+
+
 def _frame(env: gym.Env[Any, Any]) -> np.ndarray:
     frame = env.render()
     assert isinstance(frame, np.ndarray) and frame.dtype == np.uint8
@@ -55,16 +69,7 @@ def test_frames_show_the_task_and_leave_the_backend_alone(env_id: str, known_bac
     light), a frame that does not follow the episode (the same picture after many steps), a
     renderer that switches the user's matplotlib backend (``matplotlib.use``) or uses pyplot.
     """
-    env = gym.make(env_id, render_mode="rgb_array")
-    env.reset(seed=0)
-    actions = _actions(env)
-    first, between = STEPS[env_id]
-    for _ in range(first):
-        env.step(next(actions))
-    a = _frame(env)
-    for _ in range(between):
-        env.step(next(actions))
-    b = _frame(env)
+    env, a, b = _two_frames(env_id, seed=0)
     for frame in (a, b):
         colours = np.unique(frame.reshape(-1, 3), axis=0)
         assert len(colours) >= 100, len(colours)  # curves, text, shading: not a blank canvas
@@ -102,3 +107,68 @@ def test_rendering_does_not_change_the_episode(env_id: str) -> None:
         o1, r1, *_ = drawn.step(act)
         o2, r2, *_ = plain.step(act)
         assert np.array_equal(o1, o2) and r1 == r2
+
+
+PLOT_IDS = [i for i in ENV_IDS if "Teleop" not in i]
+
+
+@pytest.mark.parametrize("env_id", PLOT_IDS)
+def test_a_plot_frame_does_not_depend_on_the_frames_drawn_before(env_id: str) -> None:
+    """The plot envs keep one figure and redraw it; each frame must equal the frame a fresh
+    figure draws of the same state, and survive pickling.
+
+    Bugs caught: limits not recomputed from the new data (a stale window: ``relim`` missing),
+    a title or marker set left from the previous frame, a figure that cannot be pickled (an
+    env that rendered could no longer be copied or sent to a subprocess).
+    """
+    import copy
+    import pickle
+
+    reused, old, frame = _two_frames(env_id, seed=1)
+    assert np.mean(np.abs(frame.astype(int) - old.astype(int))) > 0.05  # the picture moved on
+    fresh = copy.deepcopy(reused)  # the copy's figure is rebuilt at its first frame
+    assert fresh.unwrapped._figure._canvas is None
+    np.testing.assert_array_equal(fresh.render(), frame)
+    clone = pickle.loads(pickle.dumps(reused))
+    np.testing.assert_array_equal(clone.render(), frame)
+    for env in (reused, clone):  # a new episode on both: the clone keeps drawing alike
+        env.reset(seed=5)
+        env.step(np.full(env.action_space.shape, 0.2, np.float32))
+    np.testing.assert_array_equal(clone.render(), reused.render())
+
+
+def test_series_figure_rebuilds_when_the_labels_change() -> None:
+    """A frame with other series names draws their legend, as a fresh figure does (bug: the
+    artists of the first label set reused, the data zipped onto the wrong lines)."""
+    from medrob_gym.envs._tracking_render import SeriesFigure
+
+    t = np.arange(50) / 10.0
+    fig = SeriesFigure()
+    fig.draw(t, {"a": np.sin(t), "b": np.cos(t)}, title="one")
+    later = {"c": 2 * np.sin(t)}
+    marks = {"dots": (t[::10], np.ones(5))}
+    again = fig.draw(t, later, title="two", markers=marks)
+    np.testing.assert_array_equal(again, SeriesFigure().draw(t, later, title="two", markers=marks))
+    with_a = SeriesFigure().draw(t, {"a": 2 * np.sin(t)}, title="two", markers=marks)
+    assert np.abs(again.astype(int) - with_a.astype(int)).sum() > 0  # the legend text differs
+
+
+def test_series_figure_limits_and_title_follow_each_frame() -> None:
+    """Bugs caught: limits kept from an earlier frame (``relim``/``autoscale_view`` missing:
+    the new curve off-screen), the title not updated (the frame shows the old time and RMSE).
+    """
+    from medrob_gym.envs._tracking_render import SeriesFigure
+
+    fig = SeriesFigure()
+    t = np.arange(100) / 10.0
+    fig.draw(t, {"y": np.sin(t)}, title="first")
+    later_t = 50.0 + t
+    a = fig.draw(later_t, {"y": 100.0 + 10.0 * t}, title="t=50.0 s")
+    x0, x1 = fig._ax.get_xlim()
+    y0, y1 = fig._ax.get_ylim()
+    assert 49.0 <= x0 <= 50.0 and 59.9 <= x1 <= 61.0, (x0, x1)  # matplotlib's 5 % margins
+    assert 90.0 <= y0 <= 100.0 and 199.0 <= y1 <= 210.0, (y0, y1)
+    b = fig.draw(later_t, {"y": 100.0 + 10.0 * t}, title="t=51.0 s")
+    changed = np.any(a != b, axis=2)
+    rows = np.flatnonzero(changed.any(axis=1))
+    assert rows.size and rows.max() < 30  # only the title (top 28 px) changed

@@ -259,6 +259,50 @@ def test_command_line_errors_are_one_line(
     assert "'n_steps' must be int" in capsys.readouterr().err
     assert main(["evaluate", "--agent", str(tmp_path / "none.zip")]) == 2
     assert "not an agent .zip" in capsys.readouterr().err
+    assert main(["evaluate", "--agent", "ppo-Tracking-v9"]) == 2
+    err = capsys.readouterr().err
+    assert "ppo-Tracking-v9 is neither a file nor a shipped agent" in err
+    assert "sac-PIDTuning-v0" in err and err.count("\n") == 1
+    assert main(["evaluate", "--agent", "sac-PIDTuning-v0", "--rescore"]) == 2
+    assert "give the path of the file to rewrite" in capsys.readouterr().err
+
+
+def test_a_shipped_agent_is_evaluated_by_its_name(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``medrob evaluate --agent sac-PIDTuning-v0`` from any folder plays the packaged file
+    (bugs caught: the name looked up in the current folder only; a file of that name in the
+    current folder not preferred to the shipped one)."""
+    from medrob_gym.baselines.rl import AGENT_DIR, resolve_agent_file
+
+    monkeypatch.chdir(tmp_path)
+    assert resolve_agent_file("sac-PIDTuning-v0") == AGENT_DIR / "sac-PIDTuning-v0.zip"
+    (tmp_path / "sac-PIDTuning-v0").write_text("mine")
+    assert resolve_agent_file("sac-PIDTuning-v0") == Path("sac-PIDTuning-v0")  # the user's own
+    assert resolve_agent_file(Path("sub/ppo-Tracking-v1")) == Path("sub/ppo-Tracking-v1")
+    (tmp_path / "sac-PIDTuning-v0").unlink()
+    argv = ["evaluate", "--agent", "sac-PIDTuning-v0", "--episodes", "2", "--no-progress"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("sac on MedRob/PIDTuning-v0: return") and "over 2 ep." in out
+
+
+def test_the_progress_total_of_an_env_without_a_time_limit() -> None:
+    """PIDTuning has no max_episode_steps: the bar's total is episodes x ``iterations`` (bug
+    caught: no total, a bar without an end)."""
+    from medrob_gym.rl.evaluate import evaluate_policy_fn
+
+    class Count:
+        total: int | None = None
+        n = 0
+
+        def update(self, n: int) -> None:
+            self.n += n
+
+    bar = Count()
+    kw = {"env_kwargs": {"iterations": 4}, "episodes": 3, "progress": bar}
+    result = evaluate_policy_fn(lambda obs: np.zeros(4, np.float32), "MedRob/PIDTuning-v0", **kw)
+    assert bar.total == 3 * 4 and bar.n == sum(result.lengths) <= 12
 
 
 @pytest.mark.parametrize("zip_path", [p for p, _ in shipped_agents()], ids=lambda p: p.stem)

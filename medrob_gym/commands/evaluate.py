@@ -17,7 +17,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         required=True,
         type=Path,
         metavar="FILE",
-        help="agent .zip (from this repository or a path you trust)",
+        help="agent .zip (from this repository or a path you trust), or the name of a shipped "
+        "agent (ppo-Tracking-v1, sac-Correlation-v0, ...: see baselines/trained)",
     )
     parser.add_argument(
         "--env", metavar="ID", help="environment id (default: the one it was trained on)"
@@ -48,6 +49,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
+    from medrob_gym.baselines.rl import resolve_agent_file
     from medrob_gym.io import check_output_paths
     from medrob_gym.rl.evaluate import (
         evaluate_agent,
@@ -56,7 +58,13 @@ def run(args: argparse.Namespace) -> int:
         write_video,
     )
 
+    agent = resolve_agent_file(args.agent)
     if args.rescore:
+        if agent != args.agent:
+            raise InvalidArgumentError(
+                f"--rescore: rewrites the agent file; give the path of the file to rewrite "
+                f"(a copy of {agent}), not the shipped agent's name {args.agent}"
+            )
         given = [
             f"--{k}" for k in ("env", "episodes", "seed", "video") if getattr(args, k) is not None
         ]
@@ -90,7 +98,7 @@ def run(args: argparse.Namespace) -> int:
     )
     with bar:
         result, meta = evaluate_agent(
-            args.agent,
+            agent,
             env_id=args.env,
             episodes=args.episodes,
             seed=args.seed,

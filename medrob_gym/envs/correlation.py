@@ -375,6 +375,7 @@ class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
         self.xray = cfg.xray
         self.split = cfg.split
         self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
+        self._figure: Any = None  # the SeriesFigure of render(), made at the first frame
         self.breathing = check_instance(breathing, "breathing", BreathingModel)
         self.correlation = check_instance(correlation, "correlation", CorrelationModel)
         self.sample_rate_hz = float(p.sample_rate_hz)
@@ -465,8 +466,10 @@ class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
     def render(self) -> NDArray[np.uint8] | None:  # type: ignore[override]
         if self.render_mode != "rgb_array" or not self._episode:
             return None
-        from medrob_gym.envs._tracking_render import render_series
+        from medrob_gym.envs._tracking_render import SeriesFigure
 
+        if self._figure is None:
+            self._figure = SeriesFigure()
         ep, i = self._episode, self._i
         lo = max(0, i - int(15 * self.sample_rate_hz))
         t = ep["t_s"][lo : max(i, lo + 1)]
@@ -478,7 +481,7 @@ class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
             "beam": self.reference_mm[0] + ep["beam_hist"][lo:i, 0] * self.scale_mm,
         }
         m = self.episode_metrics()
-        return render_series(
+        return self._figure.draw(
             t,
             series,
             title=f"MedRob/Correlation-v0  RMSE={m['rmse_mm']:.2f} mm",

@@ -320,6 +320,7 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
         if render_mode is not None:
             check_choice(render_mode, "render_mode", self.metadata["render_modes"])
         self.render_mode = render_mode
+        self._figure: Any = None  # the SeriesFigure of render(), made at the first frame
 
         self.cost_min = float(np.log10(self.weights.itae_floor / self.weights.itae_ref))
         self.cost_max = unstable_cost(self.scenario, self.weights)
@@ -588,18 +589,16 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
     def render(self) -> NDArray[np.uint8] | None:  # type: ignore[override]
         if self.render_mode != "rgb_array" or self._last_response is None:
             return None
-        from medrob_gym.envs._tracking_render import render_series
+        from medrob_gym.envs._tracking_render import SeriesFigure
 
+        if self._figure is None:
+            self._figure = SeriesFigure(ylabel="angle (rad)", size_px=(480, 300))
         resp = self._last_response
         gains, _ = self.action_to_gains(self._last_action)
         title = (
             f"MedRob/PIDTuning-v0  trial {self._trials}/{self.iterations}  "
             f"Kp={gains[0]:.3g} Ki={gains[1]:.3g} Kd={gains[2]:.3g}  cost={self._last_cost:.2f}"
         )
-        return render_series(
-            resp.t_s,
-            {"setpoint": resp.reference_rad, "θ": resp.theta_rad[0]},
-            title=title,
-            ylabel="angle (rad)",
-            size_px=(480, 300),
+        return self._figure.draw(
+            resp.t_s, {"setpoint": resp.reference_rad, "θ": resp.theta_rad[0]}, title=title
         )

@@ -223,6 +223,7 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
     ) -> None:
         self.params = TrackingParams.pick(locals())
         self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
+        self._figure: Any = None  # the SeriesFigure of render(), made at the first frame
         self.dataset = dataset
         self.breathing = breathing
         self._traces = load_episode_traces(
@@ -354,8 +355,10 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
     def render(self) -> NDArray[np.uint8] | None:  # type: ignore[override]
         if self.render_mode != "rgb_array":
             return None
-        from medrob_gym.envs._tracking_render import render_series
+        from medrob_gym.envs._tracking_render import SeriesFigure
 
+        if self._figure is None:
+            self._figure = SeriesFigure()
         i, dt = self._i, 1.0 / self.sample_rate_hz
         lo = max(0, i - int(10 * self.sample_rate_hz))  # the last 10 s
         t = np.arange(lo, max(i, lo + 1)) * dt
@@ -369,7 +372,7 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
         }
         m = self.episode_metrics()
         title = f"{self.version_id}  t={i * dt:.1f} s  RMSE={m['rmse_mm']:.2f} mm"
-        return render_series(t, series, title=title)
+        return self._figure.draw(t, series, title=title)
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         # pickling copies numpy views as separate arrays: rebuild the views into the tables

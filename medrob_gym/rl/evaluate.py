@@ -124,7 +124,8 @@ def evaluate_policy_fn(
     If ``frames`` is a list, the first episode is rendered (``render_mode="rgb_array"``) into
     it: the frame before every ``video_rate(env_id)[0]``-th step. ``progress``: an optional
     tqdm-like object whose ``update(1)`` is called after every step (and whose ``total``, if
-    None, is set to ``episodes`` x the env's ``spec.max_episode_steps`` when that is known).
+    None, is set to ``episodes`` x the env's ``spec.max_episode_steps``, or x PIDTuning's
+    ``iterations``, the most its episodes can last).
     """
     stride = video_rate(env_id)[0] if frames is not None else 1
     returns: list[float] = []
@@ -135,6 +136,8 @@ def evaluate_policy_fn(
         env = make_eval_env(env_id, env_kwargs, env_wrapper, "rgb_array" if record else None)
         if i == 0 and progress is not None and getattr(progress, "total", 0) is None:
             length = env.spec.max_episode_steps if env.spec is not None else None
+            # PIDTuning has no time limit: its episodes end after at most `iterations` trials
+            length = length or getattr(env.unwrapped, "iterations", None)
             if length:
                 progress.total = episodes * length
                 getattr(progress, "refresh", lambda: None)()
