@@ -86,3 +86,20 @@ def test_rl_zoo3_trains_our_id_from_our_config(tmp_path: Path, algo: str) -> Non
     obs, _ = env.reset(seed=0)
     action, _ = model.predict(obs, deterministic=True)
     assert env.action_space.contains(np.asarray(action, dtype=np.float32))
+
+
+def test_the_config_path_command_prints_the_shipped_files(tmp_path: Path) -> None:
+    """``python -m medrob_gym.configs ppo`` prints the installed ppo.yml for ``--conf-file``
+    (bugs caught: a path relative to the current folder, a suffix doubled, an unknown name
+    that prints nothing and exits 0)."""
+    run = [sys.executable, "-m", "medrob_gym.configs"]
+    one = subprocess.run([*run, "ppo"], capture_output=True, text=True, cwd=tmp_path, check=True)
+    path = Path(one.stdout.strip())
+    assert path.is_absolute() and path == (CONFIG_DIR / "ppo.yml").resolve()
+    assert path.read_text() == (CONFIG_DIR / "ppo.yml").read_text()
+    listed = subprocess.run(run, capture_output=True, text=True, cwd=tmp_path, check=True)
+    names = sorted(Path(line).name for line in listed.stdout.split())
+    assert names == sorted(p.name for p in CONFIG_DIR.glob("*.yml")) and "ppo_lstm.yml" in names
+    bad = subprocess.run([*run, "pp"], capture_output=True, text=True, cwd=tmp_path, check=False)
+    assert bad.returncode == 2 and bad.stdout == ""
+    assert "pp is not one shipped config; give one of: a2c, ppo," in bad.stderr
