@@ -10,6 +10,7 @@ and only from :data:`AGENT_DIR`, this package's own folder, or a path the user p
 
 from __future__ import annotations
 
+import difflib
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -52,10 +53,12 @@ def resolve_agent_file(agent: str | Path) -> Path:
     shipped = AGENT_DIR / f"{path.name}.zip"
     if shipped.is_file() and shipped.with_suffix(".json").is_file():
         return shipped
-    names = ", ".join(p.stem for p, _ in shipped_agents())
+    names = [p.stem for p, _ in shipped_agents()]
+    close = difflib.get_close_matches(path.name, names, n=1, cutoff=0.6)
+    guess = f" (did you mean {close[0]!r}?)" if close else ""
     raise InvalidArgumentError(
-        f"agent: {agent} is neither a file nor a shipped agent; give an agent .zip path or "
-        f"one of the shipped agents: {names}"
+        f"agent: {agent} is neither a file nor a shipped agent{guess}; give an agent .zip path "
+        f"or one of the shipped agents: {', '.join(names)}"
     )
 
 

@@ -261,7 +261,10 @@ def test_command_line_errors_are_one_line(
     assert "not an agent .zip" in capsys.readouterr().err
     assert main(["evaluate", "--agent", "ppo-Tracking-v9"]) == 2
     err = capsys.readouterr().err
-    assert "ppo-Tracking-v9 is neither a file nor a shipped agent" in err
+    assert (
+        "ppo-Tracking-v9 is neither a file nor a shipped agent (did you mean 'ppo-Tracking-v1'?)"
+        in err
+    )
     assert "sac-PIDTuning-v0" in err and err.count("\n") == 1
     assert main(["evaluate", "--agent", "sac-PIDTuning-v0", "--rescore"]) == 2
     assert "give the path of the file to rewrite" in capsys.readouterr().err
