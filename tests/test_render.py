@@ -172,3 +172,14 @@ def test_series_figure_limits_and_title_follow_each_frame() -> None:
     changed = np.any(a != b, axis=2)
     rows = np.flatnonzero(changed.any(axis=1))
     assert rows.size and rows.max() < 30  # only the title (top 28 px) changed
+
+
+@pytest.mark.parametrize("env_id", PLOT_IDS)
+def test_close_frees_the_figure_and_a_later_frame_is_the_same(env_id: str) -> None:
+    """``close()`` releases the render figure, as gymnasium asks of rendering resources (bug
+    caught: a figure kept alive per closed env); rendering again rebuilds it, same picture."""
+    env, _, frame = _two_frames(env_id, seed=2)
+    assert env.unwrapped._figure is not None
+    env.close()
+    assert env.unwrapped._figure is None
+    np.testing.assert_array_equal(env.render(), frame)

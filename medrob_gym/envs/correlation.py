@@ -488,6 +488,10 @@ class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
             markers={"X-ray": (xt[sel], ep["xray_all_mm"][sel, 0])},
         )
 
+    def close(self) -> None:
+        self._figure = None  # frees render()'s figure (a later render() makes a new one)
+        super().close()
+
     def __setstate__(self, state: dict[str, Any]) -> None:
         # pickling copies numpy views as separate arrays: rebuild the views into the tables
         self.__dict__.update(state)

@@ -586,6 +586,10 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
         out["trials"] = float(len(self._responses))
         return out
 
+    def close(self) -> None:
+        self._figure = None  # frees render()'s figure (a later render() makes a new one)
+        super().close()
+
     def render(self) -> NDArray[np.uint8] | None:  # type: ignore[override]
         if self.render_mode != "rgb_array" or self._last_response is None:
             return None

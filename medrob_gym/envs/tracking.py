@@ -374,6 +374,10 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
         title = f"{self.version_id}  t={i * dt:.1f} s  RMSE={m['rmse_mm']:.2f} mm"
         return self._figure.draw(t, series, title=title)
 
+    def close(self) -> None:
+        self._figure = None  # frees render()'s figure (a later render() makes a new one)
+        super().close()
+
     def __setstate__(self, state: dict[str, Any]) -> None:
         # pickling copies numpy views as separate arrays: rebuild the views into the tables
         self.__dict__.update(state)
