@@ -26,6 +26,7 @@ from medrob_gym.envs._tracking_core import (
     episode_metrics_from,
     transition,
 )
+from medrob_gym.envs._tracking_render import SeriesFigure
 from medrob_gym.envs.task import offset_action
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.signals.breathing import BreathingModel
@@ -375,7 +376,7 @@ class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
         self.xray = cfg.xray
         self.split = cfg.split
         self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
-        self._figure: Any = None  # the SeriesFigure of render(), made at the first frame
+        self._figure: SeriesFigure | None = None  # render()'s figure, made at the first frame
         self.breathing = check_instance(breathing, "breathing", BreathingModel)
         self.correlation = check_instance(correlation, "correlation", CorrelationModel)
         self.sample_rate_hz = float(p.sample_rate_hz)
@@ -466,8 +467,6 @@ class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
     def render(self) -> NDArray[np.uint8] | None:  # type: ignore[override]
         if self.render_mode != "rgb_array" or not self._episode:
             return None
-        from medrob_gym.envs._tracking_render import SeriesFigure
-
         if self._figure is None:
             self._figure = SeriesFigure()
         ep, i = self._episode, self._i

@@ -19,6 +19,7 @@ from medrob_gym.envs._checks import (
     check_limit,
     check_real,
 )
+from medrob_gym.envs._tracking_render import SeriesFigure
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.pid.experiments import IDENTIFICATION_FEATURES, Identification, identify
 from medrob_gym.pid.metrics import (
@@ -320,7 +321,7 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
         if render_mode is not None:
             check_choice(render_mode, "render_mode", self.metadata["render_modes"])
         self.render_mode = render_mode
-        self._figure: Any = None  # the SeriesFigure of render(), made at the first frame
+        self._figure: SeriesFigure | None = None  # render()'s figure, made at the first frame
 
         self.cost_min = float(np.log10(self.weights.itae_floor / self.weights.itae_ref))
         self.cost_max = unstable_cost(self.scenario, self.weights)
@@ -593,8 +594,6 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
     def render(self) -> NDArray[np.uint8] | None:  # type: ignore[override]
         if self.render_mode != "rgb_array" or self._last_response is None:
             return None
-        from medrob_gym.envs._tracking_render import SeriesFigure
-
         if self._figure is None:
             self._figure = SeriesFigure(ylabel="angle (rad)", size_px=(480, 300))
         resp = self._last_response

@@ -29,6 +29,7 @@ from medrob_gym.envs._tracking_core import (
     transition,
     windows,
 )
+from medrob_gym.envs._tracking_render import SeriesFigure
 from medrob_gym.envs.task import offset_action
 from medrob_gym.signals.breathing import BreathingModel, BreathingPrior
 from medrob_gym.signals.splits import episode_rng
@@ -223,7 +224,7 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
     ) -> None:
         self.params = TrackingParams.pick(locals())
         self.render_mode = check_render_mode(render_mode, self.metadata["render_modes"])
-        self._figure: Any = None  # the SeriesFigure of render(), made at the first frame
+        self._figure: SeriesFigure | None = None  # render()'s figure, made at the first frame
         self.dataset = dataset
         self.breathing = breathing
         self._traces = load_episode_traces(
@@ -355,8 +356,6 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
     def render(self) -> NDArray[np.uint8] | None:  # type: ignore[override]
         if self.render_mode != "rgb_array":
             return None
-        from medrob_gym.envs._tracking_render import SeriesFigure
-
         if self._figure is None:
             self._figure = SeriesFigure()
         i, dt = self._i, 1.0 / self.sample_rate_hz
