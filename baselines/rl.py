@@ -10,7 +10,6 @@ and only from :data:`AGENT_DIR`, this package's own folder, or a path the user p
 
 from __future__ import annotations
 
-import difflib
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -19,6 +18,7 @@ from medrob_gym.baselines.registry import register_agent
 from medrob_gym.baselines.residual import agent_name, residual_spec
 from medrob_gym.baselines.sb3 import ALGOS, SB3Agent, read_metadata
 
+from medrob_gym._validation import did_you_mean
 from medrob_gym.envs import ENV_IDS
 from medrob_gym.errors import InvalidArgumentError
 
@@ -54,11 +54,9 @@ def resolve_agent_file(agent: str | Path) -> Path:
     if shipped.is_file() and shipped.with_suffix(".json").is_file():
         return shipped
     names = [p.stem for p, _ in shipped_agents()]
-    close = difflib.get_close_matches(path.name, names, n=1, cutoff=0.6)
-    guess = f" (did you mean {close[0]!r}?)" if close else ""
     raise InvalidArgumentError(
-        f"agent: {agent} is neither a file nor a shipped agent{guess}; give an agent .zip path "
-        f"or one of the shipped agents: {', '.join(names)}"
+        f"agent: {agent} is neither a file nor a shipped agent{did_you_mean(path.name, names)}; "
+        f"give an agent .zip path or one of the shipped agents: {', '.join(names)}"
     )
 
 

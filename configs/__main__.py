@@ -9,15 +9,15 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
-from importlib import resources
+
+from medrob_gym.rl.config import CONFIG_DIR
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = list(sys.argv[1:] if argv is None else argv)
-    folder = resources.files("medrob_gym.configs")
-    names = sorted(p.name[:-4] for p in folder.iterdir() if p.name.endswith(".yml"))
+    names = sorted(p.stem for p in CONFIG_DIR.glob("*.yml"))
     if not args:
-        print("\n".join(str(folder / f"{n}.yml") for n in names))
+        print("\n".join(str(CONFIG_DIR / f"{n}.yml") for n in names))
         return 0
     if len(args) > 1 or args[0] not in names:
         print(
@@ -26,7 +26,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    print(folder / f"{args[0]}.yml")
+    print(CONFIG_DIR / f"{args[0]}.yml")
     return 0
 
 

@@ -24,6 +24,7 @@ __all__ = [
     "check_int",
     "check_positive",
     "checked_keywords",
+    "did_you_mean",
     "unknown_argument_error",
 ]
 
@@ -116,14 +117,20 @@ def check_choice(value: Any, name: str, choices: Sequence[Any]) -> Any:
     return value
 
 
+def did_you_mean(key: str, names: Iterable[str]) -> str:
+    """``" (did you mean 'x'?)"`` for the name in ``names`` closest to a typo ``key``, or
+    ``""`` when none is close."""
+    close = difflib.get_close_matches(key, list(names), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
 def unknown_argument_error(owner: str, key: str, known: Iterable[str]) -> InvalidArgumentError:
     """The error for a keyword argument ``key`` that ``owner`` does not take: the closest
     known name (a typo such as ``latency`` for ``latency_ms``) and the whole list."""
     names = sorted(known)
-    close = difflib.get_close_matches(key, names, n=1, cutoff=0.6)
-    guess = f" (did you mean {close[0]!r}?)" if close else ""
     return InvalidArgumentError(
-        f"{key}: not an argument of {owner}{guess}; its arguments: {', '.join(names)}"
+        f"{key}: not an argument of {owner}{did_you_mean(key, names)}; its arguments: "
+        f"{', '.join(names)}"
     )
 
 

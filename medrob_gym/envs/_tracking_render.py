@@ -9,8 +9,9 @@ array.
 Each env keeps one :class:`SeriesFigure` and redraws it: the figure, its axes, lines and legend
 are made once, and a frame only moves the lines' data, the limits and the title. Making a new
 figure per frame (with ``tight_layout``) cost ~110 ms a frame, redrawing one ~53 ms (measured
-on the 2-core machine; most of the rest is text: tick labels, legend, title). Matplotlib's own animation classes need pyplot's figure manager, which we must not
-touch, so the artist reuse is written out here (the pattern of matplotlib's "Faster rendering
+on the 2-core machine; most of the rest is text: tick labels, legend, title). Matplotlib's own
+animation classes need pyplot's figure manager, which we must not touch, so the artist reuse
+is written out here (the pattern of matplotlib's "Faster rendering
 by using blitting" tutorial, without the blit: the limits change every frame).
 """
 
@@ -49,7 +50,6 @@ class SeriesFigure:
         self._canvas: Any = None
         self._ax: Any = None
         self._lines: dict[str, Any] = {}
-        self._title: Any = None
 
     def __getstate__(self) -> dict[str, Any]:
         return {"ylabel": self.ylabel, "size_px": self.size_px}
@@ -80,7 +80,7 @@ class SeriesFigure:
         }
         ax.set_xlabel("time (s)")
         ax.set_ylabel(self.ylabel)
-        self._title = ax.set_title("", fontsize=10)
+        ax.set_title("", fontsize=10)
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper right", fontsize=8)
 
@@ -105,7 +105,7 @@ class SeriesFigure:
         ax = self._ax
         ax.relim()
         ax.autoscale_view()
-        self._title.set_text(title)
+        ax.title.set_text(title)
         self._canvas.draw()
         rgba = np.asarray(self._canvas.buffer_rgba())
         return np.ascontiguousarray(rgba[..., :3])
