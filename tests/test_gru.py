@@ -23,6 +23,7 @@ from medrob_gym.predictors.gru import (
 )
 from medrob_gym.predictors.gru_pretrain import (
     CONFIGS,
+    VALIDATION_FOLDS,
     PretrainConfig,
     _sequences,
     cross_validate,
@@ -35,7 +36,7 @@ from medrob_gym.predictors.gru_pretrain import (
 from medrob_gym.predictors.metrics import score_prediction
 from medrob_gym.predictors.protocol import check_trace, evaluate, horizon_samples, uniform
 from medrob_gym.signals import load_dataset, synthetic_trace
-from medrob_gym.signals.splits import split_traces
+from medrob_gym.signals.splits import EXTMARKER_SESSIONS, split_traces
 
 MARKERS = ("LAC", "LAR", "UAR")
 TINY = PretrainConfig(
@@ -295,6 +296,70 @@ def test_cross_validation_holds_the_session_out_and_scores_it_as_medrob_predict(
     assert f"| mean of 1 | 400 | | | **{row['ratio']:.4f}** |" in table
 
 
+def test_cross_validation_holds_out_every_train_session_by_default() -> None:
+    # the default folds once were two of the four train sessions, the two where gru does best
+    assert VALIDATION_FOLDS == EXTMARKER_SESSIONS["train"] and len(VALIDATION_FOLDS) == 4
+
+
+def test_cross_validation_in_parallel_gives_the_same_rows() -> None:
+    # folds in worker processes: the same networks and scores as one after the other, in the
+    # order of the folds (not of their completion); catches a worker that trains with another
+    # seed or thread count, or rows put together in completion order
+    folds = ("201205101541", "201205111055")
+    serial = cross_validate(CV, folds, (400.0,), 20.0)
+    parallel = cross_validate(CV, folds, (400.0,), 20.0, jobs=2)
+    assert [r["held_out"] for r in parallel] == list(folds)
+    assert parallel == serial
+    with pytest.raises(InvalidArgumentError, match=r"^jobs"):
+        cross_validate(CV, folds, jobs=0)
+
+
+def test_validate_command_resumes_a_stopped_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import medrob_gym.predictors.gru_pretrain as gp
+
+    monkeypatch.setattr(gp, "config_for", lambda rate: CV)
+    folds = ["201205101541", "201205111055"]
+    full = tmp_path / "full.json"
+    assert main(["--validate", "--folds", *folds, "--json", str(full), "--no-progress"]) == 0
+    saved = json.loads(full.read_text())
+    assert saved["complete"] is True and len(saved["rows"]) == 2 * 3
+    # a run stopped after its first fold: the file holds that fold's rows, marked incomplete
+    part = tmp_path / "part.json"
+    part.write_text(json.dumps({**saved, "rows": saved["rows"][:3], "complete": False}))
+    trained: list[object] = []
+    real = gp._validate_fold
+
+    def counted(*a: object, **k: object) -> object:
+        trained.append(a[2])
+        return real(*a, **k)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(gp, "_validate_fold", counted)
+    argv = ["--validate", "--folds", *folds, "--json", str(part), "--no-progress"]
+    assert main([*argv, "--resume"]) == 0
+    assert trained == ["201205111055"]  # only the missing fold ran
+    assert "resuming" in capsys.readouterr().out
+    assert json.loads(part.read_text()) == saved  # the same rows as the uninterrupted run
+    # another config (here another seed) is not mixed into the file
+    part.write_text(json.dumps({**saved, "rows": saved["rows"][:3], "complete": False}))
+    assert main([*argv, "--resume", "--seed", "3"]) == 2
+    assert "holds a validation of another config" in capsys.readouterr().err
+    part.write_text('{"rows": 3}')
+    assert main([*argv, "--resume"]) == 2
+    assert "is not a validation JSON" in capsys.readouterr().err
+    for bad, message in (
+        (["--validate", "--resume"], "--resume: needs --json FILE"),
+        (
+            ["--validate", "--folds", *folds, "--json", str(tmp_path / "no.json"), "--resume"],
+            "does not exist",
+        ),
+        (["--out", "w.npz", "--resume"], "--resume: only with --validate"),
+    ):
+        assert main(bad) == 2, bad
+        assert message in capsys.readouterr().err
+
+
 def test_cross_validation_refuses_what_it_cannot_hold_out() -> None:
     with pytest.raises(InvalidArgumentError, match=r"^folds: 201205101522 is not one of"):
         cross_validate(CV, ("201205101522",))  # a test session
@@ -325,6 +390,8 @@ def test_validate_command(
         (["--validate", "--out", "w.npz"], "--out: not with --validate"),
         (["--rate-hz", "10"], "--out: required"),
         (["--out", "w.npz", "--json", "x.json"], "--json: only with --validate"),
+        (["--out", "w.npz", "--jobs", "2"], "--jobs: only with --validate"),
+        (["--validate", "--jobs", "0"], "--jobs: "),
         (["--validate", "--folds", "201205101536"], "folds: 201205101536 is not one of"),
     ):
         assert main(bad) == 2, bad

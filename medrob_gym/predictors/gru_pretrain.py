@@ -10,11 +10,14 @@ the 26 Hz settings scaled to that rate). From Python: ``pretrain(CONFIGS[10.0]).
 
 **Validation** (how the 10 Hz config was chosen; docs/predictors.md)::
 
-    python -m medrob_gym.predictors.gru_pretrain --validate [--json FILE]
+    python -m medrob_gym.predictors.gru_pretrain --validate [--jobs 2] [--json FILE [--resume]]
 
-pre-trains one network per held-out train session (:data:`VALIDATION_FOLDS`) on the other
-train sessions, and scores it against ``ridge`` on the held-out session's recordings with
-``medrob predict``'s protocol (:func:`cross_validate`). About 5 minutes of CPU per fold.
+pre-trains one network per held-out train session (:data:`VALIDATION_FOLDS`: each of the four
+train sessions in turn) on the other train sessions, and scores it against ``ridge`` on the
+held-out session's recordings with ``medrob predict``'s protocol (:func:`cross_validate`).
+About 8 minutes of one CPU core per fold; ``--jobs N`` runs N folds at once (the four folds
+took 16 min with ``--jobs 2`` on a 2-core machine, measured). The JSON is written after every
+fold, and ``--resume`` continues a stopped run from it (the folds it holds are not run again).
 
 **Data: the train split only.** Each axis of each signal is one training sequence (the network
 is shared by the axes):
@@ -48,10 +51,13 @@ the shipped files record the torch version in their ``meta``).
 from __future__ import annotations
 
 import argparse
+import json
+import multiprocessing
 import sys
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -372,8 +378,10 @@ def pretrain(config: PretrainConfig, *, verbose: bool = False) -> GRUWeights:
     ).check("pretrain")
 
 
-#: the train sessions held out in turn by :func:`cross_validate` (a "N" and a "T" session)
-VALIDATION_FOLDS: tuple[str, ...] = ("201205101541", "201205101519")
+#: the train sessions held out in turn by :func:`cross_validate`: all four. (Until 24 Dec 2026
+#: only 201205101541 "N" and 201205101519 "T", the two on which ``gru`` does best; on the other
+#: two it is level with ``ridge`` or behind it at 200 and 400 ms, docs/predictors.md.)
+VALIDATION_FOLDS: tuple[str, ...] = EXTMARKER_SESSIONS["train"]
 
 
 def _validation_folds(
@@ -419,6 +427,9 @@ def cross_validate(
     warmup_s: float = DEFAULT_WARMUP_S,
     *,
     progress: Any = None,
+    jobs: int = 1,
+    done: Mapping[str, Sequence[dict[str, Any]]] | None = None,
+    on_fold: Callable[[str, list[dict[str, Any]]], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Leave-one-session-out on the train split: how well ``config`` pre-trains ``gru``.
 
@@ -426,42 +437,87 @@ def cross_validate(
     session's, then score ``gru`` (with that network and its default online stage) and ``ridge``
     on the held-out session's recordings with ``medrob predict``'s protocol (the traces' own
     rate, ``warmup_s`` seconds of warm-up, :mod:`~medrob_gym.predictors.protocol`). Returns one
-    row per fold and horizon: ``held_out``, ``horizon_ms``, ``recordings``, the mean relative
-    RMS ``gru`` and ``ridge`` over the session's recordings, and ``ratio`` (``gru / ridge``).
-    ``progress``: a tqdm-like object, ``update(1)`` after each pre-training and each score.
+    row per fold and horizon, in the order of ``folds``: ``held_out``, ``horizon_ms``,
+    ``recordings``, the mean relative RMS ``gru`` and ``ridge`` over the session's recordings,
+    and ``ratio`` (``gru / ridge``). ``jobs``: folds run at once, each in its own process (one
+    CPU core each; the rows are the same as with 1). ``progress``: a tqdm-like object,
+    ``update(1)`` after each pre-training and each score (with ``jobs > 1``: when a fold ends).
+    ``done``: rows of folds already run (by held-out session, e.g. from an interrupted run's
+    JSON), used as they are instead of running those folds again; ``on_fold(held, rows)`` is
+    called as each fold ends (the command saves its JSON there, so a stopped run resumes).
     Only train sessions are ever used; ``config.sample_rate_hz`` must be the recordings' rate.
     """
     for hms in horizons_ms:
         check_positive(hms, "horizons_ms")
+    check_int(jobs, "jobs", minimum=1)
     pool, held_traces = _validation_folds(config, folds)
-    rows: list[dict[str, Any]] = []
+    by_fold = {held: list(rows) for held, rows in (done or {}).items() if held in held_traces}
+
+    def finished(held: str, rows: list[dict[str, Any]]) -> None:
+        by_fold[held] = rows
+        if on_fold is not None:
+            on_fold(held, rows)
+
     with tempfile.TemporaryDirectory(prefix="medrob-gru-cv-") as tmp:
-        for held, traces in held_traces.items():
-            fold_cfg = replace(config, sessions=tuple(s for s in pool if s != held))
-            path = str(Path(tmp) / f"gru-without-{held}.npz")
-            pretrain(fold_cfg).save(path)
-            if progress is not None:
-                progress.update(1)
-            results = evaluate(
-                traces, ("gru", "ridge"), horizons_ms, warmup_s, params={"gru": {"weights": path}}
-            )
-            by_run: dict[tuple[str, float], list[float]] = {}
-            for res in results:
-                by_run.setdefault((res.predictor, res.requested_ms), []).append(res.relative_rms)
-            for hms in horizons_ms:
-                mean = {name: float(np.mean(by_run[name, float(hms)])) for name in ("gru", "ridge")}
-                rows.append(
-                    {
-                        "held_out": held,
-                        "horizon_ms": float(hms),
-                        "recordings": [tr.name for tr in traces],
-                        "gru": mean["gru"],
-                        "ridge": mean["ridge"],
-                        "ratio": mean["gru"] / mean["ridge"],
-                    }
-                )
-                if progress is not None:
-                    progress.update(1)
+        tasks = [
+            (config, pool, held, traces, tuple(horizons_ms), warmup_s, tmp)
+            for held, traces in held_traces.items()
+            if held not in by_fold
+        ]
+        if jobs == 1 or len(tasks) <= 1:
+            for task in tasks:
+                finished(task[2], _validate_fold(*task, progress=progress))
+        else:
+            # spawn, not fork: a fresh interpreter per worker (torch's threads and seeds start
+            # clean), so a fold gives the same network in a worker as in this process
+            ctx = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), mp_context=ctx) as ex:
+                futures = {ex.submit(_validate_fold, *task): task[2] for task in tasks}
+                for fut in as_completed(futures):
+                    finished(futures[fut], fut.result())
+                    if progress is not None:
+                        progress.update(1 + len(horizons_ms))
+    return [row for held in held_traces for row in by_fold[held]]
+
+
+def _validate_fold(
+    config: PretrainConfig,
+    pool: Sequence[str],
+    held: str,
+    traces: Sequence[Trace],
+    horizons_ms: Sequence[float],
+    warmup_s: float,
+    tmp: str,
+    *,
+    progress: Any = None,
+) -> list[dict[str, Any]]:
+    """One fold of :func:`cross_validate`: pre-train without ``held``, score on its traces."""
+    fold_cfg = replace(config, sessions=tuple(s for s in pool if s != held))
+    path = str(Path(tmp) / f"gru-without-{held}.npz")
+    pretrain(fold_cfg).save(path)
+    if progress is not None:
+        progress.update(1)
+    results = evaluate(
+        traces, ("gru", "ridge"), horizons_ms, warmup_s, params={"gru": {"weights": path}}
+    )
+    by_run: dict[tuple[str, float], list[float]] = {}
+    for res in results:
+        by_run.setdefault((res.predictor, res.requested_ms), []).append(res.relative_rms)
+    rows = []
+    for hms in horizons_ms:
+        mean = {name: float(np.mean(by_run[name, float(hms)])) for name in ("gru", "ridge")}
+        rows.append(
+            {
+                "held_out": held,
+                "horizon_ms": float(hms),
+                "recordings": [tr.name for tr in traces],
+                "gru": mean["gru"],
+                "ridge": mean["ridge"],
+                "ratio": mean["gru"] / mean["ridge"],
+            }
+        )
+        if progress is not None:
+            progress.update(1)
     return rows
 
 
@@ -509,7 +565,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--validate",
         action="store_true",
         help="instead of writing weights: leave-one-session-out on the train sessions, gru vs "
-        "ridge on each held-out session (10 Hz; about 5 min of CPU per fold)",
+        "ridge on each held-out session (10 Hz; about 8 min of one CPU core per fold)",
     )
     parser.add_argument(
         "--folds",
@@ -517,7 +573,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         default=list(VALIDATION_FOLDS),
         help=f"with --validate: train sessions to hold out (default: {' '.join(VALIDATION_FOLDS)})",
     )
-    parser.add_argument("--json", help="with --validate: also write the rows as JSON")
+    parser.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        help="with --validate: folds run at once, one CPU core each (default 1; 2 on a 2-core "
+        "machine halves the time; the rows do not change)",
+    )
+    parser.add_argument(
+        "--json",
+        help="with --validate: also write the rows as JSON (after each fold, so --resume can "
+        "continue a stopped run)",
+    )
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="with --validate --json FILE: keep the folds FILE already holds (same config and "
+        "horizons) and run only the others",
+    )
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     parser.add_argument("--steps", type=int, help="optimiser steps (default: the config's)")
     parser.add_argument("--seed", type=int, help="seed (default: the config's)")
@@ -532,6 +605,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise InvalidArgumentError("--out: required (a folder or a .npz file), or --validate")
         if args.json is not None:
             raise InvalidArgumentError("--json: only with --validate")
+        if args.jobs != 1:
+            raise InvalidArgumentError("--jobs: only with --validate (it runs folds at once)")
+        if args.resume:
+            raise InvalidArgumentError("--resume: only with --validate --json FILE")
         out = Path(args.out)
         rates = sorted(SHIPPED_WEIGHTS) if args.rate_hz is None else args.rate_hz
         if out.suffix == ".npz" and len(rates) != 1:
@@ -552,22 +629,63 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _validate_command(args: argparse.Namespace, changes: dict[str, Any]) -> int:
     if args.out is not None:
         raise InvalidArgumentError("--out: not with --validate (it writes no weights)")
+    if args.resume and args.json is None:
+        raise InvalidArgumentError("--resume: needs --json FILE (the file of the run to continue)")
     rates = [10.0] if args.rate_hz is None else args.rate_hz
     if len(rates) != 1:
         raise InvalidArgumentError(
             "--validate: needs exactly one --rate-hz (10: the recordings' rate)"
         )
     check_output_paths({"--json": args.json})
+    check_int(args.jobs, "--jobs", minimum=1)
     config = replace(config_for(rates[0]), **changes)
     _validation_folds(config, args.folds)  # a bad fold fails here, before the progress bar
-    total = len(args.folds) * (1 + len(DEFAULT_HORIZONS_MS))
+    head = {"config": asdict(config), "horizons_ms": [float(h) for h in DEFAULT_HORIZONS_MS]}
+    done = _resumed_folds(args, head) if args.resume else {}
+    if done:
+        print(f"resuming {args.json}: {len(done)} fold(s) done ({' '.join(done)})", flush=True)
+    rows_by_fold = dict(done)
+
+    def save(held: str, rows: list[dict[str, Any]]) -> None:
+        rows_by_fold[held] = rows
+        if args.json is not None:  # after every fold: a stopped run loses at most one fold
+            ordered = [r for f in args.folds if f in rows_by_fold for r in rows_by_fold[f]]
+            atomic_write_json(args.json, {**head, "rows": ordered, "complete": False})
+
+    todo = [f for f in args.folds if f not in done]
+    total = len(todo) * (1 + len(DEFAULT_HORIZONS_MS))
     with tqdm(total=total, desc="validate", unit="step", disable=args.no_progress) as bar:
-        rows = cross_validate(config, args.folds, progress=bar)
+        rows = cross_validate(
+            config, args.folds, progress=bar, jobs=args.jobs, done=done, on_fold=save
+        )
     print(format_validation(rows))
     if args.json is not None:
-        atomic_write_json(args.json, {"config": asdict(config), "rows": rows})
+        atomic_write_json(args.json, {**head, "rows": rows, "complete": True})
         print(f"wrote {args.json}")
     return 0
+
+
+def _resumed_folds(args: argparse.Namespace, head: dict[str, Any]) -> dict[str, list[Any]]:
+    """The rows by fold of the ``--json`` file a ``--resume`` continues (checked to match)."""
+    path = Path(args.json)
+    if not path.is_file():
+        raise InvalidArgumentError(
+            f"--resume: {path} does not exist; start without --resume (it is written as folds end)"
+        )
+    by_fold: dict[str, list[Any]] = {}
+    try:
+        saved = json.loads(path.read_text(encoding="utf-8"))
+        same = {k: saved.get(k) for k in head} == json.loads(json.dumps(head))
+        for row in saved["rows"]:
+            by_fold.setdefault(str(row["held_out"]), []).append(row)
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+        raise InvalidArgumentError(f"--resume: {path} is not a validation JSON ({exc})") from exc
+    if not same:
+        raise InvalidArgumentError(
+            f"--resume: {path} holds a validation of another config or other horizons; resume "
+            "it with the same --seed/--steps, or start a new --json file"
+        )
+    return {held: by_fold[held] for held in args.folds if held in by_fold}
 
 
 if __name__ == "__main__":
