@@ -185,9 +185,10 @@ class PretrainConfig:
 
 #: the configs of the shipped weights, by sample rate (Hz)
 CONFIGS: dict[float, PretrainConfig] = {
-    # medrob predict's rate: chosen by leave-one-session-out on the train sessions (see
+    # medrob predict's rate: chosen by leave-one-session-out on two of the train sessions (see
     # docs/predictors.md): the mm-weighted loss and 80 % recording windows gave 0.905 x ridge at
-    # 400 ms (3 seeds) against 0.919 (2 seeds) with the axes weighted alike and 50 %
+    # 400 ms (3 seeds) against 0.919 (2 seeds) with the axes weighted alike and 50 %; on all
+    # four train sessions it is 0.95 x ridge (2 seeds)
     10.0: PretrainConfig(loss_weighting="signal", real_fraction=0.8),
     # Tracking-v0's rate: a smaller network and shorter windows (its horizon is ~3 samples)
     26.0: PretrainConfig(
