@@ -430,7 +430,7 @@ def cross_validate(
     progress: Any = None,
     jobs: int = 1,
     done: Mapping[str, Sequence[dict[str, Any]]] | None = None,
-    on_fold: Callable[[str, list[dict[str, Any]]], None] | None = None,
+    on_fold: Callable[[list[dict[str, Any]]], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Leave-one-session-out on the train split: how well ``config`` pre-trains ``gru``.
 
@@ -444,8 +444,9 @@ def cross_validate(
     CPU core each; the rows are the same as with 1). ``progress``: a tqdm-like object,
     ``update(1)`` after each pre-training and each score (with ``jobs > 1``: when a fold ends).
     ``done``: rows of folds already run (by held-out session, e.g. from an interrupted run's
-    JSON), used as they are instead of running those folds again; ``on_fold(held, rows)`` is
-    called as each fold ends (the command saves its JSON there, so a stopped run resumes).
+    JSON), used as they are instead of running those folds again; ``on_fold(rows)`` is called
+    as each fold ends, with the rows of every fold finished so far in the order of ``folds``
+    (the command saves its JSON there, so a stopped run resumes).
     Only train sessions are ever used; ``config.sample_rate_hz`` must be the recordings' rate.
     """
     for hms in horizons_ms:
@@ -454,10 +455,13 @@ def cross_validate(
     pool, held_traces = _validation_folds(config, folds)
     by_fold = {held: list(rows) for held, rows in (done or {}).items() if held in held_traces}
 
+    def ordered() -> list[dict[str, Any]]:
+        return [row for held in held_traces if held in by_fold for row in by_fold[held]]
+
     def finished(held: str, rows: list[dict[str, Any]]) -> None:
         by_fold[held] = rows
         if on_fold is not None:
-            on_fold(held, rows)
+            on_fold(ordered())
 
     with tempfile.TemporaryDirectory(prefix="medrob-gru-cv-") as tmp:
         tasks = [
@@ -478,7 +482,7 @@ def cross_validate(
                     finished(futures[fut], fut.result())
                     if progress is not None:
                         progress.update(1 + len(horizons_ms))
-    return [row for held in held_traces for row in by_fold[held]]
+    return ordered()
 
 
 def _validate_fold(
@@ -645,19 +649,19 @@ def _validate_command(args: argparse.Namespace, changes: dict[str, Any]) -> int:
     done = _resumed_folds(args, head) if args.resume else {}
     if done:
         print(f"resuming {args.json}: {len(done)} fold(s) done ({' '.join(done)})", flush=True)
-    rows_by_fold = dict(done)
 
-    def save(held: str, rows: list[dict[str, Any]]) -> None:
-        rows_by_fold[held] = rows
-        if args.json is not None:  # after every fold: a stopped run loses at most one fold
-            ordered = [r for f in args.folds if f in rows_by_fold for r in rows_by_fold[f]]
-            atomic_write_json(args.json, {**head, "rows": ordered, "complete": False})
+    def save(rows: list[dict[str, Any]]) -> None:  # after every fold: a stop loses one at most
+        atomic_write_json(args.json, {**head, "rows": rows, "complete": False})
 
-    todo = [f for f in args.folds if f not in done]
-    total = len(todo) * (1 + len(DEFAULT_HORIZONS_MS))
+    total = sum(held not in done for held in args.folds) * (1 + len(DEFAULT_HORIZONS_MS))
     with tqdm(total=total, desc="validate", unit="step", disable=args.no_progress) as bar:
         rows = cross_validate(
-            config, args.folds, progress=bar, jobs=args.jobs, done=done, on_fold=save
+            config,
+            args.folds,
+            progress=bar,
+            jobs=args.jobs,
+            done=done,
+            on_fold=None if args.json is None else save,
         )
     print(format_validation(rows))
     if args.json is not None:
