@@ -9,7 +9,9 @@ Each subcommand lives in its own module ``medrob_gym.commands.<name>`` with
 Modules are imported lazily, so ``medrob --help`` stays fast and one broken optional dependency
 does not take every subcommand down. A :class:`~medrob_gym.errors.MedRobError` (a user's
 mistake) and a usage mistake caught by argparse are printed as one line
-``medrob <command>: error: ...`` with exit status 2.
+``medrob <command>: error: ...`` with exit status 2. Output read by a program that quits early
+(``medrob predict ... | head``) ends the command quietly with exit status 141
+(:func:`~medrob_gym.io.closed_stdout`).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from collections.abc import Sequence
 from typing import NoReturn
 
 from medrob_gym.errors import MedRobError
+from medrob_gym.io import closed_stdout
 
 #: subcommand name -> module under medrob_gym.commands
 COMMANDS: dict[str, str] = {
@@ -77,6 +80,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         return int(args._run(args) or 0)
+    except BrokenPipeError:
+        return closed_stdout()
     except MedRobError as exc:
         print(f"medrob {args.command}: error: {exc}", file=sys.stderr)
         return 2

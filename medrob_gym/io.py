@@ -5,6 +5,7 @@ renames it over the target (``os.replace`` is atomic on POSIX and Windows).
 
 :func:`check_output_paths` checks, before a long run, that its outputs can be written (every
 ``medrob`` command calls it first), so a bad path fails at once instead of after the work.
+:func:`closed_stdout` ends a command whose stdout reader quit early (``| head``) quietly.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import json
 import math
 import os
 import stat
+import sys
 import tempfile
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
@@ -24,12 +26,14 @@ import numpy as np
 from medrob_gym.errors import InvalidArgumentError
 
 __all__ = [
+    "EXIT_BROKEN_PIPE",
     "atomic_path",
     "atomic_write_bytes",
     "atomic_write_json",
     "atomic_write_text",
     "check_output_path",
     "check_output_paths",
+    "closed_stdout",
 ]
 
 
@@ -197,3 +201,22 @@ def check_output_paths(
                 f"{name}: {target} is also the {seen[key]} path; one would overwrite the other"
             )
         seen[key] = name
+
+
+#: exit status when the reader of stdout quit early (``| head``): 128 + SIGPIPE, as a shell
+#: reports a command ended by that signal
+EXIT_BROKEN_PIPE = 128 + 13
+
+
+def closed_stdout() -> int:
+    """After a ``BrokenPipeError``: the reader of stdout has quit, not an error of the command.
+
+    Points stdout at ``os.devnull``, so that Python's flush at exit does not raise a second
+    time (the advice of the Python docs, signal module, "Note on SIGPIPE"), and returns
+    :data:`EXIT_BROKEN_PIPE`.
+    """
+    try:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    except (OSError, ValueError):  # stdout is no file (replaced, e.g. in tests): nothing to do
+        pass
+    return EXIT_BROKEN_PIPE

@@ -341,10 +341,15 @@ def test_validate_command_resumes_a_stopped_run(
     assert trained == ["201205111055"]  # only the missing fold ran
     assert "resuming" in capsys.readouterr().out
     assert json.loads(part.read_text()) == saved  # the same rows as the uninterrupted run
-    # another config (here another seed) is not mixed into the file
+    # another config (here another seed) is not mixed into the file; the message names it
     part.write_text(json.dumps({**saved, "rows": saved["rows"][:3], "complete": False}))
     assert main([*argv, "--resume", "--seed", "3"]) == 2
-    assert "holds a validation of another config" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert f"other settings (config.seed: {CV.seed} -> 3);" in err
+    # other horizons (a file of another version's default horizons)
+    part.write_text(json.dumps({**saved, "horizons_ms": [400.0], "complete": False}))
+    assert main([*argv, "--resume"]) == 2
+    assert "(horizons_ms: [400.0] -> [200.0, 400.0, 1000.0]);" in capsys.readouterr().err
     part.write_text('{"rows": 3}')
     assert main([*argv, "--resume"]) == 2
     assert "is not a validation JSON" in capsys.readouterr().err

@@ -336,3 +336,56 @@ def test_pohl2022_bad_input_is_one_line(
     assert rc == 2
     assert len(err) == 1, err
     assert needle in err[0]
+
+
+@pytest.mark.parametrize("command", ["medrob predict", "gru_pretrain"])
+def test_output_into_a_closed_pipe_ends_quietly(tmp_path: Path, command: str) -> None:
+    # `medrob predict ... | head`: the reader quits before the table is printed. The command
+    # must end with 128 + SIGPIPE and no traceback (Python's default: a BrokenPipeError
+    # traceback, then "Exception ignored ... BrokenPipeError" from the flush at exit)
+    import os
+    import subprocess
+    import sys
+
+    from medrob_gym.io import EXIT_BROKEN_PIPE
+
+    trace = write_csv(tmp_path / "t.csv", seconds=30.0)
+    argv = {
+        "medrob predict": [
+            "medrob_gym.cli",
+            "predict",
+            "--data",
+            str(trace),
+            "--predictor",
+            "none",
+            "--horizon-ms",
+            "200",
+            "--no-progress",
+        ],
+        # its first line ("pre-training gru at 10 Hz -> ...") meets the closed pipe
+        "gru_pretrain": [
+            "medrob_gym.predictors.gru_pretrain",
+            "--rate-hz",
+            "10",
+            "--out",
+            str(tmp_path / "w.npz"),
+            "--steps",
+            "1",
+        ],
+    }[command]
+    read, write = os.pipe()
+    os.close(read)  # the reader has quit before the command writes anything: EPIPE, always
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-m", *argv],
+            stdout=write,
+            stderr=subprocess.PIPE,
+            text=True,
+            timeout=120,
+            check=False,
+        )
+    finally:
+        os.close(write)
+    assert "Traceback" not in proc.stderr and "BrokenPipe" not in proc.stderr, proc.stderr
+    assert proc.returncode == EXIT_BROKEN_PIPE == 141
+    assert not (tmp_path / "w.npz").exists()  # gru_pretrain stopped before it trained

@@ -67,7 +67,7 @@ from tqdm import tqdm
 
 from medrob_gym._validation import check_int, check_positive
 from medrob_gym.errors import InvalidArgumentError, MedRobError
-from medrob_gym.io import atomic_write_json, check_output_paths
+from medrob_gym.io import atomic_write_json, check_output_paths, closed_stdout
 from medrob_gym.predictors.gru import (
     RATE_TOLERANCE,
     SHIPPED_WEIGHTS,
@@ -625,6 +625,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             weights = pretrain(config, verbose=True)
             path.parent.mkdir(parents=True, exist_ok=True)
             weights.save(path)
+    except BrokenPipeError:
+        return closed_stdout()
     except MedRobError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -678,17 +680,23 @@ def _resumed_folds(args: argparse.Namespace, head: dict[str, Any]) -> dict[str, 
             f"--resume: {path} does not exist; start without --resume (it is written as folds end)"
         )
     by_fold: dict[str, list[Any]] = {}
+    now = json.loads(json.dumps(head))  # tuples as lists, as in the file
     try:
         saved = json.loads(path.read_text(encoding="utf-8"))
-        same = {k: saved.get(k) for k in head} == json.loads(json.dumps(head))
+        # the settings that differ, as "config.steps: 5 -> 1000" (file -> this run)
+        settings = {f"config.{k}": v for k, v in now["config"].items()}
+        settings["horizons_ms"] = now["horizons_ms"]
+        was = {f"config.{k}": v for k, v in saved["config"].items()}
+        was["horizons_ms"] = saved.get("horizons_ms")
+        diff = [f"{k}: {was.get(k)!r} -> {v!r}" for k, v in settings.items() if was.get(k) != v]
         for row in saved["rows"]:
             by_fold.setdefault(str(row["held_out"]), []).append(row)
     except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
         raise InvalidArgumentError(f"--resume: {path} is not a validation JSON ({exc})") from exc
-    if not same:
+    if diff:
         raise InvalidArgumentError(
-            f"--resume: {path} holds a validation of another config or other horizons; resume "
-            "it with the same --seed/--steps, or start a new --json file"
+            f"--resume: {path} holds a validation with other settings ({', '.join(diff)}); "
+            "resume it with the same --seed/--steps, or start a new --json file"
         )
     return {held: by_fold[held] for held in args.folds if held in by_fold}
 
