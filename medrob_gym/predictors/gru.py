@@ -445,12 +445,19 @@ class GRUPredictor(Predictor):
         self.W_[ok] = w.mean(axis=2)[ok]
 
     def _step(self, y: FloatArray) -> FloatArray:
-        net, h, n = self.net_, self.horizon, self.n_seen_
+        net, h = self.net_, self.horizon
         S, d = y.shape
-        H, M = net.hidden, int(self.taps)
         x, s = self.features_.push(y)
         self.state_ = net.step(x.reshape(S * d, 2), self.state_)
-        o = net.head(self.state_, h).reshape(S, d)
+        return self._adapt(y, x, s, net.head(self.state_, h).reshape(S, d))
+
+    def _adapt(self, y: FloatArray, x: FloatArray, s: FloatArray, o: FloatArray) -> FloatArray:
+        """The online stage on the network's output ``o`` (``(S, d)``), after its step at ``y``.
+
+        ``x``, ``s``: the step's inputs and running RMS. Returns the prediction ``(S, d)``.
+        """
+        h, n, H, M = self.horizon, self.n_seen_, self.net_.hidden, int(self.taps)
+        S, d = y.shape
         k_now, k_old = n % (h + 1), (n - h) % (h + 1)
         if n - h >= self.skip_:  # the target of the prediction made at n - h has arrived
             target = (y - self.ring_y_[k_old]) / self.ring_s_[k_old]

@@ -96,6 +96,7 @@ __all__ = [
     "pretrain",
     "train_recordings",
     "training_signals",
+    "weights_of",
 ]
 
 
@@ -349,9 +350,6 @@ def pretrain(config: PretrainConfig, *, verbose: bool = False) -> GRUWeights:
                 flush=True,
             )
 
-    def arr(t: Any) -> FloatArray:
-        return np.asarray(t.detach().numpy(), dtype=np.float64)
-
     meta = {
         "config": asdict(config),
         "final_loss": loss_value,
@@ -365,6 +363,17 @@ def pretrain(config: PretrainConfig, *, verbose: bool = False) -> GRUWeights:
             "split": "train",
         },
     }
+    return weights_of(gru, head, config, meta).check("pretrain")
+
+
+def weights_of(gru: Any, head: Any, config: PretrainConfig, meta: dict[str, Any]) -> GRUWeights:
+    """The :class:`GRUWeights` of a trained ``torch.nn.GRU`` (one layer) and ``torch.nn.Linear``
+    head, for ``config``'s rate and input time constants (not checked: the input and output
+    sizes may differ from :func:`pretrain`'s, e.g. in docs/scripts/gru_ridge_residual.py)."""
+
+    def arr(t: Any) -> FloatArray:
+        return np.asarray(t.detach().numpy(), dtype=np.float64)
+
     return GRUWeights(
         W_ih=arr(gru.weight_ih_l0),
         W_hh=arr(gru.weight_hh_l0),
@@ -372,11 +381,11 @@ def pretrain(config: PretrainConfig, *, verbose: bool = False) -> GRUWeights:
         b_hh=arr(gru.bias_hh_l0),
         W_out=arr(head.weight),
         b_out=arr(head.bias),
-        sample_rate_hz=fs,
+        sample_rate_hz=float(config.sample_rate_hz),
         scale_tau_s=config.scale_tau_s,
         mean_tau_s=config.mean_tau_s,
         meta=meta,
-    ).check("pretrain")
+    )
 
 
 #: the train sessions held out in turn by :func:`cross_validate`: all four. (Until 24 Dec 2026
