@@ -3,29 +3,17 @@ against breathing whose statistics are known by construction."""
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-from types import ModuleType
-
 import numpy as np
 import pytest
+from doc_scripts import doc_script
 
 from medrob_gym.signals.breathing import BreathingModel
-
-
-def _script() -> ModuleType:
-    path = Path(__file__).parents[1] / "docs" / "scripts" / "breathing_stats.py"
-    spec = importlib.util.spec_from_file_location("breathing_stats", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def test_regular_breathing_gives_its_period_amplitude_and_drift() -> None:
     """Catches periods in samples instead of seconds, an amplitude from peak to the next (not
     the preceding) trough with drift, a drift in mm/s, or a sign flip of the drift."""
-    stats = _script().cycle_stats
+    stats = doc_script("breathing_stats").cycle_stats
     model = BreathingModel(
         period_s=5.0,
         amplitude_mm=10.0,
@@ -48,7 +36,7 @@ def test_regular_breathing_gives_its_period_amplitude_and_drift() -> None:
 
 def test_variable_breathing_is_measured_as_variable() -> None:
     """Catches a CV computed on the wrong array (the cycle times rather than their gaps)."""
-    stats = _script().cycle_stats
+    stats = doc_script("breathing_stats").cycle_stats
     model = BreathingModel(period_s=5.0, amplitude_mm=10.0, period_cv=0.15, irregular_prob=0.0)
     t = np.arange(0.0, 600.0, 1.0 / 26.0)
     y = model.positions(model.pattern(600.0, np.random.default_rng(1)), t, 1).ravel()
@@ -63,7 +51,7 @@ def test_extmarker_prior_matches_the_train_recordings_where_the_default_does_not
     no longer being the shipped prior)."""
     from medrob_gym.signals.breathing import BREATHING_PRIORS
 
-    script = _script()
+    script = doc_script("breathing_stats")
     rec = script.recorded()
     for key, tol in (("period_s", 0.10), ("amplitude_mm", 0.15)):
         target = float(np.median([r[key] for r in rec]))

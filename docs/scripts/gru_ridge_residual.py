@@ -51,6 +51,7 @@ from medrob_gym.predictors.gru import (
 from medrob_gym.predictors.gru_pretrain import (
     CONFIGS,
     VALIDATION_FOLDS,
+    PretrainConfig,
     _validation_folds,
     train_recordings,
     training_signals,
@@ -71,19 +72,23 @@ K = CONFIG.max_horizon  # horizons 1..K samples
 FS = CONFIG.sample_rate_hz
 
 
-def signals_with_ridge() -> list[tuple[str | None, np.ndarray, np.ndarray]]:
-    """Every training signal as ``(session or None for synthetic, Y (T, 3) mm, R (K, T, 3))``,
-    ``R[k-1]`` being ``ridge``'s causal prediction ``k`` samples ahead."""
-    real, synthetic = training_signals(CONFIG)
-    per_recording = len(CONFIG.time_warps) * 2  # each warp, then its sign flip
-    sessions = [recording_of(tr) for tr in train_recordings(CONFIG)]
+def signals_with_ridge(
+    config: PretrainConfig = CONFIG,
+) -> list[tuple[str | None, np.ndarray, np.ndarray]]:
+    """Every training signal of ``config`` as ``(session or None for synthetic, Y (T, 3) mm,
+    R (K, T, 3))``, ``R[k-1]`` being ``ridge``'s causal prediction ``k`` samples ahead (``K``,
+    the rate: ``config``'s; it must flip the recordings)."""
+    real, synthetic = training_signals(config)
+    fs, n_k = config.sample_rate_hz, config.max_horizon
+    per_recording = len(config.time_warps) * 2  # each warp, then its sign flip
+    sessions = [recording_of(tr) for tr in train_recordings(config)]
     out: list[tuple[str | None, np.ndarray, np.ndarray]] = []
     for i in range(0, len(real), 2):
-        R = np.stack([RidgePredictor(k, FS).predict_trace(real[i]) for k in range(1, K + 1)])
+        R = np.stack([RidgePredictor(k, fs).predict_trace(real[i]) for k in range(1, n_k + 1)])
         session = sessions[i // per_recording]
         out += [(session, real[i], R), (session, real[i + 1], -R)]  # ridge is odd in y
     Ys = np.stack(synthetic)  # all of one length: one batched run per horizon
-    RS = np.stack([RidgePredictor(k, FS).predict_streams(Ys) for k in range(1, K + 1)], axis=1)
+    RS = np.stack([RidgePredictor(k, fs).predict_streams(Ys) for k in range(1, n_k + 1)], axis=1)
     out += [(None, Y, R) for Y, R in zip(synthetic, RS, strict=True)]
     return out
 
