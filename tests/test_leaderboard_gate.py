@@ -10,6 +10,9 @@ from __future__ import annotations
 import copy
 import json
 import math
+import os
+import subprocess
+import sys
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -24,6 +27,7 @@ from medrob_gym.leaderboard.gate import (
     make_expected,
     validate_expected,
 )
+from medrob_gym.leaderboard.report import NUMPY_KERNELS_OFF
 
 #: the metrics the gate compares (the return, the contract metrics, "other": a metric without
 #: a METRICS entry) -> True: higher is better / False: lower / None: two-sided; every one is
@@ -249,3 +253,54 @@ def test_expected_json_records_the_versions_and_a_failure_names_the_ones_that_di
     assert "numpy" not in note and "scipy" not in note and "constraints.txt" in note
     assert notes(1.0, newer) == []  # the scores pass: nothing to explain
     assert notes(1.01, dict(exp["versions"])) == []  # same stack: the change is real
+
+
+def test_a_failure_on_other_numpy_kernels_says_how_to_select_the_recorded_ones() -> None:
+    """``numpy_simd`` is not a package: a difference gets its own note naming the variable that
+    selects the recorded kernels (not "pip install -c constraints.txt"), and only on a failure."""
+    recorded = {"numpy": "2.4.6", "numpy_simd": "X86_V3"}
+    exp = make_expected({"profile": "p", "rows": [_row("rmse_mm", 1.0)], "versions": recorded})
+    avx512 = {"numpy": "2.4.6", "numpy_simd": "X86_V3 X86_V4 AVX512_ICL"}
+
+    def notes(current_value: float, versions: dict[str, str]) -> list[str]:
+        current = {"profile": "p", "rows": [_row("rmse_mm", current_value)], "versions": versions}
+        return check(current, exp).notes
+
+    (note,) = notes(1.01, avx512)
+    assert "NumPy's X86_V3 SIMD kernels, this run used X86_V3 X86_V4 AVX512_ICL" in note
+    assert f'NPY_DISABLE_CPU_FEATURES="{NUMPY_KERNELS_OFF}"' in note
+    assert "library versions" not in note  # numpy itself is the same version
+    assert notes(1.0, avx512) == []  # the scores pass: nothing to explain
+    assert notes(1.01, recorded) == []  # same kernels: the change is real
+    (old,) = notes(1.01, {"numpy": "2.4.6"})  # a run from before numpy_simd was recorded
+    assert "this run used kernels not recorded" in old
+
+
+def test_make_and_ci_select_the_numpy_kernels_the_gate_was_recorded_with() -> None:
+    """The value exported by the Makefile and .ci/run is NUMPY_KERNELS_OFF (catches one of the
+    three drifting), and it does select NumPy's AVX2 kernels (a misspelt group is ignored by
+    NumPy without a word)."""
+    root = Path(__file__).parents[1]
+    assert f"export NPY_DISABLE_CPU_FEATURES ?= {NUMPY_KERNELS_OFF}\n" in (
+        root / "Makefile"
+    ).read_text(encoding="utf-8")
+    assert f'export NPY_DISABLE_CPU_FEATURES="{NUMPY_KERNELS_OFF}"\n' in (
+        root / ".ci" / "run"
+    ).read_text(encoding="utf-8")
+    code = "from medrob_gym.leaderboard.report import versions; print(versions()['numpy_simd'])"
+    env = {k: v for k, v in os.environ.items() if k != "NPY_DISABLE_CPU_FEATURES"}
+    free = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert free.returncode == 0, free.stderr
+    if "X86_V3" not in free.stdout.split():
+        pytest.skip(f"this CPU has no AVX2 kernels of NumPy ({free.stdout.strip()})")
+    env["NPY_DISABLE_CPU_FEATURES"] = NUMPY_KERNELS_OFF
+    pinned = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert pinned.stdout.strip() == "X86_V3", pinned.stderr
+    assert (
+        json.loads(
+            (resources.files("medrob_gym.leaderboard") / "expected.json").read_text(
+                encoding="utf-8"
+            )
+        )["versions"]["numpy_simd"]
+        == "X86_V3"
+    )

@@ -12,6 +12,8 @@ A value may move by ``max(abs, rel * |expected|)``; the default is ``rel = 1e-6,
 The file also records ``"versions"``, the library versions of the run that wrote it (the
 leaderboard's ``versions``); when a score fails on a run with other versions, the report names
 the differences (the checkout's venv is installed from ``constraints.txt``, the recorded stack).
+Its ``numpy_simd`` is NumPy's SIMD kernels (per CPU, chosen at import); a failing run on other
+kernels gets a note saying how to select the recorded ones (``NPY_DISABLE_CPU_FEATURES``).
 Every cell is a seeded, deterministic episode, so on the same library versions a score is
 reproduced to the last bit; 1e-6 only absorbs the float round-off of summing the same numbers
 in another order, far below any real change (a 1 % change of one metric of one row fails). No
@@ -47,7 +49,7 @@ from pathlib import Path
 from typing import Any
 
 from medrob_gym.errors import ConfigError
-from medrob_gym.leaderboard.report import METRICS
+from medrob_gym.leaderboard.report import METRICS, NUMPY_KERNELS_OFF
 
 __all__ = [
     "DEFAULT_SANITY",
@@ -450,13 +452,24 @@ def check(
         list(current["rows"]), expected.get("sanity", DEFAULT_SANITY), scope
     )
     if res.failures:
-        differ = version_differences(expected.get("versions", {}), current.get("versions", {}))
+        recorded = dict(expected.get("versions", {}))
+        simd = recorded.pop("numpy_simd", None)
+        differ = version_differences(recorded, current.get("versions", {}))
         if differ:
             res.notes.append(
                 "expected.json was recorded with other library versions: "
                 + ", ".join(differ)
                 + "; a dependency release can move scores past the tolerance, so compare on the "
                 "recorded stack (pip install -c constraints.txt, as make does)"
+            )
+        now = current.get("versions", {}).get("numpy_simd")
+        if simd is not None and now != simd:
+            res.notes.append(
+                f"expected.json was recorded with NumPy's {simd} SIMD kernels, this run used "
+                f"{now or 'kernels not recorded'}: they differ in the last bits, which can move "
+                "a score past the tolerance; run with "
+                f'NPY_DISABLE_CPU_FEATURES="{NUMPY_KERNELS_OFF}" set before Python starts, '
+                "as make and .ci/run do"
             )
     return res
 

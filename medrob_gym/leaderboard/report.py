@@ -14,6 +14,7 @@ significant digits (well above the CI gate's 1e-6 relative tolerance); rows are 
 
 from __future__ import annotations
 
+import importlib
 import platform
 import re
 from collections.abc import Iterable, Mapping, Sequence
@@ -29,8 +30,10 @@ from medrob_gym.leaderboard.grid import Cell
 
 __all__ = [
     "METRICS",
+    "NUMPY_KERNELS_OFF",
     "aggregate_rows",
     "check_readme",
+    "numpy_simd",
     "render_markdown",
     "render_readme_table",
     "strip_timing",
@@ -65,14 +68,40 @@ def _sig(x: float | None, digits: int = 9) -> float | None:
     return float(f"{x:.{digits}g}")
 
 
+#: NumPy's SIMD kernel groups the recorded scores were computed without: ``make`` and ``.ci/run``
+#: export ``NPY_DISABLE_CPU_FEATURES`` with this value, so every x86-64 machine with AVX2 runs the
+#: same kernels. NumPy picks its kernels per CPU at import: on a CPU with AVX-512 (e.g. an AMD
+#: EPYC of the CI pool) its exp/sin/... differ from the AVX2 ones in the last bits, enough to
+#: flip a choice of the PID pattern search (measured 24 Dec 2026: ``search``'s overshoot moved by
+#: 0.4 %, past the gate's 1e-6). The variable must be set before NumPy is imported.
+NUMPY_KERNELS_OFF = "X86_V4 AVX512_ICL AVX512_SPR"
+
+
+def numpy_simd() -> str:
+    """The NumPy SIMD kernel groups in use beyond its baseline, e.g. ``"X86_V3"`` (AVX2) or
+    ``"X86_V3 X86_V4 AVX512_ICL"`` (AVX-512); ``"baseline"`` if none, ``"unknown"`` if NumPy
+    does not say (NumPy has no public API for it; ``numpy.show_runtime`` reads the same)."""
+    try:
+        umath = importlib.import_module("numpy._core._multiarray_umath")
+    except ImportError:  # pragma: no cover - another NumPy layout
+        return "unknown"
+    features = getattr(umath, "__cpu_features__", None)
+    dispatch = getattr(umath, "__cpu_dispatch__", None)
+    if not isinstance(features, dict) or dispatch is None:  # pragma: no cover
+        return "unknown"
+    return " ".join(f for f in dispatch if features.get(f)) or "baseline"
+
+
 def versions() -> dict[str, str]:
-    """Python and the versions of the packages that produce the numbers."""
+    """Python, the versions of the packages that produce the numbers and NumPy's SIMD kernels
+    (``numpy_simd``: :func:`numpy_simd`)."""
     out = {"python": platform.python_version()}
     for dist in _VERSION_OF:
         try:
             out[dist] = metadata.version(dist)
         except metadata.PackageNotFoundError:
             out[dist] = "not installed"
+    out["numpy_simd"] = numpy_simd()
     return out
 
 
