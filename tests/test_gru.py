@@ -34,8 +34,14 @@ from medrob_gym.predictors.gru_pretrain import (
     training_signals,
 )
 from medrob_gym.predictors.metrics import score_prediction
-from medrob_gym.predictors.protocol import check_trace, evaluate, horizon_samples, uniform
-from medrob_gym.signals import load_dataset, synthetic_trace
+from medrob_gym.predictors.protocol import (
+    DEFAULT_WARMUP_S,
+    check_trace,
+    evaluate,
+    horizon_samples,
+    uniform,
+)
+from medrob_gym.signals import load_dataset, resample, synthetic_trace
 from medrob_gym.signals.splits import EXTMARKER_SESSIONS, split_traces
 
 MARKERS = ("LAC", "LAR", "UAR")
@@ -254,14 +260,34 @@ def test_pretrain_command_reports_bad_arguments(capsys: pytest.CaptureFixture[st
 
 @pytest.mark.slow
 @pytest.mark.parametrize("rate", sorted(SHIPPED_WEIGHTS))
-def test_shipped_weights_are_reproduced_by_their_config(rate: float) -> None:
-    shipped = load_weights(
-        resources.files("medrob_gym.predictors").joinpath("weights", SHIPPED_WEIGHTS[rate])
-    )
+def test_shipped_weights_are_reproduced_by_their_config(rate: float, tmp_path: Path) -> None:
+    """Catches a config or pre-training change that was not followed by new weights files.
+
+    Bit-identical only with the same torch build on the same kind of CPU: another CPU's kernels
+    round differently (AVX-512 or AVX2 in torch, MKL, NumPy) and a thousand Adam steps carry
+    that. Measured 24 Dec 2026 on an AMD EPYC with AVX-512 (the files were made on another
+    machine): ``|ΔW|`` up to 9e-6 at 10 Hz and 7e-3 at 26 Hz, the final loss within 7e-5
+    relative, the test recordings' mean relative RMS within 4e-5. Another seed, config default
+    or data order moves the weights by O(0.1) or more.
+    """
+    source = resources.files("medrob_gym.predictors").joinpath("weights", SHIPPED_WEIGHTS[rate])
+    shipped = load_weights(source)
     again = pretrain(CONFIGS[rate])
-    # bit-identical with the same torch build and CPU; float32 storage
-    np.testing.assert_allclose(again.W_hh, shipped.W_hh, atol=1e-6)
-    np.testing.assert_allclose(again.W_out, shipped.W_out, atol=1e-6)
+    assert json.loads(json.dumps(again.meta["config"])) == shipped.meta["config"]
+    assert again.meta["final_loss"] == pytest.approx(shipped.meta["final_loss"], rel=5e-4)
+    np.testing.assert_allclose(again.W_hh, shipped.W_hh, atol=0.05)
+    np.testing.assert_allclose(again.W_out, shipped.W_out, atol=0.05)
+    # the same predictor: its score on a train recording at the longest horizon
+    trace = train_recordings(CONFIGS[rate])[0]
+    u = uniform(trace) if abs(trace.sample_rate_hz - rate) < 1e-6 else resample(trace, rate)
+    Y, h = np.asarray(u.position_mm), CONFIGS[rate].max_horizon
+    start = round(DEFAULT_WARMUP_S * rate)
+    path = again.save(tmp_path / "again.npz")
+    scores = [
+        score_prediction(Y, GRUPredictor(h, rate, weights=str(w)).predict_trace(Y), h, start)
+        for w in (source, path)
+    ]
+    assert scores[1].relative_rms == pytest.approx(scores[0].relative_rms, rel=1e-3)
 
 
 # ------------------------------------------------------------------------------ validation
