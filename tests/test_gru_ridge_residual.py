@@ -194,3 +194,35 @@ def test_pre_training_never_sees_the_held_out_session() -> None:
     np.testing.assert_array_equal(held_out.W_ih, without.W_ih)
     np.testing.assert_array_equal(held_out.W_out, without.W_out)
     assert np.abs(seen.W_ih - without.W_ih).max() > 1e-4
+
+
+def test_the_shrunk_correction_fits_the_share_of_the_correction_that_is_right() -> None:
+    """Closed forms: a correction twice the one that is right is halved (β = 0.5) once its
+    first target has arrived, an exact one is kept (β = 1), none gives ``ridge``. Catches
+    a pair matched with the target of another sample (β then is not 0.5), or β applied to the
+    wrong term."""
+    shrunk = doc_script("gru_ridge_residual").shrunk
+    Y, h = _breathing(300, seed=9), 4
+    R = RidgePredictor(h, FS).predict_trace(Y)
+    truth = np.vstack([Y[h:], Y[-1:].repeat(h, axis=0)])  # Y[n + h] (held at the end)
+    np.testing.assert_array_equal(shrunk(Y, R, R, h, 100.0), R)
+    twice = R + 2.0 * (truth - R)
+    got = shrunk(Y, twice, R, h, 100.0)
+    np.testing.assert_allclose(got[h:-h], truth[h:-h], rtol=1e-9, atol=1e-9)
+    np.testing.assert_array_equal(got[:h], twice[:h])  # no target yet: β = 1
+    np.testing.assert_allclose(shrunk(Y, truth, R, h, 100.0)[h:], truth[h:], atol=1e-9)
+
+
+def test_the_shrunk_correction_is_causal() -> None:
+    """β at n uses the targets that have arrived by n only: changing the samples after t
+    changes nothing at or before t."""
+    shrunk = doc_script("gru_ridge_residual").shrunk
+    rng = np.random.default_rng(10)
+    Y = _breathing(300, seed=10)
+    P, R = Y + rng.standard_normal(Y.shape), Y + rng.standard_normal(Y.shape)
+    base = shrunk(Y, P, R, 4, 30.0)
+    Z = Y.copy()
+    Z[151:] += 3.0
+    other = shrunk(Z, P, R, 4, 30.0)
+    np.testing.assert_array_equal(other[:151], base[:151])
+    assert np.abs(other[151:] - base[151:]).max() > 1e-3

@@ -26,7 +26,9 @@ it takes about 25 min: 2 min for the ``ridge`` runs, then about 11 min of one co
 Measured 24 Dec 2026, seed 0 (mean ratio at 200 / 400 / 1000 ms):
 
 - without feedback: 0.955 / 0.938 / 0.941;
-- with ``--feedback``: 0.944 / 0.930 / 0.932;
+- with ``--feedback``: 0.944 / 0.930 / 0.932 (also re-measured on another CPU: 0.9435 /
+  0.9300 / 0.9315); its mean with ``ridge`` (``ratio_mean``) 0.951 / 0.936 / 0.911, and
+  ``ridge`` plus its shrunk correction (``ratio_shrunk``, :func:`shrunk`) 0.945 / 0.929 / 0.909;
 - the shipped ``gru``, for comparison: 0.972 / 0.952 / 0.927.
 """
 
@@ -231,6 +233,31 @@ class ResidualGRU(GRUPredictor):
         return self._adapt(y, x, s, o)
 
 
+def shrunk(Y: np.ndarray, P: np.ndarray, R: np.ndarray, h: int, tau_s: float) -> np.ndarray:
+    """``ridge`` plus a shrunk correction, causal: ``R[n] + β[n] (P[n] - R[n])``.
+
+    ``β[n]`` is the least-squares fit of ``ridge``'s errors ``Y[m+h] - R[m]`` to the corrections
+    ``P[m] - R[m]`` over the pairs whose target has arrived (``m + h <= n``), forgotten with time
+    constant ``tau_s`` (s, at ``FS``); ``β = 1`` (``P`` itself) until there is one.
+    """
+    lam = float(np.exp(-1.0 / (tau_s * FS)))
+    D = P - R
+    out = np.empty_like(R)
+    num = den = 0.0
+    for n in range(len(Y)):
+        m = n - h
+        if m >= 0:  # the prediction made at m has met its target
+            num = lam * num + float(D[m] @ (Y[n] - R[m]))
+            den = lam * den + float(D[m] @ D[m])
+        beta = num / den if den > 1e-12 else 1.0
+        out[n] = R[n] + beta * D[n]
+    return out
+
+
+#: time constant (s) of :func:`shrunk`'s fit: the best of 10 / 30 / 100 s on the four folds
+SHRINK_TAU_S = 100.0
+
+
 def fold(
     signals: list[tuple[str | None, np.ndarray, np.ndarray]],
     held: str,
@@ -238,25 +265,30 @@ def fold(
     feedback: bool,
     steps: int = CONFIG.steps,
 ) -> list[dict[str, Any]]:
-    """Pre-train without ``held`` and score on its recordings: one row per horizon."""
+    """Pre-train without ``held`` and score on its recordings: one row per horizon, with the
+    network (``residual``), ``ridge``, their mean (``mean``) and ``ridge`` plus the network's
+    shrunk correction (``shrunk``, :func:`shrunk`); ``ratio*``: to ``ridge``."""
     net = pretrain(signals, held, seed, feedback, steps)
     _, traces = _validation_folds(CONFIG, (held,))
     rows = []
     for hms in DEFAULT_HORIZONS_MS:
-        rel: dict[str, list[float]] = {"residual": [], "ridge": []}
+        rel: dict[str, list[float]] = {"residual": [], "ridge": [], "mean": [], "shrunk": []}
         for tr in traces[held]:
             Y, fs = np.asarray(tr.position_mm), tr.sample_rate_hz
             h = horizon_samples(hms, fs)
             start = check_trace(tr, DEFAULT_WARMUP_S, h)
-            for name, p in (
-                ("residual", ResidualGRU(h, fs, net)),
-                ("ridge", RidgePredictor(h, fs)),
-            ):
-                rel[name].append(score_prediction(Y, p.predict_trace(Y), h, start).relative_rms)
+            P = ResidualGRU(h, fs, net).predict_trace(Y)
+            R = RidgePredictor(h, fs).predict_trace(Y)
+            preds = {"residual": P, "ridge": R, "mean": (P + R) / 2}
+            preds["shrunk"] = shrunk(Y, P, R, h, SHRINK_TAU_S)
+            for name, pred in preds.items():
+                rel[name].append(score_prediction(Y, pred, h, start).relative_rms)
         mean = {k: float(np.mean(v)) for k, v in rel.items()}
-        rows.append(
-            {"held_out": held, "horizon_ms": hms, **mean, "ratio": mean["residual"] / mean["ridge"]}
-        )
+        ratios = {
+            f"ratio{'' if k == 'residual' else '_' + k}": mean[k] / mean["ridge"]
+            for k in ("residual", "mean", "shrunk")
+        }
+        rows.append({"held_out": held, "horizon_ms": hms, **mean, **ratios})
         print(f"{held} {hms:g} ms: ratio {rows[-1]['ratio']:.4f}", flush=True)
     return rows
 
@@ -278,8 +310,12 @@ def main() -> None:
         ]
         rows = [row for fut in futures for row in fut.result()]
     for hms in DEFAULT_HORIZONS_MS:
-        ratios = [r["ratio"] for r in rows if r["horizon_ms"] == hms]
-        print(f"mean of {len(ratios)} folds, {hms:g} ms: {np.mean(ratios):.4f}")
+        at = [r for r in rows if r["horizon_ms"] == hms]
+        means = "  ".join(
+            f"{key}: {np.mean([r[key] for r in at]):.4f}"
+            for key in ("ratio", "ratio_mean", "ratio_shrunk")
+        )
+        print(f"mean of {len(at)} folds, {hms:g} ms: {means}")
     if args.json:
         atomic_write_json(args.json, {"feedback": args.feedback, "seed": args.seed, "rows": rows})
 
