@@ -70,10 +70,11 @@ def _sig(x: float | None, digits: int = 9) -> float | None:
 
 #: NumPy's SIMD kernel groups the recorded scores were computed without: ``make`` and ``.ci/run``
 #: export ``NPY_DISABLE_CPU_FEATURES`` with this value, so every x86-64 machine with AVX2 runs the
-#: same kernels. NumPy picks its kernels per CPU at import: on a CPU with AVX-512 (e.g. an AMD
-#: EPYC of the CI pool) its exp/sin/... differ from the AVX2 ones in the last bits, enough to
-#: flip a choice of the PID pattern search (measured 24 Dec 2026: ``search``'s overshoot moved by
-#: 0.4 %, past the gate's 1e-6). The variable must be set before NumPy is imported.
+#: same kernels. NumPy picks its kernels per CPU at import: on a CPU with AVX-512 (found on an
+#: AMD EPYC) some results of its AVX-512 kernels differ from the AVX2 ones in the last bits,
+#: enough to flip a choice of the PID pattern search (measured 24 Dec 2026: ``search``'s
+#: overshoot moved by 0.4 %, past the gate's 1e-6). The variable must be set before NumPy is
+#: imported.
 NUMPY_KERNELS_OFF = "X86_V4 AVX512_ICL AVX512_SPR"
 
 
