@@ -278,8 +278,9 @@ def test_a_failure_on_other_numpy_kernels_says_how_to_select_the_recorded_ones()
 
 def test_make_and_ci_select_the_numpy_kernels_the_gate_was_recorded_with() -> None:
     """The value exported by the Makefile and .ci/run is NUMPY_KERNELS_OFF (catches one of the
-    three drifting), and it does select NumPy's AVX2 kernels (a misspelt group is ignored by
-    NumPy without a word)."""
+    three drifting), and on any CPU it turns off exactly its groups, which leaves AVX2 (X86_V3)
+    on an AVX-512 CPU: catches a misspelt group, which NumPy ignores without a word, and a
+    value that also turns off AVX2."""
     root = Path(__file__).parents[1]
     assert f"export NPY_DISABLE_CPU_FEATURES ?= {NUMPY_KERNELS_OFF}\n" in (
         root / "Makefile"
@@ -291,11 +292,13 @@ def test_make_and_ci_select_the_numpy_kernels_the_gate_was_recorded_with() -> No
     env = {k: v for k, v in os.environ.items() if k != "NPY_DISABLE_CPU_FEATURES"}
     free = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     assert free.returncode == 0, free.stderr
-    if "X86_V3" not in free.stdout.split():
-        pytest.skip(f"this CPU has no AVX2 kernels of NumPy ({free.stdout.strip()})")
     env["NPY_DISABLE_CPU_FEATURES"] = NUMPY_KERNELS_OFF
     pinned = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
-    assert pinned.stdout.strip() == "X86_V3", pinned.stderr
+    off = NUMPY_KERNELS_OFF.split()
+    kept = [g for g in free.stdout.split() if g not in off]
+    assert pinned.stdout.split() == (kept or ["baseline"]), pinned.stderr
+    if "X86_V4" in free.stdout.split():  # an AVX-512 CPU: the gate's kernels, AVX2
+        assert pinned.stdout.strip() == "X86_V3"
     assert (
         json.loads(
             (resources.files("medrob_gym.leaderboard") / "expected.json").read_text(
