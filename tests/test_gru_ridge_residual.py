@@ -31,10 +31,6 @@ def _breathing(T: int, seed: int) -> np.ndarray:
     return Y + 0.1 * rng.standard_normal(Y.shape)
 
 
-def _ridge_all(Y: np.ndarray) -> np.ndarray:
-    return np.stack([RidgePredictor(k, FS).predict_trace(Y) for k in range(1, K + 1)])
-
-
 def _network(n_in: int, feedback: bool, seed: int, zero_head: bool) -> Any:
     import torch
 
@@ -71,7 +67,7 @@ def test_the_online_inputs_are_the_training_inputs(h: int, feedback: bool) -> No
     horizon input as h instead of h / K, or a different clipping."""
     mod = doc_script("gru_ridge_residual")
     Y = _breathing(400, seed=1)
-    seqs = mod.sequences([(Y, _ridge_all(Y))], feedback)
+    seqs = mod.sequences([(Y, mod.ridge_ahead(Y))], feedback)
     net = _Recording(_network(5 if feedback else 4, feedback, seed=0, zero_head=False))
     p = mod.ResidualGRU(h, FS, net)
     p.predict_trace(Y)
@@ -92,7 +88,7 @@ def test_the_feedback_input_at_n_plus_k_is_the_residual_target_of_n() -> None:
     k + 1 samples late, a sign, or a target that is not ``ridge``'s residual."""
     mod = doc_script("gru_ridge_residual")
     Y = _breathing(300, seed=2)
-    R = _ridge_all(Y)
+    R = mod.ridge_ahead(Y)
     _, rho, target, _, err = mod.sequences([(Y, R)], feedback=True)[0]  # axis 0
     _, S = causal_features(Y, FS, mod.CONFIG.scale_tau_s, mod.CONFIG.mean_tau_s)
     s = S[:, 0]
@@ -182,8 +178,11 @@ def test_pre_training_never_sees_the_held_out_session() -> None:
     or missing exclusion)."""
     mod = doc_script("gru_ridge_residual")
     Y1, Y2, bad = _breathing(300, 6), _breathing(300, 7), 50.0 * _breathing(300, 8)[::-1]
-    signals = [("a", Y1, _ridge_all(Y1)), (None, Y2, _ridge_all(Y2))]
-    garbage = ("held", bad, _ridge_all(bad))
+    signals = [
+        ("a", Y1, mod.ridge_ahead(Y1)),
+        (None, Y2, mod.ridge_ahead(Y2)),
+    ]
+    garbage = ("held", bad, mod.ridge_ahead(bad))
 
     def train(sigs: list[Any], held: str) -> Any:
         return mod.pretrain(sigs, held, seed=0, feedback=True, steps=2)

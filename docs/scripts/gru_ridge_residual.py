@@ -45,7 +45,6 @@ import numpy as np
 from medrob_gym.io import atomic_write_json
 from medrob_gym.predictors.gru import (
     FEATURE_CLIP,
-    TARGET_CLIP,
     GRUPredictor,
     GRUWeights,
     causal_features,
@@ -54,7 +53,10 @@ from medrob_gym.predictors.gru_pretrain import (
     CONFIGS,
     VALIDATION_FOLDS,
     PretrainConfig,
+    _horizon_loss_weights,
+    _sequences,
     _validation_folds,
+    _window_draws,
     train_recordings,
     training_signals,
     weights_of,
@@ -74,6 +76,12 @@ K = CONFIG.max_horizon  # horizons 1..K samples
 FS = CONFIG.sample_rate_hz
 
 
+def ridge_ahead(Y: np.ndarray, fs: float = FS, n_k: int = K) -> np.ndarray:
+    """``ridge``'s causal predictions of ``Y`` (``(T, 3)`` mm) ``1..n_k`` samples ahead:
+    ``(n_k, T, 3)``."""
+    return np.stack([RidgePredictor(k, fs).predict_trace(Y) for k in range(1, n_k + 1)])
+
+
 def signals_with_ridge(
     config: PretrainConfig = CONFIG,
 ) -> list[tuple[str | None, np.ndarray, np.ndarray]]:
@@ -86,7 +94,7 @@ def signals_with_ridge(
     sessions = [recording_of(tr) for tr in train_recordings(config)]
     out: list[tuple[str | None, np.ndarray, np.ndarray]] = []
     for i in range(0, len(real), 2):
-        R = np.stack([RidgePredictor(k, fs).predict_trace(real[i]) for k in range(1, n_k + 1)])
+        R = ridge_ahead(real[i], fs, n_k)
         session = sessions[i // per_recording]
         out += [(session, real[i], R), (session, real[i + 1], -R)]  # ridge is odd in y
     Ys = np.stack(synthetic)  # all of one length: one batched run per horizon
@@ -99,26 +107,26 @@ def sequences(
     pairs: list[tuple[np.ndarray, np.ndarray]], feedback: bool
 ) -> list[tuple[np.ndarray, ...]]:
     """Per axis: inputs ``(T, 2)``, ridge inputs ``(T, K)``, targets ``(T, K)`` (NaN: none),
-    loss weights ``(T,)`` (``loss_weighting="signal"``) and ridge errors ``(T, K)``."""
+    loss weights ``(T,)`` and ridge errors ``(T, K)``; inputs, targets and weights are the
+    shipped pre-training's (``_sequences``, ``loss_weighting="signal"``)."""
+    base = _sequences([Y for Y, _ in pairs], CONFIG)
     seqs = []
-    for Y, R in pairs:
-        X, S = causal_features(Y, FS, CONFIG.scale_tau_s, CONFIG.mean_tau_s)
+    for i, (Y, R) in enumerate(pairs):
+        # the running RMS again (45 ms a signal, about 2 % of a fold): _sequences keeps it
+        _, S = causal_features(Y, FS, CONFIG.scale_tau_s, CONFIG.mean_tau_s)
         T, d = Y.shape
-        target = np.full((T, d, K), np.nan)
         rho = np.empty((T, d, K))
         err = np.zeros((T, d, K))
         for k in range(1, K + 1):
-            target[: T - k, :, k - 1] = (Y[k:] - Y[: T - k]) / S[: T - k]
             rho[:, :, k - 1] = (R[k - 1] - Y) / S
             if feedback:  # the prediction made at n - k met its target at n
                 err[k:, :, k - 1] = (Y[k:] - R[k - 1][: T - k]) / S[k:]
-        np.clip(target, -TARGET_CLIP, TARGET_CLIP, out=target)
         np.clip(rho, -FEATURE_CLIP, FEATURE_CLIP, out=rho)
         np.clip(err, -FEATURE_CLIP, FEATURE_CLIP, out=err)
-        sq = np.square(S)
-        weight = sq / max(float(sq.sum(axis=1).mean()), 1e-300) * d
-        for a in range(d):
-            seqs.append(tuple(v[:, a].astype(np.float32) for v in (X, rho, target, weight, err)))
+        for a, (x, target, weight) in enumerate(base[i * d : (i + 1) * d]):
+            seqs.append(
+                (x, rho[:, a].astype(np.float32), target, weight, err[:, a].astype(np.float32))
+            )
     return seqs
 
 
@@ -140,13 +148,8 @@ def pretrain(
     n_in = 5 if feedback else 4
     L, burn = round(cfg.window_s * FS), round(cfg.burn_in_s * FS)
     lens = np.array([s[0].shape[0] for s in seqs], dtype=np.float64)
-    draw = lens.copy()
-    draw[:n_real] *= cfg.real_fraction / lens[:n_real].sum()
-    draw[n_real:] *= (1 - cfg.real_fraction) / lens[n_real:].sum()
-    draw /= draw.sum()
-    sum_sq = sum(np.nansum(np.square(s[2], dtype=np.float64), axis=0) for s in seqs)
-    count = sum(np.sum(~np.isnan(s[2]), axis=0) for s in seqs)
-    horizon_weight = 1.0 / np.maximum(np.asarray(sum_sq) / np.maximum(count, 1), 1e-12)
+    draw = _window_draws(lens, n_real, cfg.real_fraction)
+    horizon_weight = _horizon_loss_weights([s[2] for s in seqs])
 
     torch.set_num_threads(1)
     torch.use_deterministic_algorithms(True)

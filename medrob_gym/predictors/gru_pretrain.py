@@ -275,6 +275,30 @@ def _sequences(
     return [seq for i in range(len(signals)) for seq in out[i]]
 
 
+def _window_draws(lens: FloatArray, n_real: int, real_fraction: float) -> FloatArray:
+    """The probability of drawing a window from each sequence (lengths ``lens``, the first
+    ``n_real`` from recordings): in proportion to the length within each group,
+    ``real_fraction`` for the recordings' group."""
+    weight = lens.copy()
+    if 0 < n_real < len(lens):
+        weight[:n_real] *= real_fraction / lens[:n_real].sum()
+        weight[n_real:] *= (1.0 - real_fraction) / lens[n_real:].sum()
+    elif n_real == len(lens):
+        weight /= weight.sum()
+    else:
+        weight[:] = lens / lens.sum()
+    return np.asarray(weight / weight.sum())
+
+
+def _horizon_loss_weights(targets: Sequence[Float32Array]) -> FloatArray:
+    """``1 /`` the mean square of each horizon's targets (``(T, K)`` each, NaN: no target)
+    over all sequences: the loss weight of each horizon."""
+    sum_sq = sum(np.nansum(np.square(t, dtype=np.float64), axis=0) for t in targets)
+    count = sum(np.sum(~np.isnan(t), axis=0) for t in targets)
+    var = np.asarray(sum_sq) / np.maximum(np.asarray(count), 1)
+    return np.asarray(1.0 / np.maximum(var, 1e-12))
+
+
 def pretrain(config: PretrainConfig, *, verbose: bool = False) -> GRUWeights:
     """Train the network of ``config`` (module docstring) and return its weights."""
     import torch  # the library never imports torch at import time; pre-training needs it
@@ -289,21 +313,8 @@ def pretrain(config: PretrainConfig, *, verbose: bool = False) -> GRUWeights:
     L = max(2, round(config.window_s * fs))
     burn = min(round(config.burn_in_s * fs), L - 1)
     lens = np.array([x.shape[0] for x, _, _ in seqs], dtype=np.float64)
-    # window draws: in proportion to the length within each group, real_fraction for the real
-    weight = lens.copy()
-    if 0 < n_real < len(seqs):
-        weight[:n_real] *= config.real_fraction / lens[:n_real].sum()
-        weight[n_real:] *= (1.0 - config.real_fraction) / lens[n_real:].sum()
-    elif n_real == len(seqs):
-        weight /= weight.sum()
-    else:
-        weight[:] = lens / lens.sum()
-    weight /= weight.sum()
-    # the mean square of each horizon's targets over all sequences (NaN: no target)
-    sum_sq = sum(np.nansum(np.square(t, dtype=np.float64), axis=0) for _, t, _ in seqs)
-    count = sum(np.sum(~np.isnan(t), axis=0) for _, t, _ in seqs)
-    var = np.asarray(sum_sq) / np.maximum(np.asarray(count), 1)
-    loss_weight = 1.0 / np.maximum(var, 1e-12)
+    weight = _window_draws(lens, n_real, config.real_fraction)
+    loss_weight = _horizon_loss_weights([t for _, t, _ in seqs])
 
     torch.set_num_threads(1)
     torch.use_deterministic_algorithms(True)
