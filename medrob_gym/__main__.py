@@ -2,6 +2,6 @@
 
 import sys
 
-from medrob_gym.cli import main
+from medrob_gym.cli import console
 
-sys.exit(main())
+sys.exit(console())

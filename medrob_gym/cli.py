@@ -12,6 +12,12 @@ mistake) and a usage mistake caught by argparse are printed as one line
 ``medrob <command>: error: ...`` with exit status 2. Output read by a program that quits early
 (``medrob predict ... | head``) ends the command quietly with exit status 141
 (:func:`~medrob_gym.io.closed_stdout`).
+
+The console script (:func:`console`, also ``python -m medrob_gym``) first makes NumPy use the
+SIMD kernels the leaderboard's expected scores were recorded with: on a CPU with AVX-512 it
+starts itself again with ``NPY_DISABLE_CPU_FEATURES`` set
+(:func:`~medrob_gym.numpy_kernels.reexec_with_recorded_kernels`; set the variable yourself to
+choose otherwise). :func:`main` called from Python leaves the running process as it is.
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ from typing import NoReturn
 
 from medrob_gym.errors import MedRobError
 from medrob_gym.io import closed_stdout
+from medrob_gym.numpy_kernels import reexec_with_recorded_kernels
 
 #: subcommand name -> module under medrob_gym.commands
 COMMANDS: dict[str, str] = {
@@ -70,8 +77,16 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def console() -> int:
+    """Entry point of the ``medrob`` console script and of ``python -m medrob_gym``: the
+    recorded NumPy kernels (see the module docstring), then :func:`main` on ``sys.argv``."""
+    reexec_with_recorded_kernels()
+    return main()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``medrob`` console script."""
+    """Run the ``medrob`` command line on ``argv`` (default ``sys.argv[1:]``); return the exit
+    status."""
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -91,4 +106,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    sys.exit(console())

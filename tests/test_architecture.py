@@ -36,6 +36,7 @@ LAYERS: dict[str, str] = {
     "medrob_gym.io": "core",
     "medrob_gym._validation": "core",
     "medrob_gym.typing": "core",
+    "medrob_gym.numpy_kernels": "core",
     "medrob_gym": "library",  # the package's __init__: registers the envs
     "medrob_gym.envs": "library",
     "medrob_gym.signals": "library",

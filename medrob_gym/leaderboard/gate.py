@@ -468,8 +468,9 @@ def check(
                 f"expected.json was recorded with NumPy's {simd} SIMD kernels, this run used "
                 f"{now or 'kernels not recorded'}: they differ in the last bits, which can move "
                 "a score past the tolerance; run with "
-                f'NPY_DISABLE_CPU_FEATURES="{NUMPY_KERNELS_OFF}" set before Python starts, '
-                "as make and .ci/run do"
+                f'NPY_DISABLE_CPU_FEATURES="{NUMPY_KERNELS_OFF}" set before Python starts '
+                "(make and .ci/run export it; the medrob command sets it itself when it is "
+                "unset, not when it is set to another value, the empty one included)"
             )
     return res
 

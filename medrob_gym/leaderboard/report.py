@@ -14,7 +14,6 @@ significant digits (well above the CI gate's 1e-6 relative tolerance); rows are 
 
 from __future__ import annotations
 
-import importlib
 import platform
 import re
 from collections.abc import Iterable, Mapping, Sequence
@@ -27,6 +26,7 @@ import numpy as np
 from medrob_gym.io import atomic_path, atomic_write_json, atomic_write_text
 from medrob_gym.leaderboard.columns import METRICS, fmt
 from medrob_gym.leaderboard.grid import Cell
+from medrob_gym.numpy_kernels import NUMPY_KERNELS_OFF, numpy_simd
 
 __all__ = [
     "METRICS",
@@ -66,31 +66,6 @@ def _sig(x: float | None, digits: int = 9) -> float | None:
     if x is None:
         return None
     return float(f"{x:.{digits}g}")
-
-
-#: NumPy's SIMD kernel groups the recorded scores were computed without: ``make`` and ``.ci/run``
-#: export ``NPY_DISABLE_CPU_FEATURES`` with this value, so every x86-64 machine with AVX2 runs the
-#: same kernels. NumPy picks its kernels per CPU at import: on a CPU with AVX-512 (found on an
-#: AMD EPYC) some results of its AVX-512 kernels differ from the AVX2 ones in the last bits,
-#: enough to flip a choice of the PID pattern search (measured 24 Dec 2026: ``search``'s
-#: overshoot moved by 0.4 %, past the gate's 1e-6). The variable must be set before NumPy is
-#: imported.
-NUMPY_KERNELS_OFF = "X86_V4 AVX512_ICL AVX512_SPR"
-
-
-def numpy_simd() -> str:
-    """The NumPy SIMD kernel groups in use beyond its baseline, e.g. ``"X86_V3"`` (AVX2) or
-    ``"X86_V3 X86_V4 AVX512_ICL"`` (AVX-512); ``"baseline"`` if none, ``"unknown"`` if NumPy
-    does not say (NumPy has no public API for it; ``numpy.show_runtime`` reads the same)."""
-    try:
-        umath = importlib.import_module("numpy._core._multiarray_umath")
-    except ImportError:  # pragma: no cover - another NumPy layout
-        return "unknown"
-    features = getattr(umath, "__cpu_features__", None)
-    dispatch = getattr(umath, "__cpu_dispatch__", None)
-    if not isinstance(features, dict) or dispatch is None:  # pragma: no cover
-        return "unknown"
-    return " ".join(f for f in dispatch if features.get(f)) or "baseline"
 
 
 def versions() -> dict[str, str]:
