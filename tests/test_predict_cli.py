@@ -389,3 +389,65 @@ def test_output_into_a_closed_pipe_ends_quietly(tmp_path: Path, command: str) ->
     assert "Traceback" not in proc.stderr and "BrokenPipe" not in proc.stderr, proc.stderr
     assert proc.returncode == EXIT_BROKEN_PIPE == 141
     assert not (tmp_path / "w.npz").exists()  # gru_pretrain stopped before it trained
+
+
+def test_gru_weights_runs_gru_with_that_file_and_records_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``--gru-weights F``: gru's predictions are those of ``GRUPredictor(weights=F)`` (not the
+    shipped network's), the other predictors are untouched, and the JSON names the file and its
+    SHA-256. Bugs caught: the flag ignored, passed to every predictor, the wrong file recorded."""
+    import hashlib
+    from dataclasses import replace
+    from importlib import resources
+
+    from medrob_gym.predictors import make_predictor
+    from medrob_gym.predictors.gru import load_weights
+    from medrob_gym.predictors.metrics import score_prediction
+    from medrob_gym.signals import load_trace
+
+    shipped = load_weights(
+        resources.files("medrob_gym.predictors").joinpath("weights", "gru-10hz.npz")
+    )
+    weights = replace(shipped, W_out=0.5 * shipped.W_out).save(tmp_path / "mine.npz")
+    data = write_csv(tmp_path / "a.csv", seconds=60.0)
+    args = ["predict", "--data", str(data), "--horizon-ms", "400", "--no-progress"]
+    args += ["--predictor", "gru", "ridge"]
+    assert main([*args, "--json", str(tmp_path / "shipped.json")]) == 0
+    assert main([*args, "--gru-weights", str(weights), "--json", str(tmp_path / "mine.json")]) == 0
+    capsys.readouterr()
+    ran = {n: json.loads((tmp_path / f"{n}.json").read_text()) for n in ("shipped", "mine")}
+    rel = {n: {r["predictor"]: r["relative_rms"] for r in d["results"]} for n, d in ran.items()}
+    trace = load_trace(data)
+    Y = np.asarray(trace.position_mm)
+    own = make_predictor("gru", 4, trace.sample_rate_hz, weights=str(weights)).predict_trace(Y)
+    assert rel["mine"]["gru"] == pytest.approx(score_prediction(Y, own, 4, 200).relative_rms)
+    assert abs(rel["mine"]["gru"] - rel["shipped"]["gru"]) > 1e-4
+    assert rel["mine"]["ridge"] == rel["shipped"]["ridge"]
+    block = ran["mine"]["protocol"]["gru_weights"]
+    assert block["path"] == str(weights.resolve()) and block["sample_rate_hz"] == 10.0
+    assert block["sha256"] == hashlib.sha256(weights.read_bytes()).hexdigest()
+    assert "not the shipped ones" in ran["mine"]["protocol"]["hyperparameters"]
+    assert ran["shipped"]["protocol"]["gru_weights"] is None
+    gru_params = [r["params"] for r in ran["mine"]["results"] if r["predictor"] == "gru"]
+    assert gru_params[0]["weights"] == str(weights)
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--gru-weights", "{tmp}/missing.npz"], "--gru-weights: {tmp}/missing.npz: no such"),
+        (["--gru-weights", "{tmp}/bad.npz"], "not a gru weights file"),
+        (["--gru-weights", "{tmp}/bad.npz", "--predictor", "ridge"], "gru is not among"),
+        (["--gru-weights", "{tmp}/bad.npz", "--protocol", "pohl2022"], "not used by --protocol"),
+    ],
+)
+def test_gru_weights_mistakes_are_one_line_errors_before_any_trace_is_read(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], extra: list[str], message: str
+) -> None:
+    (tmp_path / "bad.npz").write_bytes(b"not a zip file")
+    # a missing data file: had a trace been read first, the error would name it instead
+    args = ["predict", "--data", str(tmp_path / "no-such-trace.csv"), "--no-progress"]
+    assert main([*args, *(a.format(tmp=tmp_path) for a in extra)]) == 2
+    err = capsys.readouterr().err
+    assert message.format(tmp=tmp_path) in err and len(err.strip().splitlines()) == 1, err

@@ -96,6 +96,16 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "on a recording at another rate (default: each trace at its own rate; not with "
         "--protocol pohl2022)",
     )
+    parser.add_argument(
+        "--gru-weights",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="run gru with these weights (a file written by python -m "
+        "medrob_gym.predictors.gru_pretrain --out FILE) instead of the shipped ones; gru then "
+        "serves the traces at the file's sample rate (--rate-hz puts the others on it); the JSON "
+        "records the file and its SHA-256 (not with --protocol pohl2022)",
+    )
     parser.add_argument("--json", type=Path, metavar="FILE", help="write the results as JSON")
     parser.add_argument("--plot", type=Path, metavar="FILE", help="write a PNG plot")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
@@ -280,6 +290,11 @@ def _run_pohl(args: argparse.Namespace) -> int:
             "--rate-hz: not used by --protocol pohl2022 (it runs at the recordings' 10 Hz, as "
             "the paper); leave it out"
         )
+    if args.gru_weights is not None:
+        raise InvalidArgumentError(
+            "--gru-weights: not used by --protocol pohl2022 (gru is not among its methods, "
+            "docs/predictors.md); leave it out, or use the default --protocol warmup"
+        )
     methods = list(pohl2022.METHODS) if args.predictor is None else list(args.predictor)
     pohl2022.check_methods(methods)
     hms = args.horizon_ms or [100.0 * k for k in pohl2022.HORIZONS]
@@ -306,6 +321,38 @@ def _run_pohl(args: argparse.Namespace) -> int:
         )
         print(f"wrote {args.json}")
     return 0
+
+
+def _gru_weights(
+    path: Path | None, predictors: list[str]
+) -> tuple[dict[str, dict[str, Any]], dict[str, Any] | None]:
+    """``--gru-weights``: the ``params`` for :func:`~medrob_gym.predictors.protocol.evaluate`
+    and the JSON's ``gru_weights`` block (path, SHA-256, rate), or ``({}, None)`` without it.
+    The file is read here, before any trace, so a bad one fails at once."""
+    if path is None:
+        return {}, None
+    import hashlib
+
+    from medrob_gym.errors import DataError
+    from medrob_gym.predictors.gru import load_weights
+
+    if "gru" not in predictors:
+        raise InvalidArgumentError(
+            f"--gru-weights: gru is not among --predictor ({' '.join(predictors)}); add gru or "
+            "leave --gru-weights out"
+        )
+    try:
+        net = load_weights(str(path))
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    except (DataError, OSError) as exc:
+        raise InvalidArgumentError(f"--gru-weights: {exc}") from None
+    block = {
+        "path": str(path.resolve()),
+        "sha256": digest,
+        "sample_rate_hz": net.sample_rate_hz,
+        "max_horizon": net.max_horizon,
+    }
+    return {"gru": {"weights": str(path)}}, block
 
 
 def run(args: argparse.Namespace) -> int:
@@ -340,6 +387,7 @@ def run(args: argparse.Namespace) -> int:
     check_positive(args.warmup_s, "--warmup-s", allow_zero=True)
     if args.rate_hz is not None:
         check_positive(args.rate_hz, "--rate-hz")
+    params, gru_weights = _gru_weights(args.gru_weights, args.predictor)
     check_output_paths({"--json": args.json, "--plot": args.plot})
     traces = _load(args.data)
     if args.rate_hz is not None:  # before the checks: every later step sees the new grid
@@ -360,6 +408,9 @@ def run(args: argparse.Namespace) -> int:
             h = horizon_samples(hms, u.sample_rate_hz)
             _check_scorable(u, check_trace(u, args.warmup_s, h), h, args.warmup_s)
     protocol = protocol_dict(traces, args.horizon_ms, args.warmup_s, args.predictor, args.rate_hz)
+    protocol["gru_weights"] = gru_weights
+    if gru_weights is not None:
+        protocol["hyperparameters"] += "; gru with the weights in gru_weights, not the shipped ones"
     for item in protocol["horizon_rounding"]:
         print(
             f"medrob predict: note: {item['trace']}: horizon {item['requested_ms']:g} ms rounded "
@@ -377,6 +428,7 @@ def run(args: argparse.Namespace) -> int:
             progress=bar,
             skip_unsupported=skip_unsupported,
             on_skip=lambda msg: tqdm.write(f"medrob predict: note: {msg}", file=sys.stderr),
+            params=params,
         )
     print(format_table(results))
     print(format_summary(results))

@@ -368,7 +368,9 @@ class GRUPredictor(Predictor):
             if abs(rate - net.sample_rate_hz) > RATE_TOLERANCE * net.sample_rate_hz:
                 raise InvalidArgumentError(
                     f"sample_rate_hz: {rate:g} Hz, but weights {self.weights} were trained at "
-                    f"{net.sample_rate_hz:g} Hz; pre-train weights for {rate:g} Hz"
+                    f"{net.sample_rate_hz:g} Hz; resample the signal to {net.sample_rate_hz:g} Hz "
+                    f"(medrob predict --rate-hz {net.sample_rate_hz:g}) or pre-train weights for "
+                    f"{rate:g} Hz"
                 )
         if self.horizon > net.max_horizon:
             raise InvalidArgumentError(
