@@ -5,7 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from medrob_gym.leaderboard.stats import ALPHA, bootstrap_ci, paired_p_value, rank_rows
+from medrob_gym.leaderboard.stats import (
+    ALPHA,
+    MIN_SEPARABLE_EPISODES,
+    bootstrap_ci,
+    few_episodes_note,
+    paired_p_value,
+    rank_rows,
+    smallest_p_value,
+)
 
 
 @pytest.mark.parametrize("confidence, low, high", [(0.95, 0.91, 0.985), (0.80, 0.72, 0.88)])
@@ -82,3 +90,59 @@ def test_five_episodes_cannot_separate_rows() -> None:
     rows = _rows({"best": 3.0, "worse": 4.0})
     ranked = rank_rows(rows, [base, base + 1.0])
     assert ranked[1]["tied_with_best"] is True  # p = 0.0625 ≥ 0.05 with 5 pairs
+
+
+@pytest.mark.parametrize("n", range(1, 9))
+def test_smallest_p_value_is_what_the_test_gives_when_every_pair_has_one_sign(n: int) -> None:
+    """Catches an off-by-one in the exponent (2⁻ⁿ, one-sided) and a wrong constant: the bound
+    is checked against the test itself, and no other sign pattern goes below it."""
+    a = np.arange(1.0, n + 1.0)
+    assert smallest_p_value(n) == pytest.approx(paired_p_value(a + a, a))
+    rng = np.random.default_rng(n)
+    for _ in range(20):
+        d = a * rng.choice([-1.0, 1.0], size=n)
+        assert paired_p_value(a + d, a) >= smallest_p_value(n) - 1e-12
+
+
+def test_the_fewest_separable_episodes_is_six_at_alpha_005() -> None:
+    assert MIN_SEPARABLE_EPISODES == 6
+    base = np.arange(1.0, 7.0)
+    ranked = rank_rows(_rows({"best": 3.5, "worse": 4.5}), [base, base + 1.0])
+    assert ranked[1]["tied_with_best"] is False  # 6 pairs of one sign: p = 1/32 < 0.05
+
+
+def test_a_table_with_too_few_episodes_says_that_its_ties_mean_nothing() -> None:
+    """The Markdown line above a table and the HTML caption carry the note below 6 episodes,
+    never from 6 on (catches a note that is always or never shown, or an off-by-one)."""
+    from medrob_gym.leaderboard.html import render_html
+    from medrob_gym.leaderboard.report import render_markdown
+
+    def row(n: int, dataset: str) -> dict[str, object]:
+        return {
+            "env": "MedRob/Tracking-v1",
+            "agent": "rls",
+            "dataset": dataset,
+            "split": "test",
+            "seeds": list(range(n)),
+            "episodes": n,
+            "rank": 1,
+            "tied_with_best": True,
+            "primary_metric": "rmse_mm",
+            "metrics": {"rmse_mm": 0.5},
+            "metrics_ci95": {"rmse_mm": [0.5, 0.5]},
+            "return_mean": -1.0,
+            "return_std": 0.0,
+            "us_per_step": 1.0,
+        }
+
+    for n, dataset in [(1, "mine"), (5, "synthetic"), (6, "mine"), (10, "synthetic")]:
+        md = render_markdown("quick", [row(n, dataset)], {}, [])
+        (line,) = [x for x in md.splitlines() if x.startswith("dataset")]
+        page = render_html({"profile": "quick", "rows": [row(n, dataset)]})
+        assert ("too few episodes" in line) is (n < 6), line
+        assert ("too few episodes" in page) is (n < 6)
+        assert ("one episode has no interval" in line) is (n == 1)
+        assert (few_episodes_note(n) is None) is (n >= 6)
+    one = render_markdown("quick", [row(1, "mine")], {}, [])
+    assert "1 recording, whole, once (episode 0)" in one
+    assert "1 episode (seed 0)" in render_markdown("quick", [row(1, "synthetic")], {}, [])

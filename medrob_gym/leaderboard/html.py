@@ -198,6 +198,8 @@ def render_html(
     Returns:
         The HTML text (UTF-8, no external resources).
     """
+    from medrob_gym.leaderboard.stats import few_episodes_note  # scipy: imported on use
+
     rows = list(document.get("rows", ()))
     plots = plots or {}
     replays = replays or {}
@@ -230,6 +232,9 @@ def render_html(
             caption = (
                 env + (f", dataset {ds}" if ds else "") + (f", {split} split" if split else "")
             )
+            note = few_episodes_note(len(sub[0].get("seeds", ())))
+            if note is not None:
+                caption += f" ({note})"
             parts.append(_table(caption, sub, keys, kinds.get(env, {})))
             for src, agent in replays.get((env, ds), ()):
                 parts.append(

@@ -249,10 +249,20 @@ def _episodes_line(row: Mapping[str, Any]) -> str:
     consecutive = seeds == list(range(seeds[0], seeds[0] + len(seeds)))
     span = f"{seeds[0]}–{seeds[-1]}" if consecutive else ", ".join(map(str, seeds))
     head = ", ".join(p for p in (ds and f"dataset `{ds}`", split and f"split `{split}`") if p)
+    from medrob_gym.leaderboard.stats import few_episodes_note  # scipy: imported on use
+
+    n = len(seeds)
     if ds is not None and ds != "synthetic":
-        what = f"{len(seeds)} recordings, each whole once (episodes {span})"
+        what = (
+            f"{n} recordings, each whole once (episodes {span})"
+            if n != 1
+            else f"1 recording, whole, once (episode {seeds[0]})"
+        )
     else:
-        what = f"{len(seeds)} episodes (seeds {span})"
+        what = f"{n} episodes (seeds {span})" if n != 1 else f"1 episode (seed {seeds[0]})"
+    note = few_episodes_note(n)
+    if note is not None:
+        what += f" — {note}"
     return f"{head}: {what}" if head else what
 
 

@@ -25,7 +25,16 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-__all__ = ["ALPHA", "CONFIDENCE", "bootstrap_ci", "paired_p_value", "rank_rows"]
+__all__ = [
+    "ALPHA",
+    "CONFIDENCE",
+    "MIN_SEPARABLE_EPISODES",
+    "bootstrap_ci",
+    "few_episodes_note",
+    "paired_p_value",
+    "rank_rows",
+    "smallest_p_value",
+]
 
 #: the confidence level of ``metrics_ci95``
 CONFIDENCE = 0.95
@@ -33,6 +42,45 @@ CONFIDENCE = 0.95
 ALPHA = 0.05
 #: bootstrap resamples (the interval's Monte-Carlo error is well below its width at this size)
 N_RESAMPLES = 2000
+
+
+def smallest_p_value(n_pairs: int) -> float:
+    """The smallest two-sided p-value the exact Wilcoxon signed-rank test can give on
+    ``n_pairs`` non-zero paired differences: ``2 · 2⁻ⁿ`` (every difference of one sign; under
+    the null each of the ``2ⁿ`` sign patterns is equally likely), 1 for no pairs.
+
+    >>> [smallest_p_value(n) for n in (1, 5, 6)]
+    [1.0, 0.0625, 0.03125]
+    """
+    return min(1.0, 2.0 ** (1 - int(n_pairs)))
+
+
+#: the fewest episodes on which :func:`paired_p_value` can reach p < :data:`ALPHA` (6 at 0.05)
+MIN_SEPARABLE_EPISODES = next(n for n in range(1, 64) if smallest_p_value(n) < ALPHA)
+
+
+def few_episodes_note(n_episodes: int) -> str | None:
+    """The sentence a leaderboard table gets when its ``n_episodes`` are too few for the
+    paired test to separate any row from the top (every row is then marked tied); ``None``
+    from :data:`MIN_SEPARABLE_EPISODES` on.
+
+    >>> few_episodes_note(6) is None
+    True
+    >>> print(few_episodes_note(3))
+    too few episodes to separate any row from the top: the paired test's smallest p-value on 3 pairs is 0.25 (≥ 0.05), so every row is marked ≈; it needs at least 6 episodes
+    """
+    n = int(n_episodes)
+    if n >= MIN_SEPARABLE_EPISODES:
+        return None
+    note = (
+        "too few episodes to separate any row from the top: the paired test's smallest "
+        f"p-value on {n} pair{'s' if n != 1 else ''} is {smallest_p_value(n):.3g} "
+        f"(≥ {ALPHA:g}), so every row is marked ≈; it needs at least {MIN_SEPARABLE_EPISODES} "
+        "episodes"
+    )
+    if n == 1:
+        note += "; one episode has no interval and no spread (shown as the value itself, ± 0)"
+    return note
 
 
 def bootstrap_ci(
