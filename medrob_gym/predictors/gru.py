@@ -280,7 +280,7 @@ def shipped_weights_path(sample_rate_hz: float) -> Any:
         f"{rate:g} Hz; resample the signal to one of these rates (medrob predict --rate-hz R; "
         "in Python medrob_gym.predictors.protocol.uniform(trace, R)), or pre-train weights for it "
         f"(python -m medrob_gym.predictors.gru_pretrain --rate-hz {rate:g} --out FILE) and pass "
-        "weights=FILE"
+        "weights=FILE (medrob predict --gru-weights FILE)"
     )
 
 
