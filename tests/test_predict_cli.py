@@ -202,8 +202,25 @@ def test_the_default_predictor_list_skips_a_predictor_without_weights_for_the_ra
     out = capsys.readouterr()
     assert "gru skipped on" in out.err and "| nlms |" in out.out and "| gru |" not in out.out
     assert "| knn |" not in out.out  # the default runs the leaderboard's predictors only
-    assert cli.main([*args, "--predictor", "gru"]) == 2
-    capsys.readouterr()
+    assert cli.main([*args, "--predictor", "nlms", "gru"]) == 2
+    out = capsys.readouterr()
+    # naming the predictor, the file and the horizon
+    assert f"error: gru on {tmp_path / 'a.csv'} (400 ms): sample_rate_hz:" in out.err, out.err
+    # and before any run (here nlms's would come first): the progress never moved
+    from medrob_gym.errors import InvalidArgumentError
+    from medrob_gym.predictors.protocol import evaluate
+    from medrob_gym.signals import load_trace
+
+    class Count:
+        n = 0
+
+        def update(self, k: int) -> None:
+            self.n += k
+
+    bar = Count()
+    with pytest.raises(InvalidArgumentError, match="gru on"):
+        evaluate([load_trace(tmp_path / "a.csv")], ["nlms", "gru"], [400.0], progress=bar)
+    assert bar.n == 0
     # an extra predictor runs when named (bug caught: the CLI checked the leaderboard's list)
     assert cli.main([*args, "--predictor", "knn", "none"]) == 0
     assert "| knn |" in capsys.readouterr().out

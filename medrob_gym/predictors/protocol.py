@@ -166,12 +166,13 @@ def evaluate(
     """Run the protocol (module docstring) on ``traces``; one :class:`EvalResult` per run.
 
     ``params``: hyperparameters by predictor name that replace its defaults (e.g. ``{"gru":
-    {"weights": path}}``); ``medrob predict`` passes none.
+    {"weights": path}}``); ``medrob predict --gru-weights FILE`` passes gru's.
 
     ``progress``: an optional tqdm-like object with ``update(n)`` called after each run.
     ``skip_unsupported``: a predictor that refuses a trace's rate or horizon (e.g. ``gru``
     without weights for that rate) is skipped on it, and ``on_skip`` gets the reason; otherwise
-    its :class:`InvalidArgumentError` is raised.
+    its :class:`InvalidArgumentError`, naming the predictor, trace and horizon, is raised
+    before any predictor runs.
     """
     for name in predictors:
         if name not in ALL_PREDICTORS:
@@ -179,6 +180,20 @@ def evaluate(
                 f"--predictor: unknown predictor {name!r}; available: {', '.join(ALL_PREDICTORS)}"
             )
     check_positive(warmup_s, "warmup_s", allow_zero=True)
+    if not skip_unsupported:  # a predictor that refuses a trace fails before any run, naming it
+        for raw in traces:
+            trace = uniform(raw)
+            for hms in horizons_ms:
+                h = horizon_samples(hms, trace.sample_rate_hz)
+                for name in predictors:
+                    try:
+                        make_predictor(
+                            name, h, trace.sample_rate_hz, **(params or {}).get(name, {})
+                        )
+                    except InvalidArgumentError as exc:
+                        raise InvalidArgumentError(
+                            f"{name} on {raw.source or raw.name} ({hms:g} ms): {exc}"
+                        ) from None
     results: list[EvalResult] = []
     for raw in traces:
         trace = uniform(raw)
