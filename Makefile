@@ -17,7 +17,7 @@ LOCK_PY   := 3.11
 CONSTRAIN := $(shell $(PYTHON) -c "import sys;print('-c constraints.txt' if '%d.%d' % sys.version_info[:2] == '$(LOCK_PY)' else '')")
 export MUJOCO_GL ?= egl
 # NumPy's AVX2 kernels on every CPU (its AVX-512 ones differ in the last bits, enough to move a
-# recorded score past the CI gate's tolerance): medrob_gym.leaderboard.report.NUMPY_KERNELS_OFF
+# recorded score past the CI gate's tolerance): medrob_gym.numpy_kernels.NUMPY_KERNELS_OFF
 export NPY_DISABLE_CPU_FEATURES ?= X86_V4 AVX512_ICL AVX512_SPR
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 

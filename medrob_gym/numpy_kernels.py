@@ -19,7 +19,7 @@ import importlib
 import os
 import subprocess
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 
 __all__ = ["NUMPY_KERNELS_OFF", "VARIABLE", "numpy_simd", "reexec_with_recorded_kernels"]
 
@@ -54,7 +54,7 @@ def _needs_reexec(environ: Mapping[str, str], in_use: str) -> bool:
     return VARIABLE not in environ and bool(set(in_use.split()) & set(NUMPY_KERNELS_OFF.split()))
 
 
-def reexec_with_recorded_kernels(orig_argv: Sequence[str] | None = None) -> None:
+def reexec_with_recorded_kernels() -> None:
     """Start this Python process again with :data:`VARIABLE` set to :data:`NUMPY_KERNELS_OFF`
     when NumPy uses kernels the recorded scores were not computed with; return otherwise.
 
@@ -65,7 +65,7 @@ def reexec_with_recorded_kernels(orig_argv: Sequence[str] | None = None) -> None
     variable yourself, to any value (``NPY_DISABLE_CPU_FEATURES= medrob ...`` keeps every
     kernel), turns this off; the started process has the variable, so it never starts again.
     """
-    argv = list(sys.orig_argv if orig_argv is None else orig_argv)
+    argv = list(sys.orig_argv)
     if not argv or not sys.executable or not _needs_reexec(os.environ, numpy_simd()):
         return
     env = {**os.environ, VARIABLE: NUMPY_KERNELS_OFF}

@@ -27,7 +27,7 @@ from medrob_gym.leaderboard.gate import (
     make_expected,
     validate_expected,
 )
-from medrob_gym.leaderboard.report import NUMPY_KERNELS_OFF
+from medrob_gym.numpy_kernels import NUMPY_KERNELS_OFF
 
 #: the metrics the gate compares (the return, the contract metrics, "other": a metric without
 #: a METRICS entry) -> True: higher is better / False: lower / None: two-sided; every one is

@@ -37,28 +37,27 @@ sys.exit(cli.console())
 """
 
 
-def _run(env_value: str | None) -> list[str]:
+def _python(env_value: str | None, *args: str) -> list[str]:
+    """The output lines of ``python *args`` with :data:`VARIABLE` unset (None) or set."""
     env = {k: v for k, v in os.environ.items() if k != VARIABLE}
     if env_value is not None:
         env[VARIABLE] = env_value
     out = subprocess.run(
-        [sys.executable, "-c", PROBE, "leaderboard", "--check", "--out", "a b"],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
+        [sys.executable, *args], env=env, capture_output=True, text=True, timeout=120
     )
     assert out.returncode == 0, out.stderr
     return out.stdout.splitlines()
 
 
-def _free() -> str:
-    """The kernels NumPy picks on this CPU with nothing turned off."""
-    env = {k: v for k, v in os.environ.items() if k != VARIABLE}
+def _run(env_value: str | None) -> list[str]:
+    return _python(env_value, "-c", PROBE, "leaderboard", "--check", "--out", "a b")
+
+
+def _kernels(env_value: str | None = None) -> str:
+    """The kernels NumPy picks on this CPU (None: with nothing turned off)."""
     code = "from medrob_gym.numpy_kernels import numpy_simd; print(numpy_simd())"
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
-    assert out.returncode == 0, out.stderr
-    return out.stdout.strip()
+    (line,) = _python(env_value, "-c", code)
+    return line.strip()
 
 
 @pytest.mark.parametrize(
@@ -85,7 +84,7 @@ def test_the_console_script_runs_the_recorded_kernels_with_the_same_arguments() 
     """With the variable unset, the process that runs ``main`` has exactly the kernels of a run
     with ``NUMPY_KERNELS_OFF`` (``X86_V3`` on an AVX-512 CPU) and the same arguments; on an
     AVX-512 CPU it is a second process (two probe lines), elsewhere the first one."""
-    free = _free()
+    free = _kernels()
     lines = _run(None)
     off = NUMPY_KERNELS_OFF.split()
     pinned = " ".join(g for g in free.split() if g not in off) or "baseline"
@@ -101,12 +100,8 @@ def test_the_console_script_runs_the_recorded_kernels_with_the_same_arguments() 
 @pytest.mark.parametrize("value", ["", "AVX512_ICL"])
 def test_a_value_the_user_set_is_kept(value: str) -> None:
     """``NPY_DISABLE_CPU_FEATURES=`` keeps every kernel: one process, NumPy's own choice."""
-    env = {k: v for k, v in os.environ.items() if k != VARIABLE}
-    env[VARIABLE] = value
-    code = "from medrob_gym.numpy_kernels import numpy_simd; print(numpy_simd())"
-    own = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     args = "leaderboard --check --out a b"
-    assert _run(value) == [f"{own.stdout.strip()} | {args}", f"main {args}"]
+    assert _run(value) == [f"{_kernels(value)} | {args}", f"main {args}"]
 
 
 def test_main_called_from_python_leaves_the_process_alone(monkeypatch: pytest.MonkeyPatch) -> None:

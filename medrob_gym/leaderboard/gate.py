@@ -49,7 +49,8 @@ from pathlib import Path
 from typing import Any
 
 from medrob_gym.errors import ConfigError
-from medrob_gym.leaderboard.report import METRICS, NUMPY_KERNELS_OFF
+from medrob_gym.leaderboard.report import METRICS
+from medrob_gym.numpy_kernels import NUMPY_KERNELS_OFF
 
 __all__ = [
     "DEFAULT_SANITY",

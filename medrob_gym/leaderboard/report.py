@@ -245,12 +245,12 @@ def strip_timing(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
 def _episodes_line(row: Mapping[str, Any]) -> str:
     """What a table's rows were scored on, e.g. "dataset `extmarker`, split `test`: 6
     recordings, each whole once (episodes 0-5)"."""
+    from medrob_gym.leaderboard.stats import few_episodes_note  # scipy: imported on use
+
     ds, split, seeds = row["dataset"], row.get("split"), list(row["seeds"])
     consecutive = seeds == list(range(seeds[0], seeds[0] + len(seeds)))
     span = f"{seeds[0]}–{seeds[-1]}" if consecutive else ", ".join(map(str, seeds))
     head = ", ".join(p for p in (ds and f"dataset `{ds}`", split and f"split `{split}`") if p)
-    from medrob_gym.leaderboard.stats import few_episodes_note  # scipy: imported on use
-
     n = len(seeds)
     if ds is not None and ds != "synthetic":
         what = (

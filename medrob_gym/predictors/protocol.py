@@ -34,6 +34,7 @@ import numpy as np
 from medrob_gym._validation import check_positive
 from medrob_gym.errors import DataError, InvalidArgumentError
 from medrob_gym.predictors import ALL_PREDICTORS, PREDICTORS, make_predictor
+from medrob_gym.predictors.base import Predictor
 from medrob_gym.predictors.metrics import score_prediction
 from medrob_gym.signals import Trace, grid_phase_s, resample
 from medrob_gym.signals.causal import hold
@@ -180,25 +181,12 @@ def evaluate(
                 f"--predictor: unknown predictor {name!r}; available: {', '.join(ALL_PREDICTORS)}"
             )
     check_positive(warmup_s, "warmup_s", allow_zero=True)
-    if not skip_unsupported:  # a predictor that refuses a trace fails before any run, naming it
-        for raw in traces:
-            trace = uniform(raw)
-            for hms in horizons_ms:
-                h = horizon_samples(hms, trace.sample_rate_hz)
-                for name in predictors:
-                    try:
-                        make_predictor(
-                            name, h, trace.sample_rate_hz, **(params or {}).get(name, {})
-                        )
-                    except InvalidArgumentError as exc:
-                        raise InvalidArgumentError(
-                            f"{name} on {raw.source or raw.name} ({hms:g} ms): {exc}"
-                        ) from None
-    results: list[EvalResult] = []
+    # every run is built before any runs: a predictor that refuses a trace (its rate or
+    # horizon) is skipped, or fails at once naming the trace, not after the runs before it
+    runs: list[tuple[Trace, float, int, int, str, Predictor]] = []
     for raw in traces:
         trace = uniform(raw)
         fs = trace.sample_rate_hz
-        Y = np.asarray(trace.position_mm)
         for hms in horizons_ms:
             h = horizon_samples(hms, fs)
             start = check_trace(trace, warmup_s, h)
@@ -207,35 +195,44 @@ def evaluate(
                     predictor = make_predictor(name, h, fs, **(params or {}).get(name, {}))
                 except InvalidArgumentError as exc:
                     if not skip_unsupported:
-                        raise
+                        raise InvalidArgumentError(
+                            f"{name} on {raw.source or raw.name} ({hms:g} ms): {exc}"
+                        ) from None
                     if on_skip is not None:
                         on_skip(f"{name} skipped on {trace.name} ({hms:g} ms): {exc}")
                     if progress is not None:
                         progress.update(1)  # type: ignore[attr-defined]
                     continue
-                t0 = time.perf_counter()
-                pred = predictor.predict_trace(Y)
-                elapsed = time.perf_counter() - t0
-                score = score_prediction(Y, pred, h, start)
-                results.append(
-                    EvalResult(
-                        trace=trace.name,
-                        predictor=name,
-                        horizon_ms=round(h * 1000.0 / fs, 6),
-                        us_per_sample=elapsed / Y.shape[0] * 1e6,
-                        params=_json_params(predictor.get_params()),
-                        requested_ms=float(hms),
-                        prediction=pred if keep_predictions else None,
-                        rmse_mm=score.rmse_mm,
-                        relative_rms=score.relative_rms,
-                        max_error_mm=score.max_error_mm,
-                        p95_error_mm=score.p95_error_mm,
-                        jitter_mm=score.jitter_mm,
-                        n_samples=score.n_samples,
-                    )
-                )
-                if progress is not None:
-                    progress.update(1)  # type: ignore[attr-defined]
+                runs.append((trace, float(hms), h, start, name, predictor))
+    results: list[EvalResult] = []
+    runs.reverse()
+    while runs:  # popped: a predictor's state is freed after its run, as before
+        trace, hms, h, start, name, predictor = runs.pop()
+        fs = trace.sample_rate_hz
+        Y = np.asarray(trace.position_mm)
+        t0 = time.perf_counter()
+        pred = predictor.predict_trace(Y)
+        elapsed = time.perf_counter() - t0
+        score = score_prediction(Y, pred, h, start)
+        results.append(
+            EvalResult(
+                trace=trace.name,
+                predictor=name,
+                horizon_ms=round(h * 1000.0 / fs, 6),
+                us_per_sample=elapsed / Y.shape[0] * 1e6,
+                params=_json_params(predictor.get_params()),
+                requested_ms=hms,
+                prediction=pred if keep_predictions else None,
+                rmse_mm=score.rmse_mm,
+                relative_rms=score.relative_rms,
+                max_error_mm=score.max_error_mm,
+                p95_error_mm=score.p95_error_mm,
+                jitter_mm=score.jitter_mm,
+                n_samples=score.n_samples,
+            )
+        )
+        if progress is not None:
+            progress.update(1)  # type: ignore[attr-defined]
     return results
 
 
