@@ -163,7 +163,25 @@ def test_a_wheel_installs_one_top_level_package() -> None:
     cfg = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["tool"]["setuptools"]
     listed = set(cfg["packages"])
     folders = {m for m, p in MODULES.items() if p.name == "__init__.py"}
-    assert listed == folders, f"pyproject's packages list is stale: {sorted(listed ^ folders)}"
+    # data folders (no __init__.py) are listed too, each with its package-data patterns, so
+    # that setuptools does not warn "Package would be ignored"; they hold no Python code
+    data = {name for name in listed if name not in folders}
+    for name in sorted(data):
+        folder = ROOT.joinpath(*name.split("."))
+        assert folder.is_dir(), f"pyproject lists {name}, but {folder} is no folder"
+        assert not list(folder.glob("*.py")), f"{name} holds code: it needs an __init__.py"
+        patterns = cfg["package-data"].get(name, [])
+        assert patterns and all(list(folder.glob(g)) for g in patterns), (name, patterns)
+    assert folders <= listed, f"pyproject's packages list is stale: {sorted(folders - listed)}"
+    data_folders = {  # every folder of package data under a listed package is listed
+        ".".join(d.relative_to(ROOT).parts)
+        for d in (ROOT / "medrob_gym").rglob("*")
+        if d.is_dir()
+        and d.name != "__pycache__"
+        and not (d / "__init__.py").exists()
+        and any(f.is_file() for f in d.iterdir())
+    }
+    assert data_folders == data, f"data folders not listed: {sorted(data_folders ^ data)}"
     assert {p.split(".")[0] for p in listed} == {"medrob_gym"}
     assert cfg["package-dir"] == {v: k for k, v in FOLDERS.items() if k != v}
 

@@ -8,6 +8,7 @@ with the network off for the browser, as a user would open it offline.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 from pathlib import Path
 
@@ -47,12 +48,16 @@ def page(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def browser():  # type: ignore[no-untyped-def]
+def browser(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
     options = webdriver.ChromeOptions()
     options.binary_location = CHROMIUM  # type: ignore[assignment]
     for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1200,1600"):
         options.add_argument(arg)
-    driver = webdriver.Chrome(service=Service(executable_path=CHROMEDRIVER), options=options)
+    # Chromium leaves a folder (org.chromium.Chromium.*) in its temp dir at every start: the
+    # driver and the browser get pytest's temporary folder as theirs
+    tmp = str(tmp_path_factory.mktemp("chromium"))
+    service = Service(executable_path=CHROMEDRIVER, env={**os.environ, "TMPDIR": tmp})
+    driver = webdriver.Chrome(service=service, options=options)
     yield driver
     driver.quit()
 

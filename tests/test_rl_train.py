@@ -342,3 +342,44 @@ def test_periodic_evaluations_run_the_same_episodes(tmp_path: Path) -> None:
         results = data["results"]
     assert len(results) == 4 and len({tuple(r) for r in results}) == 1
     assert results[0][0] != results[0][1]  # two different episodes per evaluation
+
+
+@pytest.fixture
+def system_temp(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """The system's temporary directory, redirected to an empty folder (SB3_LOGDIR unset)."""
+    import tempfile
+
+    monkeypatch.delenv("SB3_LOGDIR", raising=False)
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    return tmp_path
+
+
+def _sb3_folders(folder: Path) -> list[str]:
+    # only SB3's folders: torch may put its own cache folder there on first use
+    return sorted(p.name for p in folder.iterdir() if p.name.startswith("SB3-"))
+
+
+@pytest.mark.parametrize("verbose", [0, 1])
+def test_build_model_learns_without_leaving_a_folder_in_the_temp_dir(
+    system_temp: Path, verbose: int, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # SB3's default logger makes an empty SB3-<date> folder there at every learn()
+    model = build_model(
+        Args(algo="ppo", env_id="Pendulum-v1", hyperparams=tiny("ppo"), verbose=verbose)
+    )
+    model.learn(64)
+    model.learn(64, reset_num_timesteps=False)
+    assert _sb3_folders(system_temp) == []
+    out = capsys.readouterr().out
+    assert ("total_timesteps" in out) == bool(verbose), out  # --verbose still reaches stdout
+
+
+def test_the_rl_benchmark_leaves_no_folder_in_the_temp_dir(system_temp: Path) -> None:
+    from medrob_gym.bench.rl import _learner, _sb3_default_ppo
+
+    _learner("ppo", "CartPole-v1", 2, {"n_steps": 32, "batch_size": 32, "n_epochs": 1})()
+    _learner("td3", "Pendulum-v1", 1, {"learning_starts": 0, "batch_size": 32})()
+    learn, steps = _sb3_default_ppo("CartPole-v1")
+    learn()
+    assert steps == 2048  # SB3's default n_steps: the anchor is the library's default PPO
+    assert _sb3_folders(system_temp) == []

@@ -29,6 +29,7 @@ import torch
 
 import medrob_gym
 from medrob_gym.bench import Bench
+from medrob_gym.rl.train import folderless_logger
 
 #: the PPO settings of both subject and anchor (a small, fixed iteration)
 PPO_KW: dict[str, Any] = {"n_steps": 128, "batch_size": 128, "n_epochs": 4}
@@ -57,6 +58,7 @@ def _learner(algo: str, env_id: str, n_envs: int, kwargs: dict[str, Any]) -> Cal
     model = cls(
         "MlpPolicy", make_vec_env(env_id, n_envs=n_envs, seed=0), seed=0, device="cpu", **kwargs
     )
+    model.set_logger(folderless_logger())
     steps = n_envs * kwargs["n_steps"] if algo == "ppo" else OFF_STEPS
 
     def learn() -> object:
@@ -87,6 +89,7 @@ def _sb3_default_ppo(env_id: str) -> tuple[Callable[[], object], int]:
     from stable_baselines3 import PPO
 
     model = PPO("MlpPolicy", env_id, seed=0, device="cpu")
+    model.set_logger(folderless_logger())
     steps = int(model.n_steps)
 
     def learn() -> object:

@@ -47,6 +47,7 @@ from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import HumanOutputFormat, Logger
 from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
 from stable_baselines3.common.utils import LinearSchedule
 from stable_baselines3.common.vec_env import (
@@ -82,7 +83,15 @@ from medrob_gym.rl.evaluate import (
 from medrob_gym.rl.vec import GymnasiumVecEnv
 from medrob_gym.signals.datasets import DATASETS
 
-__all__ = ["VEC_ENVS", "Args", "TrainResult", "native_vector_env", "run_dir", "train"]
+__all__ = [
+    "VEC_ENVS",
+    "Args",
+    "TrainResult",
+    "folderless_logger",
+    "native_vector_env",
+    "run_dir",
+    "train",
+]
 
 #: the values of ``Args.vec_env`` (``--vec-env``)
 VEC_ENVS = ("auto", "native", "dummy")
@@ -535,13 +544,29 @@ def _n_envs(args: Args, cfg: AlgoConfig) -> int:
     return check_int(cfg.n_envs if args.n_envs is None else args.n_envs, "n_envs", minimum=1)
 
 
+def folderless_logger(verbose: int = 0) -> Logger:
+    """An SB3 logger that writes to stdout (``verbose`` > 0) or nowhere, and creates no folder.
+
+    Without one, every ``model.learn()`` of a model that has no ``tensorboard_log`` makes an
+    empty ``SB3-<date>`` folder in the system's temporary directory (SB3's ``configure()``
+    creates it even when nothing is written there): one per call, hundreds in a benchmark run.
+    """
+    return Logger(folder=None, output_formats=[HumanOutputFormat(sys.stdout)] if verbose else [])
+
+
 def build_model(args: Args) -> BaseAlgorithm:
-    """The untrained model ``train(args)`` starts from (for tests and notebooks)."""
+    """The untrained model ``train(args)`` starts from (for tests and notebooks).
+
+    It logs as ``args.verbose`` says, to stdout only (:func:`folderless_logger`); call
+    ``model.set_logger(...)`` for TensorBoard or CSV logs.
+    """
     cfg = resolve_config(args)
     torch.set_num_threads(args.torch_threads)
     native = native_vector_env(cfg, args.vec_env)
     venv = make_envs(cfg, _n_envs(args, cfg), args.seed, None, native=native)
-    return _new_model(args, cfg, venv)[0]
+    model = _new_model(args, cfg, venv, verbose=args.verbose)[0]
+    model.set_logger(folderless_logger(args.verbose))
+    return model
 
 
 def train(args: Args) -> TrainResult:
