@@ -498,11 +498,19 @@ def test_cli_check_and_update_expected(tmp_path: Path, capsys: pytest.CaptureFix
     assert _cli(*base, "--check", str(expected)) == 1
     captured = capsys.readouterr().out
     assert "got worse" in captured and "leaderboard gate: FAILED" in captured
-    # a filtered update keeps the rows outside the filter
+    # a filtered update rewrites the rows of the filter and keeps the rows outside it
+    hold = next(r for r in exp["rows"] if r["agent"] == "hold")
+    run_value = hold["return_mean"]
+    hold["return_mean"] -= 5.0
+    expected.write_text(json.dumps(exp))
     assert _cli(*base[:1], "hold", *base[3:], "--check", str(expected), "--update-expected") == 0
     again = json.loads(expected.read_text())
     assert len(again["rows"]) == len(exp["rows"])
-    assert again["rows"] != exp["rows"]  # the hold rows were rewritten
+    by_key = {(r["env"], r["dataset"], r["agent"]): r for r in again["rows"]}
+    edited = exp["rows"][0]  # the +1000 above: outside the filter, kept as the file had it
+    assert edited["agent"] != "hold"
+    assert by_key[edited["env"], edited["dataset"], edited["agent"]] == edited
+    assert by_key[hold["env"], hold["dataset"], "hold"]["return_mean"] == run_value  # rewritten
 
 
 def test_cli_checks_the_readme_markers_before_running(
@@ -801,3 +809,182 @@ def test_builtin_profiles_score_the_test_split_and_every_test_recording_whole(
     assert all("split" not in c.env_kwargs for c in mine)
     assert rec[0].label().endswith("seed 0 trace 0")
     assert rec[0].as_dict()["options"] == {"trace": 0}
+
+
+# -- fixes from the user test of the wheel ------------------------------------------------------
+
+
+def _traces(folder: Path, n: int = 1) -> Path:
+    folder.mkdir(parents=True)
+    for k in range(n):
+        t = np.arange(0.0, 20.0, 0.1)
+        np.savetxt(folder / f"t{k}.csv", np.c_[t, np.sin(t + k)], delimiter=",")
+    return folder
+
+
+@pytest.mark.parametrize("name", ["extmarker", "synthetic"])
+def test_a_data_folder_named_like_a_builtin_dataset_is_its_own_dataset(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], name: str
+) -> None:
+    """Caught: ``--data ./extmarker`` (one folder, named like the bundled recordings) was
+    refused with "two datasets would be called 'extmarker'; rename one of the folders"."""
+    folder = _traces(tmp_path / name, 2)
+    label = f"{name} (folder)"
+    # the real Tracking env: a folder is played whole, once per file, also one named synthetic
+    cells = build_cells(PROFILES["quick"], envs=["Tracking-v1"], agents=["none"], data=[folder])
+    assert {c.dataset for c in cells} == {label}
+    assert [c.options for c in cells] == [{"trace": 0}, {"trace": 1}]
+    builtin = build_cells(PROFILES["quick"], envs=["Tracking-v1"], agents=["none"])
+    assert {cell_key(c) for c in cells}.isdisjoint(cell_key(c) for c in builtin)
+    # the CLI: the rows say which dataset they are, apart from the built-in one
+    out = tmp_path / "out"
+    argv = ("--envs", WALK, "--agents", "hold", "--workers", "1", "--no-plots", "--out", str(out))
+    assert _cli(*argv, "--data", str(folder)) == 0
+    rows = json.loads((out / "leaderboard.json").read_text())["rows"]
+    assert {r["dataset"] for r in rows} == {label}
+    assert f"dataset `{label}`" in (out / "leaderboard.md").read_text()
+    # two folders of one name: the message says so, and names the second one
+    other = _traces(tmp_path / "copy" / name)
+    capsys.readouterr()
+    assert _cli(*argv, "--data", str(folder), str(other)) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (
+        f"medrob leaderboard: error: --data: two of the folders given would both be called "
+        f"{label!r} (the second: {other}); rename one of them"
+    )
+
+
+def test_a_subset_check_and_update_keep_the_ranks_of_the_whole_table(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Caught: ``--agents random --check`` failed on "rank changed: expected 3, got 1" (ranks
+    within the subset), and ``--agents random --update-expected`` wrote rank 1 for random, so
+    the next full run's gate failed."""
+    out, expected = tmp_path / "out", tmp_path / "expected.json"
+    base = ("--envs", PLAIN, "--workers", "1", "--out", str(out), "--no-plots")
+    every = ("--agents", "random", "hold", "drift")
+    assert _cli(*base, *every, "--check", str(expected), "--update-expected") == 0
+    ranks = {r["agent"]: r["rank"] for r in json.loads(expected.read_text())["rows"]}
+    assert ranks["random"] == 3
+    capsys.readouterr()
+    assert _cli(*base, "--agents", "random", "--check", str(expected)) == 0
+    text = capsys.readouterr().out
+    assert "leaderboard gate: PASSED" in text and "1 of the table's 3 agents ran" in text
+    assert _cli(*base, "--agents", "random", "--check", str(expected), "--update-expected") == 0
+    assert "ranks of its rows were recomputed" in capsys.readouterr().out
+    again = {r["agent"]: r["rank"] for r in json.loads(expected.read_text())["rows"]}
+    assert again == ranks
+    assert _cli(*base, *every, "--check", str(expected)) == 0  # the full gate still passes
+
+
+def test_update_expected_refuses_to_write_into_an_installed_package(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Caught: ``--check --update-expected`` (no FILE) wrote into site-packages' copy."""
+    from medrob_gym.commands import leaderboard as command
+
+    site = tmp_path / "lib" / "site-packages" / "medrob_gym" / "leaderboard" / "expected.json"
+    site.parent.mkdir(parents=True)
+    site.write_text("{}")
+    out = tmp_path / "out"
+    argv = ("--envs", PLAIN, "--agents", "hold", "--workers", "1", "--no-plots", "--out", str(out))
+    monkeypatch.setattr(command, "_shipped_expected", lambda: site)
+    assert _cli(*argv, "--check", "--update-expected") == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (
+        f"medrob leaderboard: error: --update-expected: {site.resolve()} is the expected scores "
+        "shipped with the installed package (in site-packages); write your own file instead: "
+        "--check FILE --update-expected (and check with --check FILE)"
+    )
+    assert site.read_text() == "{}" and not out.exists()  # refused before running
+    named = site.parent / "mine.json"  # a file named inside site-packages: likewise
+    assert _cli(*argv, "--check", str(named), "--update-expected") == 2
+    assert "a file inside an installed package" in capsys.readouterr().err
+    # an installed copy outside site-packages (no source checkout around it): refused too
+    loose = tmp_path / "prefix" / "medrob_gym" / "leaderboard" / "expected.json"
+    loose.parent.mkdir(parents=True)
+    monkeypatch.setattr(command, "_shipped_expected", lambda: loose)
+    assert _cli(*argv, "--check", "--update-expected") == 2
+    assert "(not in a source checkout)" in capsys.readouterr().err
+    # a source checkout's file is the one to update (make leaderboard ... --update-expected)
+    (tmp_path / "prefix" / "pyproject.toml").write_text("[project]\nname = 'medrob_gym'\n")
+    assert _cli(*argv, "--check", "--update-expected") == 0
+    assert json.loads(loose.read_text())["rows"][0]["agent"] == "hold"
+
+
+def _png(path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(b"\x89PNG\r\n\x1a\n")
+    return path
+
+
+def test_a_run_into_an_earlier_out_folder_removes_only_its_own_stale_outputs(
+    tmp_path: Path,
+) -> None:
+    """Caught: after a Walk run, a Plain-only run into the same --out left the Walk plots and
+    replays there, which its index.html and JSON do not describe."""
+    from medrob_gym.leaderboard.report import prune_stale_outputs
+
+    stale = [
+        _png(tmp_path / "plots" / "lbtest-walk-v0-returns.png"),
+        _png(tmp_path / "plots" / "lbtest-walk-v0-episode.png"),
+        _png(tmp_path / "replays" / "LBTest_Walk-v0-synthetic-drift.png"),
+    ]
+    mine = [
+        _png(tmp_path / "plots" / "my plot.png"),
+        _png(tmp_path / "plots" / "Overview.png"),
+        _png(tmp_path / "replays" / "figure.png"),
+        tmp_path / "plots" / "notes.txt",
+        tmp_path / "replays" / "keep" / "LBTest_Walk-v0-synthetic-drift.png",
+    ]
+    mine[3].write_text("mine")
+    _png(mine[4])
+    # a run with a failed cell keeps what it did not rewrite
+    lb = _run(tmp_path, envs=[PLAIN], agents=["hold", "crash"], plots=True)
+    assert lb.errors and all(p.exists() for p in stale)
+    lb = _run(tmp_path, envs=[PLAIN], agents=["hold", "drift"], plots=True)
+    assert not lb.errors
+    assert not any(p.exists() for p in stale)
+    assert all(p.exists() for p in mine)
+    assert (tmp_path / "plots" / "lbtest-plain-v0-returns.png").is_file()
+    assert (tmp_path / "index.html").is_file()
+    # --no-plots --no-html: this run's outputs are the JSON and the Markdown only
+    _run(tmp_path, envs=[PLAIN], agents=["hold"], plots=False, html=False)
+    assert not (tmp_path / "plots" / "lbtest-plain-v0-returns.png").exists()
+    assert not (tmp_path / "index.html").exists()
+    assert all(p.exists() for p in mine)
+    # an index.html the leaderboard did not write is kept
+    (tmp_path / "index.html").write_text("<html><title>my site</title></html>")
+    assert prune_stale_outputs(tmp_path, []) == []
+    assert (tmp_path / "index.html").exists()
+
+
+def test_the_docs_commands_name_envs_of_the_profile_and_its_seeds() -> None:
+    """Caught: docs/leaderboard.md said ``--envs Tracking-v0`` (not in the profile: an error)
+    and seeds 0-2 / 0-9 for quick / full (the code runs 0-9 / 0-49)."""
+    import re
+
+    from medrob_gym.leaderboard.grid import resolve_env_ids
+
+    text = (TESTS.parent / "docs" / "leaderboard.md").read_text(encoding="utf-8")
+    named = re.findall(r"--envs ((?:[\w/.-]+-v\d+ ?)+)", text)
+    named += [" ".join(re.findall(r'"([^"]+)"', m)) for m in re.findall(r"envs=\[([^]]*)\]", text)]
+    assert len(named) >= 2
+    for ids in named:
+        resolve_env_ids(PROFILES["quick"], ids.split())  # raises on an id not in the profile
+    for name in ("quick", "full"):
+        seeds = PROFILES[name].envs[0].seeds
+        assert f"| `{name}` | {seeds[0]} … {seeds[-1]} |" in text
+        assert f"{len(build_cells(PROFILES[name]))} cells" in text
+    register = re.findall(r'register_agent\("([^"]+)"', text)
+    assert register and all(e in [p.env_id for p in PROFILES["quick"].envs] for e in register)
+
+
+def test_an_env_of_another_version_says_the_profile_does_not_score_it() -> None:
+    with pytest.raises(
+        InvalidArgumentError,
+        match=r"^--envs: MedRob/Tracking-v0 is registered, but profile 'quick' does not score "
+        r"it; available: MedRob/Tracking-v1, ",
+    ):
+        resolve = build_cells(PROFILES["quick"], envs=["Tracking-v0"])
+        del resolve

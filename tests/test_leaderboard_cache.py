@@ -280,3 +280,18 @@ def test_data_hash_separates_names_from_contents(tmp_path: Path) -> None:
     (two / "ab").unlink()
     (two / "a").write_text("bc")
     assert _hash_folder(one) == _hash_folder(two)
+
+
+def test_the_replays_of_a_run_into_its_data_folder_are_not_data(tmp_path: Path) -> None:
+    """Caught: ``--out`` = the ``--data`` folder hashed the run's replays/ as data (every run
+    with the web page changed the hash and recomputed every cell)."""
+    (tmp_path / "a.csv").write_text("time,x\n0,1\n")
+    before = _hash_folder(tmp_path, tmp_path)
+    for sub in ("replays", "plots", "cache"):
+        (tmp_path / sub).mkdir()
+        (tmp_path / sub / "x.png").write_bytes(b"png")
+    (tmp_path / "index.html").write_text("<html></html>")
+    assert _hash_folder(tmp_path, tmp_path) == before
+    (tmp_path / "notes").mkdir()
+    (tmp_path / "notes" / "x.png").write_bytes(b"png")  # anything else is data
+    assert _hash_folder(tmp_path, tmp_path) != before

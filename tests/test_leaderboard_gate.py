@@ -307,3 +307,82 @@ def test_make_and_ci_select_the_numpy_kernels_the_gate_was_recorded_with() -> No
         )["versions"]["numpy_simd"]
         == "X86_V3"
     )
+
+
+# -- an --agents subset: ranks within the whole table ----------------------------------------
+
+PID = "MedRob/PIDTuning-v0"
+
+
+def _pid_table() -> list[dict[str, Any]]:
+    rows = [r for r in json.loads(COMMITTED.read_text())["rows"] if r["env"] == PID]
+    assert len(rows) > 2 and {r["agent"] for r in rows} >= {"random", "ziegler-nichols"}
+    return rows
+
+
+def _subset_run(agents: set[str]) -> dict[str, Any]:
+    """What ``--envs PIDTuning-v0 --agents <agents>`` reports: the same values, but ranks
+    within the subset (1, 2, ...), as report.aggregate_rows gives them."""
+    rows = copy.deepcopy([r for r in _pid_table() if r["agent"] in agents])
+    for i, r in enumerate(sorted(rows, key=lambda r: r["rank"]), 1):
+        r["rank"] = i
+    return {"profile": "quick", "rows": rows}
+
+
+def _only(agents: set[str]) -> Any:
+    return lambda env, agent: env == PID and agent in agents
+
+
+def test_a_subset_check_compares_ranks_within_the_whole_table() -> None:
+    """Caught: ``--envs MedRob/PIDTuning-v0 --agents random --check`` failed with "rank
+    changed: expected 9, got 1" (ranks within the subset), so a subset check always failed."""
+    expected = {"profile": "quick", "rows": _pid_table(), "sanity": []}
+    agents = {"random"}
+    res = check(_subset_run(agents), expected, _only(agents), source="exp.json")
+    assert res.ok, res.report()
+    assert res.checked == 1
+    assert any("1 of the table's" in n and "exp.json's rows of the others" in n for n in res.notes)
+    # the rank is still compared: random's ITAE below every other row's moves it to rank 1
+    current = _subset_run(agents)
+    current["rows"][0]["metrics"]["itae"] = 1e-9
+    current["rows"][0]["metrics"]["unstable_fraction"] = 0.0
+    loose = {**expected, "tolerances": {"default": {"rel": 1e9, "abs": 1e9}}}
+    res = check(current, loose, _only(agents), source="exp.json")
+    assert [f for f in res.failures if "rank" in f] == [
+        f"{PID} random: rank changed: expected 9, got 1 (among exp.json's rows of the agents "
+        "that did not run); if intended, run --update-expected and commit expected.json"
+    ]
+
+
+def test_a_full_table_check_still_compares_the_runs_own_ranks() -> None:
+    rows = _pid_table()
+    expected = {"profile": "quick", "rows": rows, "sanity": []}
+    current = {"profile": "quick", "rows": copy.deepcopy(rows)}
+    assert check(current, expected).ok
+    a, b = current["rows"][0], current["rows"][1]
+    a["rank"], b["rank"] = b["rank"], a["rank"]
+    res = check(current, expected)
+    assert sum("rank changed" in f for f in res.failures) == 2
+    assert not any("agents ran" in n for n in res.notes)
+
+
+def test_a_subset_update_writes_the_ranks_of_the_whole_table() -> None:
+    """Caught: ``--agents random --check FILE --update-expected`` wrote rank 1 for random into
+    FILE, so the next full run's gate failed on it."""
+    table = _pid_table()
+    previous = {"profile": "quick", "rows": table, "sanity": []}
+    for agents in ({"random"}, {"random", "ziegler-nichols"}):
+        new = make_expected(_subset_run(agents), previous, _only(agents), [PID])
+        assert {r["agent"]: r["rank"] for r in new["rows"]} == {
+            r["agent"]: r["rank"] for r in table
+        }
+        full = {"profile": "quick", "rows": copy.deepcopy(table)}
+        assert check(full, {**new, "sanity": []}).ok  # the next full run passes
+    # a subset whose value moved: its rank, and the kept rows' ranks, follow
+    run = _subset_run({"random"})
+    run["rows"][0]["metrics"].update(itae=1e-9, unstable_fraction=0.0)
+    new = make_expected(run, previous, _only({"random"}), [PID])
+    ranks = {r["agent"]: r["rank"] for r in new["rows"]}
+    assert ranks["random"] == 1
+    assert all(ranks[r["agent"]] == r["rank"] + 1 for r in table if r["agent"] != "random")
+    assert previous["rows"] == _pid_table()  # the previous document is not edited

@@ -68,3 +68,22 @@ def test_an_agent_that_fails_loses_only_its_replay(tmp_path: Path) -> None:
     rows = [{"env": "MedRob/Tracking-v1", "dataset": "extmarker", "agent": "no-such-agent"}]
     with pytest.warns(ReplayWarning, match="no-such-agent.*no replay"):
         assert write_replays(tmp_path, rows, broken) == {}
+
+
+def test_a_rerun_keeps_its_own_replays_and_deletes_the_stale_ones(tmp_path: Path) -> None:
+    """Caught: a PIDTuning run into the --out of a Tracking run kept replays/*Tracking*."""
+    from medrob_gym.leaderboard import run_leaderboard
+
+    stale = tmp_path / "replays" / "MedRob_Tracking-v1-extmarker-nlms.png"
+    stale.parent.mkdir(parents=True)
+    stale.write_bytes(b"\x89PNG\r\n\x1a\n")
+    lb = run_leaderboard(
+        "quick", out=tmp_path, envs=["PIDTuning-v0"], agents=["random"], workers=1, progress=False
+    )
+    assert not lb.errors and not stale.exists()
+    page = (tmp_path / "index.html").read_text()
+    replays = sorted(p.name for p in (tmp_path / "replays").iterdir())
+    assert replays == ["MedRob_PIDTuning-v0-all-random.png"]
+    assert f"replays/{replays[0]}" in page
+    plots = sorted(p.name for p in (tmp_path / "plots").iterdir())
+    assert plots == ["medrob-pidtuning-v0-episode.png", "medrob-pidtuning-v0-returns.png"]

@@ -1,9 +1,12 @@
 """``medrob leaderboard``: every agent on every environment, one table, guarded by CI.
 
 ``--data`` takes the profile's built-in dataset names (``--data extmarker``: only those rows)
-or folders of your own traces (instead of the built-in datasets), not both. ``--out``,
+or folders of your own traces (instead of the built-in datasets), not both (a folder named
+like a built-in dataset, ``./extmarker``, is a dataset ``extmarker (folder)``). ``--out``,
 ``--readme`` and the ``--check`` file of ``--update-expected`` are checked before the run
-(:func:`medrob_gym.io.check_output_paths`).
+(:func:`medrob_gym.io.check_output_paths`); ``--update-expected`` never writes into an
+installed package (site-packages): without FILE it rewrites the shipped expected.json of a
+source checkout only.
 """
 
 from __future__ import annotations
@@ -28,8 +31,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--profile",
         default="quick",
         metavar="quick|full",
-        help="quick: few seeds, short episodes (make leaderboard, CI); full: more seeds, "
-        "default episode lengths (default: quick)",
+        help="quick: 10 test episodes (seeds 0-9) per synthetic/randomised env (make "
+        "leaderboard, CI); full: 50 (seeds 0-49); both play every test recording whole, once "
+        "(default: quick)",
     )
     parser.add_argument(
         "--backend",
@@ -47,7 +51,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
         type=Path,
         metavar="DIR",
         default=Path("results/leaderboard"),
-        help="folder for leaderboard.md/.json, plots/ and cache/ (default: results/leaderboard)",
+        help="folder for leaderboard.md/.json, index.html, plots/, replays/ and cache/; the "
+        "plots and replays of an earlier run there that this run did not write are deleted "
+        "(default: results/leaderboard)",
     )
     parser.add_argument(
         "--data",
@@ -55,7 +61,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="DIR",
         help="built-in dataset names (synthetic, extmarker: only these), or folders of your own "
         "trace files: the tracking envs run on these instead of the built-in datasets (one "
-        "dataset per folder, named after it; write ./extmarker for a folder of that name)",
+        "dataset per folder, named after it; write ./extmarker for a folder of that name: its "
+        "rows are then 'extmarker (folder)', apart from the built-in extmarker)",
     )
     parser.add_argument("--envs", nargs="+", metavar="ID", help="only these env ids")
     parser.add_argument("--agents", nargs="+", metavar="NAME", help="only these agents")
@@ -97,7 +104,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--update-expected",
         action="store_true",
-        help="write this run's rows into the --check FILE (for an intended change)",
+        help="write this run's rows into the --check FILE (for an intended change; with "
+        "--agents, their tables' ranks are recomputed with the file's other rows). Without FILE "
+        "only in a source checkout: an installed package's file is refused",
     )
     parser.add_argument(
         "--readme",
@@ -176,6 +185,7 @@ def run(args: argparse.Namespace) -> int:
         dumps_expected,
         load_expected,
         make_expected,
+        partial_tables,
         sanity_failures,
     )
     from medrob_gym.leaderboard.grid import resolve_env_ids
@@ -183,6 +193,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.update_expected and args.check is None:
         raise InvalidArgumentError("--update-expected: give the file with --check FILE")
+    if args.update_expected:
+        _check_not_installed(args.check)
     written_check = args.check if args.update_expected else None
     check_output_paths(
         {"--out": args.out, "--readme": args.readme, "--check": written_check},
@@ -251,12 +263,48 @@ def run(args: argparse.Namespace) -> int:
             new = make_expected(doc, previous, scope, profile_envs)
             atomic_write_text(args.check, dumps_expected(new))
             print(f"wrote {args.check} ({len(doc['rows'])} rows from this run)")
+            if previous is not None and previous.get("profile") == doc["profile"]:
+                for env, ds in partial_tables(doc["rows"], previous.get("rows", []), scope):
+                    print(
+                        f"  note  {env}{f' [{ds}]' if ds else ''}: run in part (--agents): the "
+                        "ranks of its rows were recomputed with the file's rows of the other agents"
+                    )
             return status
         result = check(doc, load_expected(args.check), scope, source=str(args.check))
         print(result.report())
         if not result.ok:
             status = 1
     return status
+
+
+def _check_not_installed(path: Path) -> None:
+    """Refuse to let --update-expected write into an installed package (site-packages): the
+    shipped expected.json (``--check`` without FILE) is only writable in a source checkout."""
+    from medrob_gym.io import check_output_path
+
+    target = path.expanduser().resolve()
+    shipped = target == _shipped_expected().expanduser().resolve()
+    inside = any(part in ("site-packages", "dist-packages") for part in target.parts)
+    checkout = len(target.parents) > 2 and (target.parents[2] / "pyproject.toml").is_file()
+    fix = (
+        "write your own file instead: --check FILE --update-expected (and check with --check FILE)"
+    )
+    if inside or (shipped and not checkout):
+        what = (
+            "the expected scores shipped with the installed package"
+            if shipped
+            else "a file inside an installed package"
+        )
+        where = "in site-packages" if inside else "not in a source checkout"
+        raise InvalidArgumentError(f"--update-expected: {target} is {what} ({where}); {fix}")
+    if shipped:
+        try:
+            check_output_path(target, "--check")
+        except InvalidArgumentError as exc:
+            raise InvalidArgumentError(
+                f"--update-expected: cannot write the shipped expected scores {target} "
+                f"({exc}); {fix}"
+            ) from None
 
 
 def _sanity_of(path: Path) -> list[dict[str, str]]:

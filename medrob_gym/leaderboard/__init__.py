@@ -94,7 +94,16 @@ def run_leaderboard(
     proto = protocol_of(profile.name, cells)
     document = {"profile": profile.name, "versions": versions(), "protocol": proto, "rows": rows}
     files = (
-        write_outputs(out, profile.name, rows, done, plots=plots, html=html, protocol=proto)
+        write_outputs(
+            out,
+            profile.name,
+            rows,
+            done,
+            plots=plots,
+            html=html,
+            protocol=proto,
+            prune=not errors,  # a run with failed cells keeps the earlier outputs it lacks
+        )
         if out is not None
         else {}
     )

@@ -36,6 +36,11 @@ accepts anything.)
 
 A new row passes with a note: run ``medrob leaderboard ... --check --update-expected`` and
 commit the new expected.json.
+
+A run of some of a table's agents (``--agents``) ranks them among themselves; the check and the
+update rank them among the file's rows of the table's other agents instead
+(:func:`partial_tables`), so a subset neither fails on its ranks nor writes subset ranks into
+the file.
 """
 
 from __future__ import annotations
@@ -49,7 +54,7 @@ from pathlib import Path
 from typing import Any
 
 from medrob_gym.errors import ConfigError
-from medrob_gym.leaderboard.report import METRICS
+from medrob_gym.leaderboard.report import METRICS, table_ranks
 from medrob_gym.numpy_kernels import NUMPY_KERNELS_OFF
 
 __all__ = [
@@ -60,6 +65,7 @@ __all__ = [
     "dumps_expected",
     "load_expected",
     "make_expected",
+    "partial_tables",
     "sanity_failures",
     "validate_expected",
 ]
@@ -296,6 +302,42 @@ def _name(key: tuple[str, str, str | None]) -> str:
     return f"{env}{f' [{ds}]' if ds else ''} {agent}"
 
 
+def partial_tables(
+    run_rows: Sequence[Mapping[str, Any]], file_rows: Sequence[Mapping[str, Any]], scope: Scope
+) -> dict[tuple[str, str | None], list[Mapping[str, Any]]]:
+    """The (env, dataset) tables of ``file_rows`` that ``scope`` cuts (an ``--agents`` subset:
+    some of their agents ran, some did not), each as the whole table to rank: this run's rows
+    of it and the file's rows of the agents that did not run.
+
+    A subset's own ranks are ranks within the subset (``--agents random`` alone ranks 1); its
+    rows are ranked in these tables instead (:func:`~medrob_gym.leaderboard.report.table_ranks`),
+    by the check and by ``--update-expected``.
+    """
+    tables: dict[tuple[str, str | None], list[Mapping[str, Any]]] = {}
+    for r in file_rows:
+        tables.setdefault((r["env"], r.get("dataset")), []).append(r)
+    out: dict[tuple[str, str | None], list[Mapping[str, Any]]] = {}
+    for (env, ds), rows in tables.items():
+        outside = [r for r in rows if not scope(r["env"], r["agent"])]
+        run = [r for r in run_rows if r["env"] == env and r.get("dataset") == ds]
+        if not outside or not run:
+            continue  # wholly run, or not run at all: nothing to merge
+        have = {r["agent"] for r in run}
+        out[env, ds] = [*run, *(r for r in outside if r["agent"] not in have)]
+    return out
+
+
+def _merged_ranks(
+    tables: Mapping[tuple[str, str | None], Sequence[Mapping[str, Any]]],
+) -> dict[tuple[str, str, str | None], int]:
+    """(env, agent, dataset) -> rank of each row of ``tables`` (:func:`partial_tables`)."""
+    ranks: dict[tuple[str, str, str | None], int] = {}
+    for (env, _ds), rows in tables.items():
+        for row, rank in zip(rows, table_ranks(env, rows), strict=True):
+            ranks[_key(row)] = rank
+    return ranks
+
+
 def _tol(tolerances: Mapping[str, Mapping[str, float]], name: str, expected: float) -> float:
     t = tolerances.get(name) or tolerances.get("default") or DEFAULT_TOLERANCES["default"]
     return max(float(t.get("abs", 0.0)), float(t.get("rel", 0.0)) * abs(expected))
@@ -419,6 +461,16 @@ def check(
         return res
     tolerances = {**DEFAULT_TOLERANCES, **expected.get("tolerances", {})}
     cur_rows = {_key(r): r for r in current["rows"]}
+    # an --agents subset: its rows ranked among the file's rows of the agents that did not run
+    partial = partial_tables(current["rows"], expected["rows"], scope)
+    merged_ranks = _merged_ranks(partial)
+    for (env, ds), rows in partial.items():
+        ran = sum(1 for r in rows if _key(r) in cur_rows)
+        res.notes.append(
+            f"{env}{f' [{ds}]' if ds else ''}: {ran} of the table's {len(rows)} agents ran "
+            f"(--agents): their ranks are compared as ranks among {source}'s rows of the "
+            "others, not among this run's rows only"
+        )
     for exp in expected["rows"]:
         key = _key(exp)
         if not scope(key[0], key[1]):
@@ -435,9 +487,15 @@ def check(
         _compare_value(
             res, where, "return_mean", exp["return_mean"], cur["return_mean"], tolerances
         )
-        if "rank" in exp and exp["rank"] != cur.get("rank"):
+        rank = merged_ranks.get(key, cur.get("rank"))
+        if "rank" in exp and exp["rank"] != rank:
+            among = (
+                f" (among {source}'s rows of the agents that did not run)"
+                if key in merged_ranks
+                else ""
+            )
             res.failures.append(
-                f"{where}: rank changed: expected {exp['rank']}, got {cur.get('rank')}; if "
+                f"{where}: rank changed: expected {exp['rank']}, got {rank}{among}; if "
                 "intended, run --update-expected and commit expected.json"
             )
         for name, value in sorted(exp["metrics"].items()):
@@ -512,14 +570,17 @@ def make_expected(
     ]
 
     if previous.get("profile") == current["profile"]:
-        keep = [
-            r
-            for r in previous.get("rows", [])
-            if not scope(r["env"], r["agent"])
-            and (profile_envs is None or r["env"] in profile_envs)
+        kept = [
+            r for r in previous.get("rows", []) if profile_envs is None or r["env"] in profile_envs
         ]
+        keep = [r for r in kept if not scope(r["env"], r["agent"])]
         have = {_key(r) for r in rows}
-        rows += [r for r in keep if _key(r) not in have]
+        # a table run in part (--agents): its rows, new and kept, ranked as one table
+        ranks = _merged_ranks(partial_tables(rows, kept, scope))
+        rows += [copy.deepcopy(r) for r in keep if _key(r) not in have]
+        for r in rows:
+            if _key(r) in ranks:
+                r["rank"] = ranks[_key(r)]
     rows.sort(key=lambda r: (r["env"], r["dataset"] or "", r["agent"]))
     return {
         "profile": current["profile"],

@@ -19,7 +19,9 @@ enough for the longest recording (:data:`WHOLE_TRACE_S`).
 Datasets apply to the envs in ``DATASET_ENVS``: the synthetic generator,
 the bundled ``extmarker`` recordings (their test sessions), or the trace files in a user's
 ``--data`` folder (given to the env as ``dataset=<path>``, every file whole, no split: your
-folder is the test set; the row's ``dataset`` is the folder's name).
+folder is the test set; the row's ``dataset`` is the folder's name, :func:`user_dataset_label`:
+a folder named like a built-in dataset, e.g. a copy ``./extmarker`` of the recordings, is
+``"extmarker (folder)"``, never the built-in ``extmarker``).
 """
 
 from __future__ import annotations
@@ -44,6 +46,7 @@ __all__ = [
     "Profile",
     "build_cells",
     "resolve_env_ids",
+    "user_dataset_label",
 ]
 
 #: environments that take a ``dataset`` kwarg ("synthetic", "extmarker" or a path); the
@@ -178,6 +181,18 @@ class Cell:
         return f"{self.env_id} {self.agent}{ds} seed {self.seed}{trace}"
 
 
+def _registered_id(name: str) -> str | None:
+    """The registered gym id ``name`` stands for (``Tracking-v0``: ``MedRob/Tracking-v0``)."""
+    import gymnasium as gym
+
+    import medrob_gym  # noqa: F401  (registers the envs)
+
+    if name in gym.registry:
+        return name
+    matches = [k for k in gym.registry if k.split("/", 1)[-1] == name]
+    return matches[0] if len(matches) == 1 else None
+
+
 def resolve_env_ids(profile: Profile, envs: Sequence[str] | None) -> list[str]:
     """The profile's env ids selected by ``envs`` (``Tracking-v0`` or ``MedRob/Tracking-v0``)."""
     known = [p.env_id for p in profile.envs]
@@ -188,6 +203,12 @@ def resolve_env_ids(profile: Profile, envs: Sequence[str] | None) -> list[str]:
     for name in envs:
         env_id = name if name in known else short.get(name)
         if env_id is None:
+            registered = _registered_id(name)
+            if registered is not None:
+                raise InvalidArgumentError(
+                    f"--envs: {registered} is registered, but profile {profile.name!r} does "
+                    f"not score it; available: {', '.join(known)}"
+                )
             raise InvalidArgumentError(
                 f"--envs: unknown environment {name!r}; available: {', '.join(known)}"
             )
@@ -197,7 +218,7 @@ def resolve_env_ids(profile: Profile, envs: Sequence[str] | None) -> list[str]:
 
 
 #: what a run writes into its ``--out`` folder (report.write_outputs, with the web page, the cache)
-_OUTPUTS = ("cache", "plots", "leaderboard.json", "leaderboard.md", "index.html")
+_OUTPUTS = ("cache", "plots", "replays", "leaderboard.json", "leaderboard.md", "index.html")
 
 
 def _hash_folder(folder: Path, out: Path | None = None) -> str:
@@ -225,10 +246,30 @@ def _hash_folder(folder: Path, out: Path | None = None) -> str:
     return h.hexdigest()[:16]
 
 
+#: what a --data folder named like a built-in dataset is called (``./extmarker``, a copy of
+#: the recordings, is not the built-in ``extmarker``: its rows, cache keys and gate rows differ)
+USER_FOLDER_SUFFIX = " (folder)"
+
+
+def user_dataset_label(folder: str | Path, builtin: Iterable[str] = _BUILTIN_DATASETS) -> str:
+    """The ``dataset`` of the rows of a ``--data`` folder: its name, or for a folder named like
+    a ``builtin`` dataset (``synthetic``, ``extmarker``, a plugin profile's) the name plus
+    :data:`USER_FOLDER_SUFFIX`, so that the built-in dataset and the folder are never one row.
+
+    >>> user_dataset_label("/data/my_traces"), user_dataset_label("./extmarker")
+    ('my_traces', 'extmarker (folder)')
+    """
+    name = Path(folder).expanduser().resolve().name
+    return name + USER_FOLDER_SUFFIX if name in set(builtin) else name
+
+
 def _user_datasets(
-    data: Sequence[str | Path], out: str | Path | None = None
+    data: Sequence[str | Path],
+    out: str | Path | None = None,
+    builtin: Iterable[str] = _BUILTIN_DATASETS,
 ) -> list[tuple[str, str, str]]:
-    """(label, path, hash) of each --data folder, checked (``out``: see :func:`_hash_folder`)."""
+    """(label, path, hash) of each --data folder, checked (``out``: see :func:`_hash_folder`;
+    ``builtin``: the dataset names a folder's label must differ from)."""
     out_path = None if out is None else Path(out)
     result: list[tuple[str, str, str]] = []
     labels: set[str] = set()
@@ -241,10 +282,11 @@ def _user_datasets(
             )
         if not any(p.is_file() for p in folder.rglob("*")):
             raise InvalidArgumentError(f"--data: folder {entry} holds no files")
-        label = folder.name
-        if label in labels or label in _BUILTIN_DATASETS:
+        label = user_dataset_label(folder, builtin)
+        if label in labels:
             raise InvalidArgumentError(
-                f"--data: two datasets would be called {label!r}; rename one of the folders"
+                f"--data: two of the folders given would both be called {label!r} (the "
+                f"second: {entry}); rename one of them"
             )
         labels.add(label)
         result.append((label, str(folder), _hash_folder(folder, out_path)))
@@ -308,7 +350,8 @@ def build_cells(
             raise InvalidArgumentError(
                 f"--agents: unknown agent(s) {', '.join(map(repr, unknown))}; available: {per_env}"
             )
-    user = _user_datasets(data, out) if data else None
+    builtin = {*_BUILTIN_DATASETS, *(d for plan in profile.envs for d in plan.datasets)}
+    user = _user_datasets(data, out, builtin) if data else None
     cells: list[Cell] = []
     for env_id in env_ids:
         plan = profile.plan(env_id)
@@ -327,7 +370,7 @@ def build_cells(
                 kwargs["dataset"] = value
                 if data_hash:  # a user's folder: its own traces, no split
                     kwargs.pop("split", None)
-                if label != "synthetic" and plan.whole_traces:
+                if plan.whole_traces and (data_hash or label != "synthetic"):
                     kwargs["episode_s"] = WHOLE_TRACE_S
                     n = len(_trace_names(env_id, kwargs))
                     episodes = [(k, _canonical({"trace": k})) for k in range(n)]

@@ -34,9 +34,11 @@ __all__ = [
     "aggregate_rows",
     "check_readme",
     "numpy_simd",
+    "prune_stale_outputs",
     "render_markdown",
     "render_readme_table",
     "strip_timing",
+    "table_ranks",
     "update_readme",
     "versions",
     "write_outputs",
@@ -117,6 +119,36 @@ def _rank_last(env_id: str, rows: Sequence[Mapping[str, Any]]) -> list[bool]:
     return [False] * len(rows)
 
 
+def _primary_mean(env_id: str, row: Mapping[str, Any]) -> float:
+    """What a row is ranked by, lower is better: the mean of the env's primary metric, or
+    (no primary metric, a plugin env; or no value) minus the mean return."""
+    metric = primary_metric(env_id)
+    value = row["metrics"].get(metric) if metric else None
+    return float(value) if value is not None else -float(row["return_mean"] or 0.0)
+
+
+def table_ranks(env_id: str, rows: Sequence[Mapping[str, Any]]) -> list[int]:
+    """The ``rank`` of each of ``rows`` (one (env, dataset) table, in their order), computed
+    from the rows' means as :func:`aggregate_rows` ranks them (the primary metric,
+    :func:`_rank_last`, competition ranking, ties broken by name).
+
+    The gate uses it to rank a subset's rows (``--agents``) among the other rows of their table
+    in expected.json, so a subset is not ranked among itself only.
+    """
+    from medrob_gym.leaderboard.stats import rank_rows
+
+    table = [
+        {"agent": r["agent"], "primary_mean": _primary_mean(env_id, r), "_i": i}
+        for i, r in enumerate(rows)
+    ]
+    # per-episode values are only used by the tie test: equal dummies skip it (p = 1)
+    ranked = rank_rows(table, [[0.0]] * len(table), rank_last=_rank_last(env_id, rows))
+    ranks = [0] * len(rows)
+    for r in ranked:
+        ranks[r["_i"]] = int(r["rank"])
+    return ranks
+
+
 def aggregate_rows(
     results: Mapping[Cell, Mapping[str, Any]], cells: Sequence[Cell]
 ) -> list[dict[str, Any]]:
@@ -177,9 +209,7 @@ def aggregate_rows(
         table = [r for r in rows if r["env"] == env and r["dataset"] == ds]
         metric = primary_metric(env)
         for r in table:
-            value = r["metrics"].get(metric) if metric else None
-            # no primary metric (a plugin env), or no value: rank by return, higher is better
-            r["primary_mean"] = value if value is not None else -(r["return_mean"] or 0.0)
+            r["primary_mean"] = _primary_mean(env, r)
         key = metric if metric else "return"
         sign = 1.0 if metric else -1.0
         paired = [
@@ -495,17 +525,21 @@ def write_outputs(
     plots: bool = True,
     html: bool = True,
     protocol: Mapping[str, Any] | None = None,
+    prune: bool = False,
 ) -> dict[str, Path]:
     """Write leaderboard.json, leaderboard.md, the plots and index.html into ``out``.
 
     With ``plots`` and ``html``, the page also shows a replay strip of each table's top three
-    agents (:mod:`medrob_gym.leaderboard.replays`).
+    agents (:mod:`medrob_gym.leaderboard.replays`). With ``prune`` (a run without failed
+    cells), the leaderboard's own outputs of an earlier run into ``out`` that this one did not
+    write are deleted (:func:`prune_stale_outputs`), so ``out`` shows this run only.
 
     Returns the written files by kind (``json``, ``md``, ``html``).
     """
     out = Path(out)
     vers = versions()
     written: dict[str, Path] = {}
+    replay_paths: list[str] = []
     doc: dict[str, Any] = {"profile": profile, "versions": vers}
     if protocol is not None:
         doc["protocol"] = dict(protocol)
@@ -540,4 +574,59 @@ def write_outputs(
         page = render_html(doc, plots=env_plots, replays=strips, kinds=kinds)
         atomic_write_text(out / "index.html", page)
         written["html"] = out / "index.html"
+        replay_paths = [rel for strip in strips.values() for rel, _agent in strip]
+    if prune:
+        keep = {out / rel for rel in [*plot_paths, *replay_paths]} | set(written.values())
+        prune_stale_outputs(out, keep)
     return written
+
+
+#: the files a run writes into the subfolders of its ``--out`` (named by :func:`_slug` and
+#: :func:`medrob_gym.leaderboard.replays.write_replays`); nothing else there is ever deleted
+_OWN_OUTPUTS: dict[str, re.Pattern[str]] = {
+    "plots": re.compile(r"[a-z0-9][a-z0-9-]*-(returns|episode)\.png"),
+    "replays": re.compile(r"[A-Za-z0-9.+_-]+-[A-Za-z0-9.+_-]+-[A-Za-z0-9.+_-]+\.png"),
+}
+#: how the first bytes of the web page a run writes start (see html.render_html)
+_PAGE_MARK = "<title>medrob_gym leaderboard ("
+
+
+def _own_page(path: Path) -> bool:
+    try:
+        with path.open(encoding="utf-8", errors="replace") as fh:
+            return _PAGE_MARK in fh.read(4096)
+    except OSError:
+        return False
+
+
+def prune_stale_outputs(out: str | Path, keep: Iterable[Path]) -> list[Path]:
+    """Delete the leaderboard's own outputs in ``out`` that are not in ``keep`` (this run's
+    files): in ``plots/`` and ``replays/`` the PNGs named as a run names them
+    (:data:`_OWN_OUTPUTS`), and an ``index.html`` written by a run (a run with ``--no-html``).
+
+    A run into the ``--out`` of an earlier one would otherwise leave the earlier run's plots
+    and replays (of envs, datasets or agents it did not run) beside an index.html and a JSON
+    that do not describe them. Any other file (a user's notes, an image of another name, a
+    subfolder) is kept. Returns the deleted files.
+    """
+    out = Path(out)
+    keep = {Path(p).resolve() for p in keep}
+    stale: list[Path] = []
+    for folder, pattern in _OWN_OUTPUTS.items():
+        where = out / folder
+        if not where.is_dir() or where.is_symlink():
+            continue
+        for path in sorted(where.iterdir()):
+            if (
+                pattern.fullmatch(path.name)
+                and path.is_file()
+                and not path.is_symlink()
+                and path.resolve() not in keep
+            ):
+                stale.append(path)
+    page = out / "index.html"
+    if page.is_file() and not page.is_symlink() and page.resolve() not in keep and _own_page(page):
+        stale.append(page)
+    for path in stale:
+        path.unlink(missing_ok=True)
+    return stale
