@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import zipfile
 from pathlib import Path
@@ -383,3 +384,206 @@ def test_the_rl_benchmark_leaves_no_folder_in_the_temp_dir(system_temp: Path) ->
     learn()
     assert steps == 2048  # SB3's default n_steps: the anchor is the library's default PPO
     assert _sb3_folders(system_temp) == []
+
+
+def _one_line_error(capsys: pytest.CaptureFixture[str]) -> str:
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    return err
+
+
+@pytest.mark.parametrize("seed", ["-1", "99999999999", "4294967295"])
+def test_a_bad_train_seed_is_a_one_line_error_before_any_folder(
+    tmp_path: Path, seed: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # bugs caught: numpy's/gymnasium's "Seed must be ..." traceback (exit 1) after the run
+    # folder and its monitor/ were made; a seed valid itself whose periodic-evaluation seed
+    # (seed + 500000) is not (4294967295)
+    out = tmp_path / "runs"
+    argv = ["train", "--algo", "ppo", "--env", "Pendulum-v1", "--seed", seed, "--timesteps", "10"]
+    assert main([*argv, "--out", str(out), "--no-progress"]) == 2
+    assert "--seed: must be" in _one_line_error(capsys)
+    assert not out.exists()
+
+
+def test_the_library_checks_the_seeds_a_run_derives(tmp_path: Path) -> None:
+    out = tmp_path / "runs"
+    for bad in (-1, 2**32 - 1):  # up front, when the Args are made
+        with pytest.raises(InvalidArgumentError, match="seed: must be"):
+            Args(algo="ppo", env_id="Pendulum-v1", seed=bad, out=out)
+    args = quick_args(out, "ppo", "Pendulum-v1")
+    args.seed = 2**32 - 1000  # set after Args checked it: train() checks again
+    with pytest.raises(InvalidArgumentError, match="seed: must be at most 4294467295"):
+        train(args)
+    assert not out.exists()
+    # the largest valid seed trains (numpy, gymnasium and torch take it and seed + 500000)
+    args.seed = 2**32 - 1 - 500_000
+    assert (
+        train(dataclasses.replace(args, timesteps=64, eval_freq=64)).metadata["seed"] == args.seed
+    )
+
+
+def test_a_bad_evaluate_seed_is_a_one_line_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # bug caught: gymnasium's "Seed must be greater or equal to zero" traceback (exit 1)
+    from medrob_gym.rl.evaluate import evaluate_policy_fn
+
+    argv = ["evaluate", "--agent", "sac-PIDTuning-v0", "--no-progress"]
+    assert main([*argv, "--seed", "-1", "--episodes", "1"]) == 2
+    assert "--seed: must be >= 0" in _one_line_error(capsys)
+    # episode i is seeded seed + i: the last one must be < 2**32
+    assert main([*argv, "--seed", str(2**32 - 1), "--episodes", "2"]) == 2
+    assert "--seed: must be at most 4294967294" in _one_line_error(capsys)
+    # the stored number of episodes (20) counts when --episodes is not given
+    assert main([*argv, "--seed", str(2**32 - 5)]) == 2
+    assert "seed: must be at most 4294967276" in _one_line_error(capsys)
+    with pytest.raises(InvalidArgumentError, match="seed: must be >= 0"):
+        evaluate_policy_fn(lambda obs: obs, "Pendulum-v1", episodes=1, seed=-3)
+
+
+def test_a_failed_run_leaves_no_folder_behind(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # bugs caught: an invalid env kwarg (seen only when the native vector env is made) left
+    # the empty run folder; --resume without a checkpoint left it with monitor/
+    out = tmp_path / "runs"
+    bad = {**tiny("ppo"), "env_kwargs": {"latency": 5}}
+    with pytest.raises(InvalidArgumentError, match="latency: not an argument"):
+        train(quick_args(out, "ppo", "MedRob/Tracking-v1", hyperparams=bad))
+    assert not out.exists()
+    with pytest.raises(InvalidArgumentError, match="no checkpoint"):
+        train(quick_args(out, "ppo", "MedRob/PIDTuning-v0", resume=True))
+    assert not out.exists()
+    # a run stopped before its first checkpoint (here by Ctrl-C at its first new best model,
+    # once eval/, best.zip, tb/ and monitor/ exist): its files go, a user's files stay
+    import medrob_gym.rl.train as train_module
+
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    save_best = train_module.SaveBest._on_step
+
+    def interrupt(self: Any) -> bool:
+        save_best(self)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(train_module.SaveBest, "_on_step", interrupt)
+    args = quick_args(out / "sub", "ppo", "Pendulum-v1", checkpoint_freq=10_000)
+    with pytest.raises(KeyboardInterrupt):
+        train(args)
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+    # a run folder that was there before (with a user's file in it) is kept, emptied of the run
+    folder = out / "sub" / "ppo-Pendulum-v1-s0"
+    folder.mkdir(parents=True)
+    (folder / "README").write_text("mine")
+    with pytest.raises(KeyboardInterrupt):
+        train(args)
+    assert sorted(p.name for p in folder.iterdir()) == ["README"]
+    # after a checkpoint the run is resumable: nothing is removed
+    monkeypatch.setattr(train_module.SaveBest, "_on_step", save_best)
+
+    def crash(*_args: Any, **_kwargs: Any) -> None:  # the final evaluation, after the checkpoint
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(train_module, "evaluate_policy_fn", crash)
+    with pytest.raises(KeyboardInterrupt):
+        train(args)
+    assert read_checkpoints(folder / "checkpoints")[-1]["timesteps"] == 192
+    assert {"README", "checkpoints", "eval", "best.zip", "tb"} <= {p.name for p in folder.iterdir()}
+
+
+def test_a_fresh_run_refuses_a_folder_with_an_earlier_runs_files(tmp_path: Path) -> None:
+    # bug caught: a re-run into the folder of a killed run reused its best.zip and learning
+    # curve (curve.png drawn from the killed run's evaluations) and added a second tb/ run
+    args = quick_args(tmp_path, "ppo", "Pendulum-v1")
+    folder = tmp_path / "ppo-Pendulum-v1-s0"
+    (folder / "eval").mkdir(parents=True)
+    (folder / "eval" / "evaluations.npz").write_bytes(b"killed run")
+    (folder / "best.zip").write_bytes(b"killed run")
+    with pytest.raises(InvalidArgumentError, match="stopped before its first checkpoint") as err:
+        train(args)
+    assert "(best.zip, eval)" in str(err.value) and "remove the folder" in str(err.value)
+    with pytest.raises(InvalidArgumentError, match="cannot be resumed"):
+        train(dataclasses.replace(args, resume=True))
+    (folder / "checkpoints").mkdir()
+    entry = {"timesteps": 9984, "model": "step_9984.zip"}
+    (folder / "checkpoints" / "latest.json").write_text(json.dumps({"checkpoints": [entry]}))
+    with pytest.raises(InvalidArgumentError, match="unfinished run") as err:
+        train(args)
+    assert "9984 steps" in str(err.value) and "pass --resume" in str(err.value)
+    # nothing was deleted or rewritten
+    assert (folder / "best.zip").read_bytes() == b"killed run"
+    assert sorted(p.name for p in folder.iterdir()) == ["best.zip", "checkpoints", "eval"]
+
+
+def test_evaluate_on_another_env_says_which_env_the_agent_was_trained_on(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    # bugs caught: the training env_kwargs applied to the other env first ("dataset: not an
+    # argument of TeleopEnv"), a TypeError traceback for a non-MedRob env
+    from medrob_gym.baselines.sb3 import load_agent
+
+    from medrob_gym.rl.evaluate import _check_env, _check_spaces
+
+    argv = ["evaluate", "--agent", "ppo-Tracking-v1", "--episodes", "1", "--no-progress"]
+    for env_id in (
+        "MedRob/Teleop-v1",
+        "CartPole-v1",
+        "MedRob/Correlation-v0",
+        "MedRob/Tracking-v0",
+    ):
+        assert main([*argv, "--env", env_id]) == 2, env_id
+        err = _one_line_error(capsys)
+        assert "env: the agent was trained on MedRob/Tracking-v1" in err, err
+        assert f"{env_id} " in err and "pass the env it was trained on" in err, err
+    # an env that takes the agent's env_kwargs and has its spaces is still accepted
+    model, meta = load_agent("baselines/trained/ppo-Teleop-v1.zip")
+    _check_env("MedRob/Teleop-v0", meta)
+    _check_spaces(model, "MedRob/Teleop-v0", meta)
+
+
+def test_more_steps_than_asked_for_are_explained(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # bug caught: `--timesteps 10` said "trained 64 steps" with no word why
+    hp = ["n_steps=32", "batch_size=32", "n_epochs=1", "env_kwargs={max_episode_steps: 48}"]
+    argv = ["train", "--algo", "ppo", "--env", "Pendulum-v1", "--n-envs", "2", "--no-progress"]
+    argv += ["--out", str(tmp_path), "--eval-episodes", "1", "--hyperparams", *hp]
+    assert main([*argv, "--timesteps", "10"]) == 0
+    out = capsys.readouterr().out
+    assert "trained 64 steps" in out
+    assert "note: trained 64 steps, not the 10 asked for" in out
+    assert "n_envs × n_steps = 2 × 32 = 64 steps" in out
+    result = train(quick_args(tmp_path / "b", "ppo", "Pendulum-v1", timesteps=128))
+    assert result.timesteps == 128 and result.note is None  # a multiple of the rollout
+
+
+def test_a_video_that_cannot_be_written_is_refused_before_the_episodes(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # bug caught: without imageio-ffmpeg, `--video out.mp4` ran and rendered the whole episode,
+    # then crashed (ValueError: Could not find a backend ..., exit 1)
+    import imageio.v2 as imageio
+
+    import medrob_gym.rl.evaluate as evaluate_module
+    from medrob_gym.rl.evaluate import check_video_path, write_video
+
+    def no_backend(uri: Any, *args: Any, **kwargs: Any) -> None:
+        raise ValueError(f"Could not find a backend to open `{uri}`` with iomode `wI`.")
+
+    def not_run(*args: Any, **kwargs: Any) -> None:
+        raise AssertionError("the episodes ran")
+
+    monkeypatch.setattr(imageio, "mimwrite", no_backend)
+    monkeypatch.setattr(evaluate_module, "evaluate_agent", not_run)
+    argv = ["evaluate", "--agent", "sac-PIDTuning-v0", "--episodes", "1", "--no-progress"]
+    assert main([*argv, "--video", str(tmp_path / "ep.mp4")]) == 2
+    err = _one_line_error(capsys)
+    assert "--video: cannot write .mp4 videos" in err and "pip install imageio[ffmpeg]" in err
+    assert "or use a .gif" in err
+    assert main([*argv, "--video", str(tmp_path / "ep.avi")]) == 2
+    assert "use a .gif or .mp4 file name" in _one_line_error(capsys)
+    assert check_video_path(tmp_path / "ep.gif") == tmp_path / "ep.gif"  # Pillow: always
+    with pytest.raises(InvalidArgumentError, match="pip install imageio"):
+        write_video(tmp_path / "ep.mp4", [np.zeros((16, 16, 3), np.uint8)], "Pendulum-v1")
+    assert not list(tmp_path.iterdir())

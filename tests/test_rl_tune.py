@@ -179,3 +179,19 @@ def test_the_committed_pidtuning_block_is_the_studys_best_trial() -> None:
     }
     assert raw["learning_rate"] == pytest.approx(block["learning_rate"], rel=5e-3)
     assert raw["ent_coef"] == pytest.approx(block["ent_coef"], abs=1e-6)
+
+
+def test_a_bad_seed_is_a_one_line_error_before_the_study_folder(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # bug caught: TPESampler's "Seed must be between 0 and 2**32 - 1" traceback (exit 1), after
+    # study.db was made
+    argv = ["tune", "--algo", "ppo", "--env", ENV, "--trials", "1", "--timesteps", "10"]
+    for seed in ("-1", str(2**32 - 1)):
+        assert main([*argv, "--seed", seed, "--out", str(tmp_path / "s"), "--no-progress"]) == 2
+        err = capsys.readouterr().err
+        assert "--seed: must be" in err and err.count("\n") == 1, err
+    for seed in (-1, 2**32 - 10):  # the library too
+        with pytest.raises(InvalidArgumentError, match="seed: must be"):
+            tune(_args(tmp_path, seed=seed))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ppo.yml"]

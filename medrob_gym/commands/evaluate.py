@@ -52,6 +52,8 @@ def run(args: argparse.Namespace) -> int:
     from medrob_gym.baselines.rl import resolve_agent_file
     from medrob_gym.io import check_output_paths
     from medrob_gym.rl.evaluate import (
+        check_seed,
+        check_video_path,
         evaluate_agent,
         rescore_agent,
         same_score,
@@ -81,9 +83,12 @@ def run(args: argparse.Namespace) -> int:
 
     if args.episodes is not None and args.episodes < 1:
         raise InvalidArgumentError(f"--episodes: must be >= 1, got {args.episodes}")
+    if args.seed is not None:  # episode i is seeded seed + i (checked again with the stored
+        n = args.episodes or 1  # number of episodes when --episodes is not given)
+        check_seed(args.seed, "--seed", span=n - 1, uses=f"the {n} episodes")
     check_output_paths({"--video": args.video})  # before the episodes, not after them
-    if args.video is not None and args.video.suffix.lower() not in (".gif", ".mp4"):
-        raise InvalidArgumentError(f"--video: use a .gif or .mp4 file name, got {args.video}")
+    if args.video is not None:  # the extension and its writer (an mp4 needs imageio-ffmpeg)
+        check_video_path(args.video, "--video")
     frames: list | None = [] if args.video is not None else None
     desc = "evaluate" + (" + video (first episode)" if args.video is not None else "")
     # the total (episodes x steps) is set by the evaluation once it has made the env

@@ -101,12 +101,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from medrob_gym.io import check_output_paths
-    from medrob_gym.rl.train import Args, train
+    from medrob_gym.rl.train import Args, check_train_seed, train
 
     for name in ("timesteps", "n_envs", "eval_freq", "eval_episodes", "checkpoint_freq"):
         value = getattr(args, name)
         if value is not None and value < 1:
             raise InvalidArgumentError(f"--{name.replace('_', '-')}: must be >= 1, got {value}")
+    # train() checks it again with the config's n_envs, before it creates anything
+    check_train_seed(args.seed, args.n_envs or 1, "--seed")
     # before the training, not after it (--export is written last)
     check_output_paths({"--out": args.out, "--export": args.export}, folders=("--out", "--export"))
     result = train(
@@ -130,6 +132,8 @@ def run(args: argparse.Namespace) -> int:
         )
     )
     print(f"trained {result.timesteps} steps; agent: {result.agent_path}")
+    if result.note is not None:  # more steps than asked for: whole rollouts
+        print(result.note)
     print(f"evaluation: {result.evaluation.summary()}")
     print(f"TensorBoard: tensorboard --logdir {result.run_dir / 'tb'}")
     return 0

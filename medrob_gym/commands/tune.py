@@ -68,12 +68,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from medrob_gym.io import check_output_paths
+    from medrob_gym.rl.train import check_train_seed
     from medrob_gym.rl.tune import TuneArgs, tune
 
     for name in ("trials", "timesteps", "eval_episodes", "n_envs"):
         value = getattr(args, name)
         if value is not None and value < 1:
             raise InvalidArgumentError(f"--{name.replace('_', '-')}: must be >= 1, got {value}")
+    check_train_seed(args.seed, args.n_envs or 1, "--seed")  # every trial trains with it
     check_output_paths({"--out": args.out}, folders=("--out",))
     try:
         import optuna  # noqa: F401

@@ -19,7 +19,10 @@ each ``env.unwrapped.episode_metrics()`` key (``rmse_mm``, ``itae``, ...).
 
 from __future__ import annotations
 
+import importlib
+import inspect
 import math
+import tempfile
 import zipfile
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -30,6 +33,7 @@ import gymnasium as gym
 import numpy as np
 
 import medrob_gym  # (importing it registers the MedRob/* ids)
+from medrob_gym._validation import check_int
 from medrob_gym.baselines.sb3 import (
     ObsNormalizer,
     SB3Policy,
@@ -43,9 +47,12 @@ from medrob_gym.rl.config import import_wrappers
 
 __all__ = [
     "EVAL_SEED",
+    "MAX_SEED",
     "EvalResult",
     "ObsNormalizer",
     "check_env_id",
+    "check_seed",
+    "check_video_path",
     "evaluate_policy_fn",
     "load_agent",
     "metadata_path",
@@ -56,6 +63,8 @@ __all__ = [
 #: the first seed of the final evaluation (episodes use EVAL_SEED, EVAL_SEED + 1, ...);
 #: far from the training seeds (0, 1, ... for the n_envs training envs)
 EVAL_SEED = 1_000_000
+#: the largest seed numpy and gymnasium take (their seeds are unsigned 32-bit integers)
+MAX_SEED = 2**32 - 1
 #: a video keeps every k-th step so that it plays at most this many frames per second in real
 #: time (Teleop steps at 200 Hz: a frame per step would be 2000 frames that no GIF viewer plays
 #: at 200 fps, browsers clamp such GIF delays to 100 ms, and ~1.4 GB of frames in memory)
@@ -93,6 +102,39 @@ def check_env_id(env_id: str, name: str = "env") -> str:
     return env_id
 
 
+def check_seed(seed: Any, name: str = "seed", *, span: int = 0, uses: str = "") -> int:
+    """``seed`` as an int, checking that it and every seed derived from it (up to
+    ``seed + span``; ``uses`` says which, for the error) lie in 0 ... :data:`MAX_SEED`.
+
+    Raises :class:`~medrob_gym.errors.InvalidArgumentError` (a one-line message) instead of
+    numpy's or gymnasium's errors deep inside a run (after its folders were made).
+    """
+    seed = check_int(seed, name)
+    if seed < 0:
+        raise InvalidArgumentError(f"{name}: must be >= 0 (seeds are 0 ... 2**32 - 1), got {seed}")
+    if seed + span > MAX_SEED:
+        why = f" ({uses} use seeds up to {name} + {span})" if span else ""
+        raise InvalidArgumentError(
+            f"{name}: must be at most {MAX_SEED - span}{why}, since seeds must be < 2**32; "
+            f"got {seed}"
+        )
+    return seed
+
+
+def unknown_env_kwargs(env_id: str, env_kwargs: dict[str, Any] | None) -> list[str]:
+    """The keys of ``env_kwargs`` that are neither arguments of ``gym.make`` nor of the
+    constructor ``env_id`` is registered with ([] when the constructor takes ``**kwargs``, or
+    its entry point is not an importable name), found without building the env."""
+    entry = gym.spec(env_id).entry_point
+    if not env_kwargs or not isinstance(entry, str):
+        return []
+    module, _, name = entry.partition(":")
+    params = inspect.signature(getattr(importlib.import_module(module), name)).parameters
+    if any(p.kind is p.VAR_KEYWORD for p in params.values()):
+        return []
+    return sorted(set(env_kwargs) - set(params) - set(inspect.signature(gym.make).parameters))
+
+
 def make_eval_env(
     env_id: str,
     env_kwargs: dict[str, Any] | None = None,
@@ -127,6 +169,8 @@ def evaluate_policy_fn(
     None, is set to ``episodes`` x the env's ``spec.max_episode_steps``, or x PIDTuning's
     ``iterations``, the most its episodes can last).
     """
+    episodes = check_int(episodes, "episodes", minimum=1)
+    seed = check_seed(seed, span=episodes - 1, uses=f"the {episodes} episodes")
     stride = video_rate(env_id)[0] if frames is not None else 1
     returns: list[float] = []
     lengths: list[int] = []
@@ -203,12 +247,19 @@ def _evaluate_model(
 ) -> EvalResult:
     stored = meta["evaluation"]
     env_id = check_env_id(env_id or meta["env_id"])
+    episodes = check_int(
+        stored["episodes"] if episodes is None else episodes, "episodes", minimum=1
+    )
+    seed = check_seed(
+        stored["seed"] if seed is None else seed, span=episodes - 1, uses=f"the {episodes} episodes"
+    )
+    _check_env(env_id, meta)
     _check_spaces(model, env_id, meta)
     return evaluate_policy_fn(
         SB3Policy.from_metadata(model, meta),
         env_id,
-        episodes=stored["episodes"] if episodes is None else episodes,
-        seed=stored["seed"] if seed is None else seed,
+        episodes=episodes,
+        seed=seed,
         env_kwargs=meta.get("env_kwargs"),
         env_wrapper=meta.get("env_wrapper"),
         frames=frames,
@@ -216,9 +267,36 @@ def _evaluate_model(
     )
 
 
+def _check_env(env_id: str, meta: dict[str, Any]) -> None:
+    """Another env than the agent's must take the env_kwargs it was trained with (they are
+    applied to it): else the one-line "trained on X; pass the env it was trained on" error,
+    before any env is built with them (whose own error would not say that the env is wrong)."""
+    trained = meta["env_id"]
+    if env_id == trained:
+        return
+    unknown = unknown_env_kwargs(env_id, meta.get("env_kwargs"))
+    if unknown:
+        raise InvalidArgumentError(
+            f"env: the agent was trained on {trained} (with env_kwargs "
+            f"{', '.join(sorted(meta['env_kwargs']))}); {env_id} does not take "
+            f"{', '.join(unknown)}: pass the env it was trained on (or leave out --env)"
+        )
+
+
 def _check_spaces(model: Any, env_id: str, meta: dict[str, Any]) -> None:
     """The agent's observation/action shapes must be the env's (else a one-line error)."""
-    env = make_eval_env(env_id, meta.get("env_kwargs"), meta.get("env_wrapper"))
+    trained = meta["env_id"]
+    try:
+        env = make_eval_env(env_id, meta.get("env_kwargs"), meta.get("env_wrapper"))
+    except (TypeError, ValueError, gym.error.Error) as exc:
+        if env_id == trained:
+            raise
+        # another env that takes **kwargs, or whose wrapper (env_wrapper) does not fit it
+        raise InvalidArgumentError(
+            f"env: the agent was trained on {trained}; {env_id} cannot be made with its "
+            f"env_kwargs and wrappers ({_first_line(exc).split('; ')[0]}): pass the env it was "
+            "trained on (or leave out --env)"
+        ) from None
     n_stack = frame_stack_of(meta)
     try:
         for kind in ("observation", "action"):
@@ -228,11 +306,17 @@ def _check_spaces(model: Any, env_id: str, meta: dict[str, Any]) -> None:
                 got = (*got[:-1], got[-1] * n_stack)  # VecFrameStack concatenates on the last axis
             if want != got:
                 raise InvalidArgumentError(
-                    f"env: the agent was trained on {meta['env_id']} ({kind} shape {want}); "
+                    f"env: the agent was trained on {trained} ({kind} shape {want}); "
                     f"{env_id} has {kind} shape {got}: pass the env it was trained on"
                 )
     finally:
         env.close()
+
+
+def _first_line(exc: BaseException) -> str:
+    """The first line of an exception's message (its type's name if it has none)."""
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def _render(env: gym.Env[Any, Any], env_id: str) -> np.ndarray:
@@ -259,6 +343,43 @@ def video_rate(env_id: str) -> tuple[int, float]:
     return stride, steps_per_s / stride
 
 
+#: how to get a writer for each video file type
+_VIDEO_FIX = {
+    ".gif": "`pip install pillow`",
+    ".mp4": "`pip install imageio[ffmpeg]`; or use a .gif file name",
+}
+
+
+def check_video_path(path: str | Path, name: str = "video") -> Path:
+    """Check, before any episode is run and rendered, that a video can be written to ``path``:
+    a .gif (Pillow) or an .mp4 (imageio with its ffmpeg backend, tried on a two-frame video
+    in a temporary folder). Else a one-line InvalidArgumentError naming the fix."""
+    target = Path(path)
+    suffix = target.suffix.lower()
+    if suffix not in _VIDEO_FIX:
+        raise InvalidArgumentError(f"{name}: use a .gif or .mp4 file name, got {target}")
+    try:
+        if suffix == ".gif":
+            import PIL.Image  # noqa: F401
+        else:
+            import imageio.v2 as imageio
+
+            frames: list[Any] = [np.zeros((16, 16, 3), dtype=np.uint8)] * 2
+            with tempfile.TemporaryDirectory(prefix="medrob-video-check.") as folder:
+                imageio.mimwrite(Path(folder) / "probe.mp4", frames, fps=10)
+    except Exception as exc:  # a missing package, backend or ffmpeg binary: all the same fix
+        if suffix == ".gif":
+            reason = "Pillow is not installed"
+        elif isinstance(exc, ImportError) or "backend" in str(exc):
+            reason = "imageio has no mp4 backend: imageio-ffmpeg is not installed"
+        else:
+            reason = _first_line(exc)
+        raise InvalidArgumentError(
+            f"{name}: cannot write {suffix} videos ({reason}); {_VIDEO_FIX[suffix]}"
+        ) from None
+    return target
+
+
 def write_video(path: str | Path, frames: list[np.ndarray], env_id: str) -> float:
     """Write rendered ``frames`` (one every ``video_rate(env_id)[0]`` steps) to ``path``
     (.gif with Pillow, .mp4 with imageio-ffmpeg), played in real time.
@@ -272,6 +393,8 @@ def write_video(path: str | Path, frames: list[np.ndarray], env_id: str) -> floa
     fps = video_rate(env_id)[1]
     target = Path(path)
     suffix = target.suffix.lower()
+    if suffix not in _VIDEO_FIX:
+        raise InvalidArgumentError(f"video: use a .gif or .mp4 file name, got {target}")
     with atomic_path(target, suffix=suffix) as tmp:
         if suffix == ".gif":
             from PIL import Image
@@ -283,13 +406,15 @@ def write_video(path: str | Path, frames: list[np.ndarray], env_id: str) -> floa
         elif suffix == ".mp4":
             try:
                 import imageio.v2 as imageio
-            except ImportError as exc:
+
+                imageio.mimwrite(tmp, [np.asarray(f, dtype=np.uint8) for f in frames], fps=fps)
+            except (ImportError, ValueError) as exc:
+                if isinstance(exc, ValueError) and "backend" not in str(exc):
+                    raise  # not a missing backend ("Could not find a backend"): a bug
                 raise InvalidArgumentError(
-                    "video: .mp4 needs `pip install imageio[ffmpeg]`; or use a .gif file name"
+                    f"video: cannot write {target} ({_first_line(exc)}); {_VIDEO_FIX['.mp4']} "
+                    "(check_video_path tests this before the episodes are run)"
                 ) from exc
-            imageio.mimwrite(tmp, [np.asarray(f, dtype=np.uint8) for f in frames], fps=fps)
-        else:
-            raise InvalidArgumentError(f"video: use a .gif or .mp4 file name, got {target}")
     return fps
 
 

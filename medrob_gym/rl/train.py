@@ -20,8 +20,11 @@ agent, :mod:`medrob_gym.baselines.residual`)::
     checkpoints/step_<n>.zip  its model (+ replay buffer for SAC/TD3, + VecNormalize stats)
     tb/                       TensorBoard logs (``tensorboard --logdir <run>/tb``)
 
-``--resume`` continues from ``checkpoints/latest.json``: the model, the replay buffer, the
-normalisation statistics and the learning curve so far. (It continues the run; it does not
+A fresh run (no ``--resume``) refuses a folder holding another run's files (:data:`RUN_FILES`);
+everything that can be checked is checked before the folder is made, and a run that fails
+before its first checkpoint removes what it wrote. ``--resume`` continues from
+``checkpoints/latest.json``: the model, the replay buffer, the normalisation statistics and the
+learning curve so far. (It continues the run; it does not
 reproduce bit-for-bit what an uninterrupted run would have done, since the environments'
 random streams restart.)
 """
@@ -33,8 +36,10 @@ import datetime as dt
 import importlib
 import inspect
 import json
+import os
 import platform
 import shlex
+import shutil
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -49,6 +54,8 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalC
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import HumanOutputFormat, Logger
 from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+from stable_baselines3.common.type_aliases import TrainFrequencyUnit
 from stable_baselines3.common.utils import LinearSchedule
 from stable_baselines3.common.vec_env import (
     VecEnv,
@@ -77,8 +84,10 @@ from medrob_gym.rl.evaluate import (
     EVAL_SEED,
     EvalResult,
     check_env_id,
+    check_seed,
     deflate_zip,
     evaluate_policy_fn,
+    unknown_env_kwargs,
 )
 from medrob_gym.rl.vec import GymnasiumVecEnv
 from medrob_gym.signals.datasets import DATASETS
@@ -99,6 +108,14 @@ VEC_ENVS = ("auto", "native", "dummy")
 
 #: the version of the metadata layout stored in agent files
 METADATA_FORMAT = 1
+
+#: what a run writes into its folder; a fresh run (no --resume) refuses a folder holding any
+#: of them (another run's files: it would mix its curve, best model and logs with them)
+RUN_FILES = ("agent.zip", "agent.json", "best.zip", "checkpoints", "eval", "tb", "monitor")
+
+#: the periodic evaluations reset their env with ``seed + PERIODIC_EVAL_OFFSET`` (other
+#: episodes than the final evaluation's, seeded EVAL_SEED, EVAL_SEED + 1, ...)
+PERIODIC_EVAL_OFFSET = EVAL_SEED // 2
 
 
 @dataclass
@@ -146,6 +163,21 @@ class Args:
     verbose: int = 0
     """stable-baselines3 verbosity (0: only the progress bar, 1: training tables)"""
 
+    def __post_init__(self) -> None:
+        # a bad seed is a one-line error at once, not numpy's ValueError after the run folder
+        # was made (train() checks it again with the config's n_envs)
+        check_train_seed(self.seed, 1 if self.n_envs is None else self.n_envs)
+
+
+def check_train_seed(seed: Any, n_envs: Any = 1, name: str = "seed") -> int:
+    """``seed``, checking that every seed a run derives from it is a valid seed (0 ... 2**32 - 1):
+    the model's (``seed``), the training envs' (``seed + i``, i < n_envs) and the periodic
+    evaluation's (``seed +`` :data:`PERIODIC_EVAL_OFFSET`)."""
+    n = n_envs if isinstance(n_envs, int) and n_envs >= 1 else 1
+    if n - 1 > PERIODIC_EVAL_OFFSET:
+        return check_seed(seed, name, span=n - 1, uses=f"the {n} training envs")
+    return check_seed(seed, name, span=PERIODIC_EVAL_OFFSET, uses="the periodic evaluations")
+
 
 @dataclass
 class TrainResult:
@@ -158,6 +190,10 @@ class TrainResult:
     metadata: dict[str, Any]
     #: the trained model (still attached to its training envs, which are closed)
     model: BaseAlgorithm
+    #: the env steps asked for (``Args.timesteps`` or the config's ``n_timesteps``)
+    requested_timesteps: int | None = None
+    #: why more steps than asked for were trained (whole rollouts), or None
+    note: str | None = None
 
 
 def env_slug(env_id: str) -> str:
@@ -218,17 +254,12 @@ def _train_split(cfg: AlgoConfig) -> AlgoConfig:
 
 def _check_env_kwargs(cfg: AlgoConfig) -> None:
     """Every ``env_kwargs`` key must be an argument of ``gym.make`` or the env's constructor."""
-    entry = gym.spec(cfg.env_id).entry_point
-    if not cfg.env_kwargs or not isinstance(entry, str):
-        return
-    module, _, name = entry.partition(":")
-    params = inspect.signature(getattr(importlib.import_module(module), name)).parameters
-    if any(p.kind is p.VAR_KEYWORD for p in params.values()):
-        return
-    unknown = sorted(
-        set(cfg.env_kwargs) - set(params) - set(inspect.signature(gym.make).parameters)
-    )
+    unknown = unknown_env_kwargs(cfg.env_id, cfg.env_kwargs)
     if unknown:
+        entry = gym.spec(cfg.env_id).entry_point
+        assert isinstance(entry, str)
+        module, _, name = entry.partition(":")
+        params = inspect.signature(getattr(importlib.import_module(module), name)).parameters
         known = ", ".join(k for k in params if k != "self")
         raise ConfigError(
             f"{cfg.path}: {cfg.section}: env_kwargs {unknown} are not arguments of "
@@ -531,13 +562,20 @@ def _maybe_stack(cfg: AlgoConfig, venv: VecEnv) -> VecEnv:
     normalising, as here); flat observations only (what the agent file's policy can rebuild)."""
     if cfg.frame_stack is None:
         return venv
+    _check_stackable(cfg, venv)
+    return VecFrameStack(venv, cfg.frame_stack)
+
+
+def _check_stackable(cfg: AlgoConfig, venv: VecEnv) -> None:
+    """A config's ``frame_stack`` needs a flat observation (else a one-line error)."""
+    if cfg.frame_stack is None:
+        return
     shape = venv.observation_space.shape
     if shape is None or len(shape) != 1:
         raise InvalidArgumentError(
             f"{cfg.path}: {cfg.section}: frame_stack needs a flat (1-D Box) observation; "
             f"{cfg.env_id} has shape {shape} (remove frame_stack)"
         )
-    return VecFrameStack(venv, cfg.frame_stack)
 
 
 def _n_envs(args: Args, cfg: AlgoConfig) -> int:
@@ -561,9 +599,11 @@ def build_model(args: Args) -> BaseAlgorithm:
     ``model.set_logger(...)`` for TensorBoard or CSV logs.
     """
     cfg = resolve_config(args)
+    n_envs = _n_envs(args, cfg)
+    check_train_seed(args.seed, n_envs)
     torch.set_num_threads(args.torch_threads)
     native = native_vector_env(cfg, args.vec_env)
-    venv = make_envs(cfg, _n_envs(args, cfg), args.seed, None, native=native)
+    venv = make_envs(cfg, n_envs, args.seed, None, native=native)
     model = _new_model(args, cfg, venv, verbose=args.verbose)[0]
     model.set_logger(folderless_logger(args.verbose))
     return model
@@ -571,33 +611,150 @@ def build_model(args: Args) -> BaseAlgorithm:
 
 def train(args: Args) -> TrainResult:
     """Train, evaluate and save one agent as ``args`` says; return where it went."""
-    # -- config and run folder
+    # -- config and run folder: everything that can be checked is, before the folder is made
     cfg = resolve_config(args)
     timesteps = cfg.n_timesteps if args.timesteps is None else args.timesteps
     timesteps = check_int(timesteps, "timesteps", minimum=1)
     n_envs = _n_envs(args, cfg)
-    native = native_vector_env(cfg, args.vec_env)  # before the run folder: a bad --vec-env
-    check_residual(args.env_id, cfg.env_wrapper)  # and a bad residual base or scale
+    check_train_seed(args.seed, n_envs)  # numpy and gymnasium take 0 ... 2**32 - 1
+    for key in ("eval_freq", "eval_episodes", "checkpoint_freq"):
+        check_int(getattr(args, key), key, minimum=1)
+    native = native_vector_env(cfg, args.vec_env)  # a bad --vec-env
+    check_residual(args.env_id, cfg.env_wrapper)  # a bad residual base or scale
     folder = run_dir(args, cfg)
-    name = agent_name(args.algo, cfg.env_wrapper)  # ppo, or ppo-residual
-    if (folder / "agent.zip").exists() and not args.resume:
+    _check_run_folder(folder, args.resume)  # another run's files; --resume without checkpoint
+    if args.export is not None and Path(args.export).exists() and not Path(args.export).is_dir():
+        raise InvalidArgumentError(f"export: {args.export} is a file; give a folder")
+    eval_seed = args.seed + PERIODIC_EVAL_OFFSET  # periodic evaluations: not the final's seeds
+    # the env for the periodic evaluations, made first: it checks the env_kwargs (values too),
+    # the wrappers and frame_stack without leaving a run folder behind. It has the same wrapper
+    # stack as the training envs (VecNormalize syncs its statistics along it).
+    eval_venv: VecEnv = make_envs(cfg, 1, eval_seed, None, native=native)
+    try:
+        _check_stackable(cfg, eval_venv)
+        created = _make_run_folder(folder)
+    except BaseException:
+        eval_venv.close()
+        raise
+    try:
+        return _train_in_folder(args, cfg, folder, timesteps, n_envs, native, eval_venv)
+    except BaseException:
+        # a fresh run that failed (or was interrupted) before its first checkpoint cannot be
+        # resumed: remove what it wrote, so that the same command can simply be run again
+        if not args.resume and not read_checkpoints(folder / "checkpoints"):
+            _remove_failed_run(folder, created)
+        raise
+
+
+def _check_run_folder(folder: Path, resume: bool) -> None:
+    """A fresh run needs a run folder without another run's files (:data:`RUN_FILES`): a
+    finished run, an interrupted one (with or without checkpoints); ``resume`` needs a
+    checkpoint. Else a one-line InvalidArgumentError saying what to do; nothing is deleted."""
+    ckpt_dir = folder / "checkpoints"
+    history = read_checkpoints(ckpt_dir)
+    found = [n for n in RUN_FILES if os.path.lexists(folder / n)]
+    if resume:
+        if history:
+            return
+        if found:
+            raise InvalidArgumentError(
+                f"resume: no checkpoint in {ckpt_dir}: the run in {folder} stopped before its "
+                f"first checkpoint (it holds {', '.join(found)}) and cannot be resumed; remove "
+                "the folder and start without --resume, or pass another --out / --seed"
+            )
+        raise InvalidArgumentError(
+            f"resume: no checkpoint in {ckpt_dir} (start without --resume first)"
+        )
+    if (folder / "agent.zip").exists():
         raise InvalidArgumentError(
             f"out: {folder} already holds a finished run; pass --resume to continue it, or "
             "another --out / --seed"
         )
-    if args.export is not None and Path(args.export).exists() and not Path(args.export).is_dir():
-        raise InvalidArgumentError(f"export: {args.export} is a file; give a folder")
+    if history:
+        raise InvalidArgumentError(
+            f"out: {folder} holds an unfinished run (last checkpoint at "
+            f"{history[-1]['timesteps']} steps, no agent.zip); pass --resume to continue it, "
+            "or remove the folder / pass another --out or --seed"
+        )
+    if found:
+        raise InvalidArgumentError(
+            f"out: {folder} holds files of an earlier run that stopped before its first "
+            f"checkpoint ({', '.join(found)}), which cannot be resumed; remove the folder, or "
+            "pass another --out or --seed"
+        )
+
+
+def _make_run_folder(folder: Path) -> list[Path]:
+    """Create ``folder`` (and its missing parents); return the folders created, outermost first."""
+    created: list[Path] = []
+    p = folder
+    while not os.path.lexists(p) and p.parent != p:
+        created.append(p)
+        p = p.parent
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InvalidArgumentError(f"out: cannot create {folder} ({exc.strerror})") from exc
+    return created[::-1]
+
+
+def _remove_failed_run(folder: Path, created: list[Path]) -> None:
+    """Undo a fresh run that stopped before its first checkpoint: remove its files
+    (:data:`RUN_FILES`; :func:`_check_run_folder` made sure none was there before), then the
+    folders this call created, innermost first, as far as they are empty (a user's file in
+    one keeps it and its parents)."""
+    for name in RUN_FILES:
+        path = folder / name
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path, ignore_errors=True)
+        elif os.path.lexists(path):
+            path.unlink(missing_ok=True)
+    for path in reversed(created):
+        try:
+            path.rmdir()
+        except OSError:  # not empty (another process wrote there) or gone: keep the rest
+            break
+
+
+def _rollout_note(model: BaseAlgorithm, requested: int) -> str | None:
+    """Why a run trained more than ``requested`` steps (SB3 collects whole rollouts), or None."""
+    trained = int(model.num_timesteps)
+    if trained <= requested:
+        return None
+    n_envs = model.n_envs
+    if isinstance(model, OnPolicyAlgorithm):
+        size = f"n_envs × n_steps = {n_envs} × {model.n_steps} = {n_envs * model.n_steps} steps"
+    else:
+        freq = getattr(model, "train_freq", None)
+        if freq is not None and freq.unit == TrainFrequencyUnit.STEP:
+            total = n_envs * freq.frequency
+            size = f"n_envs × train_freq = {n_envs} × {freq.frequency} = {total} steps"
+        elif freq is not None:
+            size = f"{freq.frequency} episode(s) in each of the n_envs = {n_envs} envs"
+        else:
+            size = f"a step of each of the n_envs = {n_envs} envs"
+    return (
+        f"note: trained {trained} steps, not the {requested} asked for: {type(model).__name__} "
+        f"collects whole rollouts of {size} (ask for a multiple of it)"
+    )
+
+
+def _train_in_folder(
+    args: Args,
+    cfg: AlgoConfig,
+    folder: Path,
+    timesteps: int,
+    n_envs: int,
+    native: bool,
+    eval_venv: VecEnv,
+) -> TrainResult:
+    """The run, once :func:`train` has checked its arguments and made its folder."""
+    name = agent_name(args.algo, cfg.env_wrapper)  # ppo, or ppo-residual
+    eval_seed = args.seed + PERIODIC_EVAL_OFFSET
     torch.set_num_threads(args.torch_threads)
 
-    # -- environments (training, and a separate one for the periodic evaluation)
+    # -- environments (training; the periodic evaluation's is made by train())
     venv = make_envs(cfg, n_envs, args.seed, folder / "monitor", native=native)
-    eval_seed = args.seed + EVAL_SEED // 2  # periodic evaluations: other seeds than the final
-    # the same wrapper stack as the training envs (VecNormalize syncs its statistics along it)
-    eval_venv: VecEnv = make_envs(cfg, 1, eval_seed, None, native=native)
     model, venv = _build_or_resume(args, cfg, venv, folder)
     vecnorm = unwrap_vec_normalize(venv)
     if vecnorm is not None:
@@ -621,6 +778,7 @@ def train(args: Args) -> TrainResult:
 
     # -- learn
     remaining = timesteps - model.num_timesteps
+    note = None
     if remaining > 0:
         model.learn(
             remaining,
@@ -629,6 +787,7 @@ def train(args: Args) -> TrainResult:
             reset_num_timesteps=not args.resume,
             progress_bar=args.progress_bar,
         )
+        note = _rollout_note(model, timesteps)
     checkpoint.init_callback(model)
     checkpoint.save()
 
@@ -685,7 +844,16 @@ def train(args: Args) -> TrainResult:
         export_agent(folder, Path(args.export) / f"{name}-{env_slug(args.env_id)}")
     venv.close()
     eval_venv.close()
-    return TrainResult(folder, agent_path, int(model.num_timesteps), evaluation, metadata, model)
+    return TrainResult(
+        folder,
+        agent_path,
+        int(model.num_timesteps),
+        evaluation,
+        metadata,
+        model,
+        requested_timesteps=timesteps,
+        note=note,
+    )
 
 
 def _shown_path(path: str) -> str:

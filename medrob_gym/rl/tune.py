@@ -206,11 +206,14 @@ def tune(args: TuneArgs) -> TuneResult:
     import optuna
     from optuna.study import MaxTrialsCallback
 
-    from medrob_gym.rl.train import Args, resolve_config, train
+    from medrob_gym.rl.train import Args, check_train_seed, resolve_config, train
 
     _check_args(args)
     base = resolve_config(Args(algo=args.algo, env_id=args.env_id, config=args.config))
     n_envs = base.n_envs if args.n_envs is None else args.n_envs
+    # every trial trains with it (TPE's seed, seed + the trials already run, is far smaller
+    # than the periodic evaluations' seed + 500000): a bad one before study.db is made
+    check_train_seed(args.seed, n_envs)
     folder = Path(args.out)
     try:
         folder.mkdir(parents=True, exist_ok=True)
