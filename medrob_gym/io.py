@@ -10,6 +10,7 @@ renames it over the target (``os.replace`` is atomic on POSIX and Windows).
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import os
@@ -34,6 +35,7 @@ __all__ = [
     "check_output_path",
     "check_output_paths",
     "closed_stdout",
+    "file_argument",
 ]
 
 
@@ -183,6 +185,19 @@ def check_output_path(path: str | os.PathLike[str], name: str, *, folder: bool =
         raise InvalidArgumentError(f"{name}: cannot write {target}: {base} is a file, not a folder")
     _probe_writable(base, name, target)
     return target
+
+
+def file_argument(text: str) -> Path:
+    """An argparse ``type=`` for an output *file*: a name that ends with ``/`` is refused.
+
+    ``Path("out/")`` drops the slash, so ``--json out/`` would write a file named ``out``
+    where the user meant a folder; argparse reports the error as ``argument --json: ...``.
+    """
+    if text.endswith(("/", os.sep)):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} ends with '/', a folder; give a file name (e.g. {text}results.json)"
+        )
+    return Path(text)
 
 
 def check_output_paths(

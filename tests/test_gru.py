@@ -258,6 +258,33 @@ def test_pretrain_command_reports_bad_arguments(capsys: pytest.CaptureFixture[st
     assert "--out: a .npz file needs exactly one --rate-hz" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize(
+    ("out", "needle"),
+    [
+        ("a.csv/x.npz", "--out (10 Hz): cannot write {tmp}/a.csv/x.npz: {tmp}/a.csv is a file"),
+        ("taken.npz", "--out (10 Hz): {tmp}/taken.npz is a folder; give a file name"),
+        ("weights", "--out (26 Hz): {tmp}/weights/gru-26hz.npz is a folder"),
+    ],
+)
+def test_pretrain_checks_its_output_before_training(
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+    out: str,
+    needle: str,
+) -> None:
+    # the error used to come after the ~3 min of training, as a FileExistsError traceback
+    import medrob_gym.predictors.gru_pretrain as gp
+
+    (tmp_path / "a.csv").write_text("x")
+    (tmp_path / "taken.npz").mkdir()
+    (tmp_path / "weights" / "gru-26hz.npz").mkdir(parents=True)
+    monkeypatch.setattr(gp, "pretrain", lambda *a, **k: pytest.fail("trained before the check"))
+    rates = ["10"] if out.endswith(".npz") else ["10", "26"]
+    assert main(["--rate-hz", *rates, "--out", str(tmp_path / out), "--steps", "1"]) == 2
+    assert needle.format(tmp=tmp_path) in capsys.readouterr().err
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("rate", sorted(SHIPPED_WEIGHTS))
 def test_shipped_weights_are_reproduced_by_their_config(rate: float, tmp_path: Path) -> None:

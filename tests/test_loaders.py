@@ -21,7 +21,12 @@ from medrob_gym.signals import (
     recording_of,
 )
 from medrob_gym.signals.datasets import load_data
-from medrob_gym.signals.loaders import MAX_ABS_POSITION_MM, MAX_GAP_PERIODS, MAX_TRACE_BYTES
+from medrob_gym.signals.loaders import (
+    MAX_ABS_POSITION_MM,
+    MAX_GAP_PERIODS,
+    MAX_TRACE_BYTES,
+    SAMPLE_RATE_RANGE_HZ,
+)
 
 BUNDLED = sorted(dataset_path("extmarker").glob("*.csv"))
 HEADER = '"Frame";"Timestamp";"x";"y";"z"'
@@ -133,6 +138,13 @@ def _write(tmp_path: Path, text: str, name: str = "broken.csv") -> Path:
         ("time,a,b,c,d\n0,1,2,3,4\n", "line 2: expected 2 to 4 fields"),
         (HEADER + "\n0;0;1;2;3\n6;100;1;2;3\n3;50;1;2;3\n", "line 4: Frame 3 does not increase"),
         ("time,x\n0,1\n", "only one sample"),
+        # milliseconds under a header the loader reads as seconds: a 0.01 Hz "trace"
+        ("timestamp,x,y,z\n0,1,2,3\n100,2,2,3\n200,3,2,3\n", r"0\.01 Hz.*time in ms\?"),
+        # seconds under time_ms: 10 Hz read as 10 kHz is in range; 1 kHz read as 1 MHz is not
+        ("time_ms,x\n0,1\n0.001,2\n0.002,3\n", r"1e\+06 Hz.*in s under a header time_ms"),
+        # the columns in another order than time,x[,y,z] (the header is not used to reorder)
+        ("x,y,z,time\n4.9,1,2,0\n5.0,1,2,0.1\n", "the first column is 'x'.*put the time first"),
+        ("z_mm,time\n1,0\n2,0.1\n", "the first column is 'z_mm'"),
     ],
 )
 def test_broken_files_raise_one_clear_error(tmp_path: Path, text: str, match: str) -> None:
@@ -378,3 +390,18 @@ def test_load_data_takes_dataset_names_and_paths(
     monkeypatch.chdir(tmp_path)
     assert [tr.name for tr in load_data("./extmarker")] == ["mine"]
     assert len(load_data("extmarker")) == 18
+
+
+@pytest.mark.parametrize("period_s", [1.0, 1e-4])  # the ends of SAMPLE_RATE_RANGE_HZ
+def test_the_sample_rate_range_is_inclusive(tmp_path: Path, period_s: float) -> None:
+    t = np.arange(20) * period_s
+    text = "time,x\n" + "".join(f"{float(ti)!r},{float(np.sin(ti))!r}\n" for ti in t)
+    assert SAMPLE_RATE_RANGE_HZ == (1.0, 10_000.0)
+    assert load_trace(_write(tmp_path, text)).sample_rate_hz == pytest.approx(1 / period_s)
+
+
+def test_a_folder_given_to_load_trace_is_named(tmp_path: Path) -> None:
+    # os.fdopen raised IsADirectoryError ("Is a directory: 3", the descriptor) first
+    with pytest.raises(DataError, match=r"is a folder; use load_traces\(\)") as exc:
+        load_trace(tmp_path)
+    assert str(tmp_path) in str(exc.value)

@@ -139,8 +139,13 @@ def test_json_schema_protocol_and_rounding(
         (["--data", "{good}", "{good}"], "good.csv: given twice"),
         (["--data", "{still}"], "still.csv: the position does not change 2 samples ahead"),
         (["--data", "synthetic"], "synthetic: no such file or folder, nor a built-in dataset"),
-        (["--data", "{good}", "--rate-hz", "0"], "--rate-hz: must be finite and > 0, got 0.0"),
-        (["--data", "{good}", "--rate-hz", "0.01"], "--rate-hz: "),  # < 2 samples in 40 s
+        (["--data", "{good}", "--rate-hz", "0"], "--rate-hz: must be in [1, 1000] Hz, got 0.0"),
+        (["--data", "{good}", "--rate-hz", "0.5"], "--rate-hz: must be in [1, 1000] Hz"),
+        # 1e7 Hz filled the 24 GiB memory (killed by the kernel) before any message
+        (
+            ["--data", "{good}", "--rate-hz", "1e7"],
+            "--rate-hz: must be in [1, 1000] Hz, got 10000000.0",
+        ),
     ],
 )
 def test_bad_input_is_one_line_without_traceback(
@@ -468,3 +473,82 @@ def test_gru_weights_mistakes_are_one_line_errors_before_any_trace_is_read(
     assert main([*args, *(a.format(tmp=tmp_path) for a in extra)]) == 2
     err = capsys.readouterr().err
     assert message.format(tmp=tmp_path) in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_the_summary_says_when_a_mean_is_over_fewer_traces_or_rounded_horizons() -> None:
+    from types import SimpleNamespace
+
+    from medrob_gym.commands.predict import format_summary
+
+    def run(trace: str, predictor: str, used_ms: float, rel: float) -> SimpleNamespace:
+        return SimpleNamespace(
+            trace=trace,
+            predictor=predictor,
+            requested_ms=10.0,
+            horizon_ms=used_ms,
+            relative_rms=rel,
+            us_per_sample=2.0,
+        )
+
+    # gru skipped on the 25 Hz trace; 10 ms is one sample: 40 ms there, 100 ms at 10 Hz
+    results = [run("r25", "ridge", 40.0, 0.2), run("b10", "ridge", 100.0, 0.4)]
+    text = format_summary([*results, run("b10", "gru", 100.0, 0.3)])
+    assert "| ridge | 0.300 | 2.0 |" in text
+    assert "| gru (on 1 of 2 traces) | 0.300 | 2.0 |" in text
+    assert "note: 10 ms is 40 / 100 ms on these traces (whole samples at each rate)" in text
+    same = format_summary([run("a", "ridge", 10.0, 0.2), run("b", "ridge", 10.0, 0.4)])
+    assert "note:" not in same and "(on " not in same and "over 2 traces" in same
+    assert "over 1 trace (" in format_summary([run("a", "ridge", 10.0, 0.2)])
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--json", "newdir/"], "argument --json: 'newdir/' ends with '/', a folder"),
+        (["--plot", "out.txt"], "--plot: out.txt: '.txt' is not an image format"),
+    ],
+)
+def test_output_names_that_would_write_the_wrong_thing_are_refused_first(
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+    args: list[str],
+    needle: str,
+) -> None:
+    # --json newdir/ wrote a file named newdir; --plot out.txt wrote PNG bytes named out.txt
+    monkeypatch.chdir(tmp_path)
+    good = str(write_csv(tmp_path / "good.csv"))
+    try:
+        code = main(["predict", "--data", good, "--predictor", "none", "--no-progress", *args])
+    except SystemExit as exc:  # argparse's own errors (a bad --json FILE)
+        code = exc.code
+    assert code == 2
+    assert needle in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["good.csv"]
+
+
+@pytest.mark.parametrize(
+    ("name", "magic"), [("p.svg", b"<?xml"), ("p.pdf", b"%PDF"), ("p", b"\x89PNG")]
+)
+def test_the_plot_is_written_in_the_format_its_extension_names(
+    tmp_path: Path, name: str, magic: bytes
+) -> None:
+    good = str(write_csv(tmp_path / "good.csv"))
+    out = tmp_path / name
+    assert (
+        main(
+            [
+                "predict",
+                "--data",
+                good,
+                "--predictor",
+                "none",
+                "ridge",
+                "--no-progress",
+                "--plot",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    assert out.read_bytes().startswith(magic)

@@ -6,6 +6,7 @@ infos (masks, final_obs, final_info), over episode boundaries; and they check th
 from __future__ import annotations
 
 import pickle
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -33,11 +34,17 @@ def assert_same_info(ours: Any, theirs: Any, where: str = "info", rtol: float = 
         for key in theirs:
             assert_same_info(ours[key], theirs[key], f"{where}[{key!r}]", rtol)
         return
-    if isinstance(theirs, np.ndarray) and theirs.dtype == object:  # final_obs
+    if isinstance(theirs, Mapping):  # PIDTuning's IdentificationRecords
+        assert type(ours) is type(theirs), where
+        assert_same_info(dict(ours), dict(theirs), where, rtol)
+        return
+    if isinstance(theirs, np.ndarray) and theirs.dtype == object:  # final_obs, records
         assert ours.dtype == object and ours.shape == theirs.shape, where
-        for a, b in zip(ours, theirs, strict=True):
+        for e, (a, b) in enumerate(zip(ours, theirs, strict=True)):
             assert (a is None) == (b is None), where
-            if b is not None:
+            if isinstance(b, Mapping):
+                assert_same_info(a, b, f"{where}[{e}]", rtol)
+            elif b is not None:
                 np.testing.assert_array_equal(a, b, err_msg=where)
         return
     assert np.asarray(ours).dtype == np.asarray(theirs).dtype, where
@@ -175,27 +182,35 @@ def test_tracking_autoreset_mode_is_checked(bad: Any) -> None:
 def test_pid_vector_equals_sync_vector_env(kwargs: dict[str, Any], seed: int) -> None:
     # catches: the noise of one sub-env drawn from another's generator, the best cost of one
     # env used for another, terminations (budget / unstable) or the reward sign mixed up.
-    # (The seeds are ones whose joints all have step records of one length: for other seeds
-    # SyncVectorEnv itself fails to batch the reset infos, see the test below.)
     assert _compare("MedRob/PIDTuning-v0", kwargs, n_envs=3, steps=9, seed=seed) >= 3
 
 
-def test_pid_vector_batches_identification_records_of_different_lengths() -> None:
-    # seed 5 of the train split: a joint whose step test ran 20 s next to 10 s ones, which
-    # SyncVectorEnv cannot batch (ValueError); ours gives an object array of the records
-    kwargs = {"split": "train", "iterations": 2, "duration_s": 1.0, "disturbance_time_s": 0.5}
-    venv = PIDTuningVectorEnv(num_envs=3, **kwargs)
-    singles = [gym.make("MedRob/PIDTuning-v0", **kwargs) for _ in range(3)]
+#: seed 5 of the train split: a joint whose step test ran 20 s next to 10 s ones
+RAGGED = {"split": "train", "iterations": 2, "duration_s": 1.0, "disturbance_time_s": 0.5}
+
+
+def test_pid_vector_equals_sync_with_records_of_different_lengths() -> None:
+    # gymnasium's SyncVectorEnv used to fail here (ValueError: could not broadcast (20000,)
+    # into (10000,)) while stacking the reset infos' records; they are not stacked now
+    assert _compare("MedRob/PIDTuning-v0", RAGGED, n_envs=3, steps=6, seed=5) >= 3
+
+
+@pytest.mark.parametrize("mode", ["vector_entry_point", "sync", "async"])
+def test_pid_vector_envs_keep_one_record_per_sub_env(mode: str) -> None:
+    venv = gym.make_vec("MedRob/PIDTuning-v0", num_envs=3, vectorization_mode=mode, **RAGGED)
+    singles = [gym.make("MedRob/PIDTuning-v0", **RAGGED) for _ in range(3)]
     lengths = set()
     for _ in range(6):
         _, info = venv.reset(seed=5) if not lengths else venv.reset()
-        records = info["identification_records"]["step_y_rad"]
+        records = info["identification_records"]
+        assert records.dtype == object and info["_identification_records"].all()
         for e, env in enumerate(singles):
             _, single = env.reset(seed=5 + e) if not lengths else env.reset()
-            np.testing.assert_array_equal(
-                records[e], single["identification_records"]["step_y_rad"]
-            )
-        lengths |= {len(r) for r in records}
+            assert sorted(records[e]) == sorted(single["identification_records"])
+            for key, value in single["identification_records"].items():
+                np.testing.assert_array_equal(records[e][key], value, err_msg=key)
+        lengths |= {len(r["step_y_rad"]) for r in records}
+    venv.close()
     assert len(lengths) > 1  # the case did occur
 
 

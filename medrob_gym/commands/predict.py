@@ -29,8 +29,10 @@ import numpy as np
 from tqdm import tqdm
 
 from medrob_gym._validation import check_positive
+from medrob_gym.envs._checks import check_limit
+from medrob_gym.envs._tracking_core import MAX_SAMPLE_RATE_HZ
 from medrob_gym.errors import DataError, InvalidArgumentError
-from medrob_gym.io import atomic_path, atomic_write_json, check_output_paths
+from medrob_gym.io import atomic_path, atomic_write_json, check_output_paths, file_argument
 
 HELP = "run the online motion predictors on breathing traces (files or folders)"
 
@@ -106,8 +108,15 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "serves the traces at the file's sample rate (--rate-hz puts the others on it); the JSON "
         "records the file and its SHA-256 (not with --protocol pohl2022)",
     )
-    parser.add_argument("--json", type=Path, metavar="FILE", help="write the results as JSON")
-    parser.add_argument("--plot", type=Path, metavar="FILE", help="write a PNG plot")
+    parser.add_argument(
+        "--json", type=file_argument, metavar="FILE", help="write the results as JSON"
+    )
+    parser.add_argument(
+        "--plot",
+        type=file_argument,
+        metavar="FILE",
+        help="write a plot; its format from the extension (.png, .svg, .pdf, ...; none: PNG)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
 
@@ -154,13 +163,42 @@ def format_summary(results: list[Any]) -> str:
         f"| predictor | {head} | µs/sample |",
         "|---|" + "---:|" * (len(horizons) + 1),
     ]
-    for name in names:
-        cells = " | ".join(f"{np.mean(by[(name, h)]):.3f}" for h in horizons)
-        lines.append(f"| {name} | {cells} | {np.mean(speed[name]):.1f} |")
     n_traces = len({r.trace for r in results})
-    return f"mean relative RMS over {n_traces} trace(s) (lower is better; none = 1):\n\n" + (
-        "\n".join(lines) + "\n"
+    for name in names:
+        cells = " | ".join(
+            f"{np.mean(by[(name, h)]):.3f}" if by[(name, h)] else "–" for h in horizons
+        )
+        counts = {len(by[(name, h)]) for h in horizons}
+        fewer = f" (on {max(counts)} of {n_traces} traces)" if max(counts) < n_traces else ""
+        lines.append(f"| {name}{fewer} | {cells} | {np.mean(speed[name]):.1f} |")
+    notes = []
+    for h in horizons:  # each trace rounds the horizon to its own whole samples
+        used = sorted({round(r.horizon_ms, 2) for r in results if r.requested_ms == h})
+        if used != [round(h, 2)]:
+            shown = " / ".join(f"{u:g}" for u in used)
+            notes.append(f"{h:g} ms is {shown} ms on these traces (whole samples at each rate)")
+    trace_word = "trace" if n_traces == 1 else "traces"
+    return (
+        f"mean relative RMS over {n_traces} {trace_word} (lower is better; none = 1):\n\n"
+        + "\n".join(lines)
+        + "\n"
+        + "".join(f"\nnote: {n}" for n in notes)
+        + ("\n" if notes else "")
     )
+
+
+def plot_format(path: Path) -> str:
+    """The image format of ``--plot`` ``path``, from its extension (none: ``png``)."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    fmt = path.suffix.lower().lstrip(".") or "png"
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if fmt not in formats:
+        raise InvalidArgumentError(
+            f"--plot: {path}: {path.suffix!r} is not an image format matplotlib writes; use "
+            f"one of {', '.join('.' + f for f in sorted(formats))}"
+        )
+    return fmt
 
 
 def plot(results: list[Any], traces: list[Any], path: Path, warmup_s: float) -> None:
@@ -224,8 +262,9 @@ def plot(results: list[Any], traces: list[Any], path: Path, warmup_s: float) -> 
     ax2.set(ylabel="mean relative RMS", title="error per predictor (none = 1)")
     ax2.legend(fontsize=8)
     fig.tight_layout()
-    with atomic_path(path, suffix=".png") as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
+    fmt = plot_format(path)
+    with atomic_path(path, suffix=f".{fmt}") as tmp:
+        fig.savefig(tmp, format=fmt, dpi=110)
     plt.close(fig)
 
 
@@ -385,10 +424,12 @@ def run(args: argparse.Namespace) -> int:
     for h in args.horizon_ms:
         check_positive(h, "--horizon-ms")
     check_positive(args.warmup_s, "--warmup-s", allow_zero=True)
-    if args.rate_hz is not None:
-        check_positive(args.rate_hz, "--rate-hz")
+    if args.rate_hz is not None:  # the Tracking env's range (a 10 MHz grid filled the memory)
+        check_limit(args.rate_hz, "--rate-hz", 1.0, MAX_SAMPLE_RATE_HZ, unit="Hz")
     params, gru_weights = _gru_weights(args.gru_weights, args.predictor)
     check_output_paths({"--json": args.json, "--plot": args.plot})
+    if args.plot is not None:
+        plot_format(args.plot)  # an unknown extension fails now, not after the runs
     traces = _load(args.data)
     if args.rate_hz is not None:  # before the checks: every later step sees the new grid
         for k, tr in enumerate(traces):

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, fields
 from typing import Any
 
 import gymnasium as gym
@@ -41,7 +41,7 @@ from medrob_gym.pid.simulate import (
 from medrob_gym.signals.splits import SPLITS, episode_rng
 from medrob_gym.typing import Float32Array, FloatArray
 
-__all__ = ["GainMap", "PIDTuningEnv", "tuning_reward"]
+__all__ = ["GainMap", "IdentificationRecords", "PIDTuningEnv", "tuning_reward"]
 
 
 #: metric caps (upper observation bounds), as multiples of the scenario (see _metric_caps)
@@ -52,6 +52,52 @@ MAX_RESPONSE_SAMPLES = 1_000_000
 #: space, which is float32: larger weights would make it infinite)
 _MAX_GAIN = 1e9
 _MAX_WEIGHT = 1e6
+
+
+@dataclass(frozen=True, eq=False)
+class IdentificationRecords(Mapping[str, Any]):
+    """The raw records of the reset's identification experiments (reset ``info`` only).
+
+    A read-only mapping (``records["step_y_rad"]``, ``dict(records)``), and on purpose not a
+    ``dict``: the step test of a slow joint runs longer, so two sub-envs' ``step_y_rad`` can
+    differ in length, and gymnasium's ``SyncVectorEnv`` / ``AsyncVectorEnv`` would try to stack
+    a nested ``dict``'s arrays into one array and fail. An object they do not know they keep
+    as it is: every vector env (theirs and ours) gives ``info["identification_records"]`` as an
+    object array of these, one per sub-env (``None`` for a sub-env that did not reset).
+
+    Attributes:
+        dt_s: Sample period (s) of the records.
+        step_torque_nm: The torque step (N·m) of the step test.
+        step_y_rad: Measured angle (rad) after the torque step (t = 0 at the step).
+        relay_y_rad: Measured angle (rad) of the relay experiment.
+        relay_u_nm: The relay's torque (N·m), sample by sample with ``relay_y_rad``.
+    """
+
+    dt_s: float
+    step_torque_nm: float
+    step_y_rad: FloatArray
+    relay_y_rad: FloatArray
+    relay_u_nm: FloatArray
+
+    def __getitem__(self, key: str) -> Any:
+        if key not in _RECORD_KEYS:
+            raise KeyError(key)
+        return getattr(self, key)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(_RECORD_KEYS)
+
+    def __len__(self) -> int:
+        return len(_RECORD_KEYS)
+
+    def __repr__(self) -> str:
+        return (
+            f"IdentificationRecords(dt_s={self.dt_s}, step: {len(self.step_y_rad)} samples, "
+            f"relay: {len(self.relay_y_rad)} samples)"
+        )
+
+
+_RECORD_KEYS = tuple(f.name for f in fields(IdentificationRecords))
 
 
 @dataclass(frozen=True)
@@ -521,17 +567,17 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
             "identification": dict(features),
         }
 
-    def reset_records(self, identification: Identification) -> dict[str, Any]:
+    def reset_records(self, identification: Identification) -> IdentificationRecords:
         """The raw identification records of the reset ``info`` (copies)."""
         # the raw records (measured angle, commanded torque; reset info only): what a grey-box
         # model fit may use. The step record starts at the torque step (t = 0).
-        return {
-            "dt_s": self.scenario.dt_s,
-            "step_torque_nm": identification.step.step_torque_nm,
-            "step_y_rad": identification.step.y_rad.copy(),
-            "relay_y_rad": identification.relay.y_rad.copy(),
-            "relay_u_nm": identification.relay.u_nm.copy(),
-        }
+        return IdentificationRecords(
+            dt_s=self.scenario.dt_s,
+            step_torque_nm=identification.step.step_torque_nm,
+            step_y_rad=identification.step.y_rad.copy(),
+            relay_y_rad=identification.relay.y_rad.copy(),
+            relay_u_nm=identification.relay.u_nm.copy(),
+        )
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None

@@ -59,9 +59,10 @@ class PIDTuningVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
     episode ends is reset in the same step (``AutoresetMode.SAME_STEP``): the step returns its
     new first observation and reset info, and its last observation and step info in
     ``info["final_obs"]`` / ``info["final_info"]``, as ``SyncVectorEnv(...,
-    autoreset_mode=AutoresetMode.SAME_STEP)`` does. (Identification records of different
-    lengths, from joints whose step test had to run longer, are an object array of the
-    per-sub-env arrays; there gymnasium's own batching would fail.)
+    autoreset_mode=AutoresetMode.SAME_STEP)`` does. (``info["identification_records"]`` is an
+    object array of :class:`~medrob_gym.envs.pid_tuning.IdentificationRecords`, one per
+    sub-env, ``None`` where it did not reset: the records of joints whose step test ran longer
+    are longer, so they are not stacked — in gymnasium's vector envs neither.)
     ``reset(seed=s)`` seeds sub-env ``e`` with ``s + e``; ``options`` go to every sub-env.
 
     ``step`` takes exactly ``(num_envs, k)`` finite numbers: another shape or type, or a NaN or

@@ -638,9 +638,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         rates = sorted(SHIPPED_WEIGHTS) if args.rate_hz is None else args.rate_hz
         if out.suffix == ".npz" and len(rates) != 1:
             raise InvalidArgumentError("--out: a .npz file needs exactly one --rate-hz")
-        for rate in rates:
+        paths = [out if out.suffix == ".npz" else out / f"gru-{rate:g}hz.npz" for rate in rates]
+        # before minutes of training: a path under a file, a folder in the way, no permission
+        check_output_paths(
+            {f"--out ({rate:g} Hz)": p for rate, p in zip(rates, paths, strict=True)}
+        )
+        for rate, path in zip(rates, paths, strict=True):
             config = replace(config_for(rate), **changes)
-            path = out if out.suffix == ".npz" else out / f"gru-{rate:g}hz.npz"
             print(f"pre-training gru at {rate:g} Hz -> {path}", flush=True)
             weights = pretrain(config, verbose=True)
             path.parent.mkdir(parents=True, exist_ok=True)

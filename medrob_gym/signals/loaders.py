@@ -35,6 +35,11 @@ thousands of samples.
   no tracker measures there, so it is a unit mistake (µm) or a stray value (a frame number in
   a position column). The bundled files stay within 500 mm.
 * A trace whose position never changes (a lost marker, a stuck recorder) holds no motion.
+* The nominal sample rate must lie in :data:`SAMPLE_RATE_RANGE_HZ` (1 Hz to 10 kHz): outside,
+  the time is in another unit than the file says (milliseconds under a header ``timestamp``
+  read as seconds give 0.01 Hz).
+* A plain CSV header whose first field names a position (``x``, ``z_mm``, ...) is refused: the
+  columns are read by position, time first, whatever the header calls them.
 
 Anything that cannot be read raises one :class:`~medrob_gym.errors.DataError` that names the
 file, the line (1-based) and what is wrong. Nothing is dropped or invented silently.
@@ -64,6 +69,7 @@ __all__ = [
     "MAX_ABS_POSITION_MM",
     "MAX_GAP_PERIODS",
     "MAX_TRACE_BYTES",
+    "SAMPLE_RATE_RANGE_HZ",
     "TRACE_SUFFIXES",
     "load_trace",
     "load_traces",
@@ -82,6 +88,11 @@ MAX_TRACE_BYTES = 64 * 2**20
 MAX_GAP_PERIODS = 5.0
 #: the largest |position| on any axis, mm (10 m; the bundled files stay within 500 mm)
 MAX_ABS_POSITION_MM = 10_000.0
+#: the nominal sample rates (Hz) a trace may have: breathing (~0.25 Hz) needs >= 1 Hz, and no
+#: tracker of the field samples at 10 kHz; outside, the time is in another unit (ms read as s)
+SAMPLE_RATE_RANGE_HZ = (1.0, 10_000.0)
+#: first header fields that name a position, not the time (plain CSV reads time,x[,y,z])
+_POSITION_HEADERS = ("x", "y", "z", "x_mm", "y_mm", "z_mm", "pos", "position", "position_mm")
 
 
 def _rows_text(lines: list[str]) -> str:
@@ -100,10 +111,11 @@ def _read_bytes(path: Path) -> bytes:
         raise DataError(f"{path}: is a folder; use load_traces() for folders") from None
     except OSError as exc:
         raise DataError(f"{path}: cannot read ({exc.strerror})") from None
+    mode = os.fstat(fd).st_mode  # before fdopen, which raises its own error on a folder
+    if stat.S_ISDIR(mode):
+        os.close(fd)
+        raise DataError(f"{path}: is a folder; use load_traces() for folders")
     with os.fdopen(fd, "rb") as fh:
-        mode = os.fstat(fd).st_mode
-        if stat.S_ISDIR(mode):
-            raise DataError(f"{path}: is a folder; use load_traces() for folders")
         if not stat.S_ISREG(mode):
             raise DataError(
                 f"{path}: not a regular file (a pipe, socket or device); copy the trace into a "
@@ -244,6 +256,12 @@ def _load_plain_csv(path: Path, lines: list[tuple[int, str]]) -> _Parsed:
                 "plain CSV traces read time,x[,y,z] (ExtMarker files need their own header "
                 '"Frame";"Timestamp";"x";"y";"z")'
             )
+        if first_fields[0].lower() in _POSITION_HEADERS:
+            raise DataError(
+                f"{path}: line {first_no}: the first column is {first_fields[0]!r}, but plain "
+                "CSV traces read time,x[,y,z]: put the time first (in s, or in ms with the "
+                "header time_ms)"
+            )
         if first_fields[0].lower() in _MS_HEADERS:
             scale_to_s = 1e-3
         body = lines[1:]
@@ -315,6 +333,17 @@ def _check_samples(path: Path, parsed: _Parsed, max_gap_periods: float) -> float
         )
     dt = np.diff(t)
     period = float(np.median(dt))
+    low, high = SAMPLE_RATE_RANGE_HZ
+    if not low <= 1.0 / period <= high:
+        hint = (
+            "is the time in ms? name the first header field time_ms (or t_ms, timestamp_ms)"
+            if 1.0 / period < low
+            else "is the time in s under a header time_ms (or in µs)?"
+        )
+        raise DataError(
+            f"{path}: lines {lines[0]}-{lines[-1]}: the median step is {period:g} s, a sample "
+            f"rate of {1.0 / period:.3g} Hz, outside [{low:g}, {high:g}] Hz; {hint}"
+        )
     gaps = np.flatnonzero(dt > max_gap_periods * period)
     if gaps.size:
         i = int(gaps[0])
