@@ -26,7 +26,7 @@ from medrob_gym.baselines.agent import Agent, RandomAgent
 
 from medrob_gym import cli
 from medrob_gym.envs.task import Task
-from medrob_gym.errors import DataError, InvalidArgumentError
+from medrob_gym.errors import DataError, DataRepairWarning, InvalidArgumentError
 from medrob_gym.leaderboard import PROFILES, run_leaderboard
 from medrob_gym.leaderboard.cache import CellCache, cell_key, code_fingerprint
 from medrob_gym.leaderboard.gate import check, make_expected
@@ -988,3 +988,23 @@ def test_an_env_of_another_version_says_the_profile_does_not_score_it() -> None:
     ):
         resolve = build_cells(PROFILES["quick"], envs=["Tracking-v0"])
         del resolve
+
+
+def test_the_repairs_of_a_data_folder_are_told_once_per_file(tmp_path: Path) -> None:
+    """Caught: a --data folder's DataRepairWarning came again from every env made (the grid's
+    trace listing, each cell, each replay): 5 times for one file and two agents."""
+    folder = _traces(tmp_path / "mine", 2)
+    with (folder / "t1.csv").open("a") as fh:  # a sentinel row: removed and reported
+        fh.write("0,0\n")
+    with pytest.warns(DataRepairWarning) as caught:
+        run_leaderboard(
+            "quick",
+            out=tmp_path / "out",
+            envs=["Tracking-v1"],
+            agents=["none", "rls"],
+            data=[folder],
+            workers=1,
+            progress=False,
+        )
+    repairs = [str(w.message) for w in caught if issubclass(w.category, DataRepairWarning)]
+    assert repairs == [f"{folder / 't1.csv'}: removed the all-zero sentinel row (line 201)"]

@@ -17,7 +17,7 @@ import traceback
 import warnings
 from typing import Any
 
-from medrob_gym.errors import MedRobError
+from medrob_gym.errors import DataRepairWarning, MedRobError
 from medrob_gym.leaderboard.grid import Cell, import_plugins
 
 __all__ = ["init_worker", "run_cell", "run_cell_safe"]
@@ -54,6 +54,8 @@ def run_cell(cell: Cell) -> dict[str, Any]:
     with warnings.catch_warnings():
         # the leaderboard scores Tracking-v0 too, on purpose: not gymnasium's "v1 exists" notice
         warnings.filterwarnings("ignore", ".*is out of date", DeprecationWarning)
+        # a --data folder's repairs were told once when the grid was built (grid._user_datasets)
+        warnings.filterwarnings("ignore", category=DataRepairWarning)
         env = gym.make(cell.env_id, **cell.env_kwargs)
     try:
         agent = make_agent(cell.env_id, cell.agent)
