@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import re
 import warnings
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -14,6 +16,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import medrob_gym  # noqa: F401
 from medrob_gym.envs.pid_tuning import PIDTuningEnv
+from medrob_gym.envs.pid_vector import PIDTuningVectorEnv
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.pid import IDENTIFICATION_FEATURES, JointParams
 
@@ -180,3 +183,58 @@ def test_other_bodies_identify_the_gravity_torque(body: str) -> None:
         assert 3.8 > env.plant.gravity_mps2 > 1.5
         est = info["identification"]["gravity_torque_estimate_nm"]
         assert est == pytest.approx(env.plant.gravity_torque_nm, rel=0.05)
+
+
+@pytest.mark.parametrize("damping_nms", [0.0, 0.05])
+def test_a_lightly_damped_joint_is_identified(damping_nms: float) -> None:
+    # caught: its relay cycle (~0.7 s) left < 3 periods in the analysed 2 s, and reset raised
+    # "increase duration_s or the relay height" (neither is an env argument)
+    plant = JointParams(damping_nms=damping_nms)
+    env = PIDTuningEnv(iterations=2)
+    _, info = env.reset(seed=0, options={"plant": plant})
+    records = info["identification_records"]
+    analysed_s = len(records["relay_y_rad"]) * records["dt_s"] / 2  # analyse_relay's half
+    assert analysed_s >= 3 * info["identification"]["ultimate_period_s"]
+    assert len(info["identification_records"]["relay_y_rad"]) > 4000  # it ran longer
+
+
+def test_a_joint_identified_at_the_first_try_keeps_its_4_s_relay_record() -> None:
+    # the retry must not touch the joints that succeed (their scores are in the CI gate)
+    _, info = PIDTuningEnv(iterations=2).reset(seed=0)
+    assert len(info["identification_records"]["relay_y_rad"]) == 4000
+
+
+def test_a_joint_lighter_than_the_step_test_is_a_clear_error() -> None:
+    # caught: SciPy's "Residuals are not finite in the initial point" from the FOPDT fit
+    tiny = JointParams(mass_kg=0.01, length_m=0.01, motor_inertia_kgm2=1e-4)
+    with pytest.raises(InvalidArgumentError, match=r"swings over.*heavier or longer link"):
+        PIDTuningEnv().reset(seed=0, options={"plant": tiny})
+
+
+@pytest.mark.parametrize("value", ["1", True, None, [1.0]])
+def test_joint_params_take_numbers_only(value: Any) -> None:
+    with pytest.raises(
+        InvalidArgumentError,
+        match=rf"JointParams.mass_kg: expected a number, got {re.escape(repr(value))}",
+    ):
+        JointParams(mass_kg=value)
+
+
+@pytest.mark.parametrize(
+    ("options", "match"),
+    [
+        (
+            {"plnt": JointParams()},
+            r"unknown reset option\(s\) 'plnt'; PIDTuning takes only 'plant'",
+        ),
+        ({"bogus": 1, "plant": JointParams()}, r"unknown reset option\(s\) 'bogus'"),
+        ("notadict", r"options: expected a dict .* got str 'notadict'"),
+        ({"plant": "nominal"}, r"options\['plant'\]: expected a JointParams"),
+    ],
+)
+def test_bad_reset_options_are_refused(options: Any, match: str) -> None:
+    with pytest.raises(InvalidArgumentError, match=match):
+        PIDTuningEnv().reset(seed=0, options=options)
+    venv = PIDTuningVectorEnv(num_envs=2, iterations=2)
+    with pytest.raises(InvalidArgumentError, match=match):
+        venv.reset(seed=0, options=options)

@@ -233,7 +233,8 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
     centre-of-mass distance 0.2–0.5 m, damping 1–4 N·m·s/rad, motor inertia 0.02–0.2 kg·m²,
     gravity of ``body`` (Earth 9.78–9.83 m/s²), delay 2–10 ms, noise 0.05–0.5 mrad), at rest at
     θ = 0; ``randomise=False`` uses the nominal :class:`~medrob_gym.pid.plant.JointParams`.
-    ``reset(options={"plant": JointParams(...)})`` sets a specific joint.
+    ``reset(options={"plant": JointParams(...)})`` sets a specific joint (no other option is
+    taken: another key, or options that are not a dict, raise InvalidArgumentError).
 
     ## Episode End
 
@@ -480,7 +481,18 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
         self, draws: np.random.Generator, options: dict[str, Any] | None = None
     ) -> tuple[JointParams, Identification]:
         """An episode's joint (from ``draws``, or ``options["plant"]``) and its identification."""
+        if options is not None and not isinstance(options, Mapping):
+            raise InvalidArgumentError(
+                f"options: expected a dict such as {{'plant': JointParams(...)}} or None, "
+                f"got {type(options).__name__} {options!r}"
+            )
         opts = options or {}
+        unknown = sorted(set(opts) - {"plant"})
+        if unknown:
+            raise InvalidArgumentError(
+                f"options: unknown reset option(s) {', '.join(map(repr, unknown))}; PIDTuning "
+                "takes only 'plant' (a JointParams: the episode's joint)"
+            )
         if "plant" in opts:
             plant = opts["plant"]
             if not isinstance(plant, JointParams):

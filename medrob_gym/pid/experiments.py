@@ -143,6 +143,7 @@ def relay_experiment(
     duration_s: float = 4.0,
     target_amplitude_rad: float | None = 0.02,
     max_height_fraction: float = 0.8,
+    max_duration_s: float = 32.0,
     dt_s: float = 1e-3,
     rng: np.random.Generator | None = None,
 ) -> RelayResult:
@@ -150,16 +151,31 @@ def relay_experiment(
 
     With ``target_amplitude_rad``, a first pass with ``relay_height_nm`` measures the amplitude
     and two more passes rescale the height towards ``target_amplitude_rad`` (capped at
-    ``max_height_fraction`` of the torque limit); the last pass is returned.
+    ``max_height_fraction`` of the torque limit); the last pass is returned. A pass whose
+    analysed half holds fewer than 3 limit-cycle periods (a lightly damped joint's cycle is
+    slower) is run again with twice the duration, up to ``max_duration_s``; passes that
+    succeed at ``duration_s`` are unchanged by this.
     """
     check_positive(relay_height_nm, "relay_height_nm")
     h = relay_height_nm
     passes = 1 if target_amplitude_rad is None else 3
     for p in range(passes):
-        _, y, u = simulate_relay(
-            plant, h, duration_s, hysteresis_rad=hysteresis_rad, dt_s=dt_s, rng=rng
-        )
-        a, period = analyse_relay(y[0], u[0], dt_s)
+        dur = check_positive(duration_s, "duration_s")
+        while True:
+            _, y, u = simulate_relay(
+                plant, h, dur, hysteresis_rad=hysteresis_rad, dt_s=dt_s, rng=rng
+            )
+            try:
+                a, period = analyse_relay(y[0], u[0], dt_s)
+                break
+            except InvalidArgumentError:
+                if 2 * dur > max_duration_s:
+                    raise InvalidArgumentError(
+                        f"relay: fewer than 3 limit-cycle periods in the analysed half of "
+                        f"{dur:g} s of relay feedback (max_duration_s) on {plant}; the joint "
+                        "does not settle into a limit cycle"
+                    ) from None
+                dur *= 2
         if p < passes - 1 and target_amplitude_rad is not None:
             h_new = h * check_positive(target_amplitude_rad, "target_amplitude_rad") / a
             h = float(np.clip(h_new, 0.05, max_height_fraction * plant.torque_limit_nm))
@@ -378,7 +394,18 @@ def identify(
     dt_s: float = 1e-3,
     rng: np.random.Generator | None = None,
 ) -> Identification:
-    """Run the step test and then the relay test on ``plant`` (measurements only)."""
+    """Run the step test and then the relay test on ``plant`` (measurements only).
+
+    The step torque must stay below the joint's gravity torque ``m g l``: above it no angle
+    holds the torque (``m g l sin θ = τ`` has no solution) and the joint swings over.
+    """
+    if step_torque_nm >= plant.gravity_torque_nm:
+        raise InvalidArgumentError(
+            f"plant: the step test's torque {step_torque_nm:g} N·m is not below the joint's "
+            f"gravity torque m g l = {plant.gravity_torque_nm:.3g} N·m, so the joint swings over "
+            "instead of settling; give a heavier or longer link (mass_kg · length_m), or a "
+            "smaller step_torque_nm"
+        )
     step = step_experiment(
         plant, step_torque_nm=step_torque_nm, duration_s=step_duration_s, dt_s=dt_s, rng=rng
     )
