@@ -225,10 +225,10 @@ def test_joint_params_take_numbers_only(value: Any) -> None:
     [
         (
             {"plnt": JointParams()},
-            r"unknown reset option\(s\) 'plnt'; PIDTuning takes only 'plant'",
+            r"unknown reset option\(s\) 'plnt'; PIDTuningEnv takes only 'plant'",
         ),
         ({"bogus": 1, "plant": JointParams()}, r"unknown reset option\(s\) 'bogus'"),
-        ("notadict", r"options: expected a dict .* got str 'notadict'"),
+        ("notadict", r"options: expected a dict of reset options or None, got str 'notadict'"),
         ({"plant": "nominal"}, r"options\['plant'\]: expected a JointParams"),
     ],
 )

@@ -14,6 +14,10 @@ float ndarray of the right shape is checked in ~0.3 µs (``np.isfinite(a).all()`
 large array (the vector env's) is tested through its sum, which is finite only if every
 entry is (NaN and ±inf propagate), falling back to ``np.isfinite`` only on overflow.
 
+:func:`check_reset_options` is the one check of ``reset(options=...)`` of every env here
+(single and native vector): None or a dict whose keys are all options the env takes; a
+string, a list or an unknown key is refused, naming the options the env does take.
+
 The constructor checks add what :mod:`medrob_gym._validation` lacks for documented limits:
 half-open ranges, one message naming the argument and its limit, and no silent conversion of
 strings or booleans to numbers.
@@ -22,6 +26,7 @@ strings or booleans to numbers.
 from __future__ import annotations
 
 import numbers
+from collections.abc import Mapping, Sequence
 from math import isfinite
 from typing import Any
 
@@ -40,6 +45,8 @@ __all__ = [
     "check_instance",
     "check_limit",
     "check_real",
+    "check_render_mode",
+    "check_reset_options",
 ]
 
 #: the most memory the precomputed arrays of one env (or one vector env) may take (1 GiB)
@@ -183,3 +190,44 @@ def check_buffer(nbytes: float, name: str, what: str, fix: str) -> None:
             f"{name}: {what} needs {nbytes / 2**20:,.0f} MiB of precomputed arrays, more "
             f"than the limit of {MAX_BUFFER_BYTES / 2**20:,.0f} MiB; {fix}"
         )
+
+
+def check_render_mode(render_mode: str | None, modes: Sequence[str]) -> str | None:
+    """``render_mode`` if it is None or one of ``modes``; InvalidArgumentError otherwise."""
+    if render_mode is not None and render_mode not in modes:
+        allowed = ", ".join(repr(m) for m in (None, *modes))
+        raise InvalidArgumentError(f"render_mode: must be one of {allowed}; got {render_mode!r}")
+    return render_mode
+
+
+def check_reset_options(
+    options: Any, env: str, known: Mapping[str, str] | None = None, hint: str = ""
+) -> dict[str, Any]:
+    """The options of ``env.reset(options=...)`` as a dict (``{}`` for None), checked.
+
+    ``known`` maps each option the env takes to what it means (for the message; None or
+    empty: the env takes none). Anything but None or a dict (a string, a list, ...) and any
+    key not in ``known`` raise InvalidArgumentError, which names ``env`` and the options it
+    takes (``hint``, if given, is appended: how to do what the caller may have meant). The
+    values are the env's to check.
+    """
+    known = known or {}
+    if options is None:
+        return {}
+    if known:
+        listed = ", ".join(f"{name!r} ({meaning})" for name, meaning in known.items())
+        takes = f"{env} takes only {listed}"
+    else:
+        takes = f"{env} takes no reset options (pass options=None)"
+    takes += f"; {hint}" if hint else ""
+    if not isinstance(options, Mapping):
+        raise InvalidArgumentError(
+            f"options: expected a dict of reset options or None, got "
+            f"{type(options).__name__} {brief(options, 40)}; {takes}"
+        )
+    unknown = sorted(repr(key) for key in options if key not in known)
+    if unknown:
+        raise InvalidArgumentError(
+            f"options: unknown reset option(s) {', '.join(unknown)}; {takes}"
+        )
+    return dict(options)

@@ -47,6 +47,8 @@ from medrob_gym.envs._checks import (
     check_count,
     check_flag,
     check_limit,
+    check_render_mode,
+    check_reset_options,
 )
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.signals.breathing import BreathingModel, BreathingPrior, resolve_breathing
@@ -61,6 +63,7 @@ __all__ = [
     "Episode",
     "EpisodeTrace",
     "TrackingParams",
+    "check_render_mode",
     "check_trace_option",
     "episode_metrics_from",
     "load_episode_traces",
@@ -184,14 +187,6 @@ class TrackingParams:
 
         for k, v in derived.items():
             object.__setattr__(self, k, v)
-
-
-def check_render_mode(render_mode: str | None, modes: Sequence[str]) -> str | None:
-    """``render_mode`` if it is None or one of ``modes``; InvalidArgumentError otherwise."""
-    if render_mode is not None and render_mode not in modes:
-        allowed = ", ".join(repr(m) for m in (None, *modes))
-        raise InvalidArgumentError(f"render_mode: must be one of {allowed}; got {render_mode!r}")
-    return render_mode
 
 
 def transition(
@@ -507,23 +502,22 @@ def trace_names(traces: tuple[EpisodeTrace, ...] | None) -> tuple[str, ...]:
     return tuple(tr.target.name for tr in traces)
 
 
-def check_trace_option(
-    options: dict[str, Any] | None, traces: tuple[EpisodeTrace, ...] | None
-) -> int | None:
+#: the reset options of the single tracking envs, and what they mean
+_TRACKING_OPTIONS = {"trace": "the index of a trace in env.unwrapped.trace_names"}
+
+
+def check_trace_option(options: Any, traces: tuple[EpisodeTrace, ...] | None) -> int | None:
     """The trace index of ``reset(options={"trace": k})`` (None: drawn), checked.
 
     ``k`` indexes the env's traces (``env.unwrapped.trace_names``); with an ``episode_s`` at
     least the trace's length the episode is that whole trace (how the leaderboard scores every
-    test recording once).
+    test recording once). ``options`` must be None or a dict with no key but ``"trace"``
+    (:func:`~medrob_gym.envs._checks.check_reset_options`), ``k`` an int in
+    ``0 .. len(traces) - 1``; InvalidArgumentError otherwise.
     """
-    if not options:
+    options = check_reset_options(options, "TrackingEnv", _TRACKING_OPTIONS)
+    if "trace" not in options:
         return None
-    unknown = sorted(set(options) - {"trace"})
-    if unknown:
-        raise InvalidArgumentError(
-            f"options: unknown reset option(s) {', '.join(map(repr, unknown))}; the tracking "
-            "envs take only 'trace' (the index of a trace)"
-        )
     if traces is None:
         raise InvalidArgumentError(
             "options: 'trace' needs traces to choose from; synthetic_patients=None draws a "

@@ -1,4 +1,5 @@
-"""What the native vector envs share: their argument checks and the seeds of a ``reset``."""
+"""What the native vector envs share: their argument checks, the seeds of a ``reset`` and the
+refusal of a ``step`` before the first ``reset``."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from gymnasium.utils import seeding
 from medrob_gym.envs._checks import check_count
 from medrob_gym.errors import InvalidArgumentError
 
-__all__ = ["check_vector_args", "episode_limit", "reseed", "sub_env_seeds"]
+__all__ = ["check_reset_first", "check_vector_args", "episode_limit", "reseed", "sub_env_seeds"]
 
 
 def sub_env_seeds(seed: int | Sequence[int | None] | None, num_envs: int) -> list[int | None]:
@@ -56,3 +57,13 @@ def episode_limit(max_episode_steps: Any, own_steps: int) -> int:
     if max_episode_steps is None:
         return own_steps
     return min(check_count(max_episode_steps, "max_episode_steps", 1, 2**62), own_steps)
+
+
+def check_reset_first(ready: bool, env: object) -> None:
+    """Refuse a ``step`` before the first ``reset`` (``ready`` False), as every single env
+    does: ``RuntimeError("<Class>.step() called before reset(); call reset()")``, ``<Class>``
+    being ``env``'s. Call it after the action check (an invalid action is the
+    InvalidArgumentError it always is) and before anything changes."""
+    if not ready:
+        name = type(env).__name__
+        raise RuntimeError(f"{name}.step() called before reset(); call reset()")

@@ -15,14 +15,14 @@ from medrob_gym._validation import check_choice, check_int, checked_keywords
 from medrob_gym.envs._checks import (
     check_action,
     check_buffer,
-    check_count,
     check_instance,
     check_limit,
+    check_render_mode,
+    check_reset_options,
 )
 from medrob_gym.envs._time_limit import own_time_limit
 from medrob_gym.envs._tracking_core import (
     TrackingParams,
-    check_render_mode,
     episode_metrics_from,
     transition,
 )
@@ -60,13 +60,32 @@ class XRayParams:
         if self.delay_ms is not None:
             check_limit(self.delay_ms, "xray_delay_ms", 0.0, 5000.0, unit="ms")
         check_limit(self.noise_mm, "xray_noise_mm", 0.0, 100.0, unit="mm")
-        check_count(self.initial, "initial_xrays", 2, 1000)
-        check_int(self.memory, "xray_memory", minimum=1)
-        if self.memory > self.initial:
-            raise InvalidArgumentError(
-                f"xray_memory: must be <= initial_xrays ({self.initial}), got {self.memory}"
-            )
+        _check_xray_counts(self.initial, self.memory)
         check_choice(check_int(self.surrogate_axes, "surrogate_axes"), "surrogate_axes", (1, 3))
+
+
+#: the most X-rays taken before an episode (``initial_xrays``)
+_MAX_INITIAL_XRAYS = 1000
+
+
+def _check_xray_counts(initial: Any, memory: Any) -> None:
+    """``initial_xrays`` in 2-1000 and ``xray_memory`` in 1 to ``initial_xrays``, each message
+    naming the minimum the other argument implies and how to fix it."""
+    initial = check_int(initial, "initial_xrays")
+    memory = check_int(memory, "xray_memory", minimum=1)
+    low = max(2, memory)
+    if not 2 <= initial <= _MAX_INITIAL_XRAYS:
+        why = f" (at least 2 and at least xray_memory={memory})" if memory > 2 else ""
+        raise InvalidArgumentError(
+            f"initial_xrays: must be in [{low}, {_MAX_INITIAL_XRAYS}]{why}, got {initial}"
+        )
+    if memory > initial:
+        fix = f"lower xray_memory to at most {initial}"
+        if memory <= _MAX_INITIAL_XRAYS:
+            fix += f" or raise initial_xrays to at least {memory}"
+        raise InvalidArgumentError(
+            f"xray_memory: must be at most initial_xrays ({initial}), got {memory}; {fix}"
+        )
 
 
 #: mm per observation unit of the surrogate
@@ -314,7 +333,7 @@ class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
     | `xray_interval_s` | `3.0`   | mean time between X-rays (s); up to 120                      |
     | `xray_delay_ms`   | `None`  | acquisition -> availability delay (ms), 0-5000; None: ``latency_ms`` |
     | `xray_noise_mm`   | `0.3`   | std of the X-ray target localisation noise (mm); 0-100       |
-    | `initial_xrays`   | `6`     | X-rays taken before the episode (reset info); 2-1000         |
+    | `initial_xrays`   | `6`     | X-rays taken before the episode (reset info); 2-1000, at least ``xray_memory`` |
     | `xray_memory`     | `4`     | X-rays in the observation; 1 to ``initial_xrays``            |
     | `max_speed_mm_s`  | `200.0` | robot speed limit per axis (mm/s), up to 1e6; None: unlimited |
     | `action_scale_mm` | `20.0`  | mm per action unit; 0.01-1e4                                 |
@@ -329,6 +348,9 @@ class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
     raises :class:`~medrob_gym.errors.InvalidArgumentError` naming the argument and its
     limit. So does a combination whose precomputed episode (the initial X-rays' lead-in plus
     the episode, and the observation table) would exceed 1 GiB.
+
+    ``reset`` takes no options: ``options`` other than None or ``{}`` raise
+    :class:`~medrob_gym.errors.InvalidArgumentError`.
 
     ``split`` (:mod:`medrob_gym.signals.splits`): every episode is a new synthetic patient
     (breathing pattern, surrogate relation, noise, X-ray schedule). With ``"train"`` or
@@ -412,6 +434,7 @@ class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Float32Array, dict[str, Any]]:
+        check_reset_options(options, "CorrelationEnv")  # before anything changes
         super().reset(seed=seed)
         self._draw_episode(episode_rng(self.split, seed, self.np_random))
         self._i = 0

@@ -24,9 +24,9 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import ArrayLike
 
-from medrob_gym.envs._checks import check_action, check_buffer
+from medrob_gym.envs._checks import check_action, check_buffer, check_reset_options
 from medrob_gym.envs._tracking_core import reward, transition
-from medrob_gym.envs._vector import check_vector_args, episode_limit, reseed
+from medrob_gym.envs._vector import check_reset_first, check_vector_args, episode_limit, reseed
 from medrob_gym.envs.correlation import CorrelationEnv, draw_episode
 from medrob_gym.envs.task import offset_action
 from medrob_gym.signals.splits import episode_rng
@@ -62,7 +62,9 @@ class CorrelationVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
 
     ``step`` takes exactly ``(num_envs, axes)`` finite numbers: another shape or type, or a
     NaN or ±inf anywhere, raises :class:`~medrob_gym.errors.InvalidArgumentError` before
-    anything changes. Every array returned is the caller's own.
+    anything changes; a ``step`` before the first ``reset`` raises ``RuntimeError``, as the
+    single env does. ``reset`` takes no options (None or ``{}``; anything else raises
+    InvalidArgumentError). Every array returned is the caller's own.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}  # noqa: RUF012
@@ -164,6 +166,7 @@ class CorrelationVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         options: dict[str, Any] | None = None,
     ) -> tuple[Float32Array, dict[str, Any]]:
         """Reset every sub-env (``seed``: an int, seeding sub-env e with ``seed + e``, or a list)."""
+        check_reset_options(options, "CorrelationVectorEnv")  # before anything changes
         seeds = reseed(self._rngs, seed)
         info = self._reset_all(seeds)
         return self._obs[0].copy(), info
@@ -173,8 +176,7 @@ class CorrelationVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
     ) -> tuple[Float32Array, FloatArray, BoolArray, BoolArray, dict[str, Any]]:
         actions = check_action(actions, self._act_shape, "actions")  # before anything changes
         k = self._k
-        if k < 0:
-            raise RuntimeError("CorrelationVectorEnv.step() called before reset(); call reset()")
+        check_reset_first(k >= 0, self)
         p, n_env = self.params, self.num_envs
         # the command is relative to each fixed reference: "newest" = 0 in action units
         beam, gap, error = transition(

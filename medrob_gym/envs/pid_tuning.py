@@ -18,6 +18,7 @@ from medrob_gym.envs._checks import (
     check_flag,
     check_limit,
     check_real,
+    check_reset_options,
 )
 from medrob_gym.envs._tracking_render import SeriesFigure
 from medrob_gym.errors import InvalidArgumentError
@@ -481,18 +482,9 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
         self, draws: np.random.Generator, options: dict[str, Any] | None = None
     ) -> tuple[JointParams, Identification]:
         """An episode's joint (from ``draws``, or ``options["plant"]``) and its identification."""
-        if options is not None and not isinstance(options, Mapping):
-            raise InvalidArgumentError(
-                f"options: expected a dict such as {{'plant': JointParams(...)}} or None, "
-                f"got {type(options).__name__} {options!r}"
-            )
-        opts = options or {}
-        unknown = sorted(set(opts) - {"plant"})
-        if unknown:
-            raise InvalidArgumentError(
-                f"options: unknown reset option(s) {', '.join(map(repr, unknown))}; PIDTuning "
-                "takes only 'plant' (a JointParams: the episode's joint)"
-            )
+        opts = check_reset_options(
+            options, "PIDTuningEnv", {"plant": "a JointParams: the episode's joint"}
+        )
         if "plant" in opts:
             plant = opts["plant"]
             if not isinstance(plant, JointParams):

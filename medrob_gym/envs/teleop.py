@@ -18,6 +18,8 @@ from medrob_gym.envs._checks import (
     check_count,
     check_instance,
     check_limit,
+    check_render_mode,
+    check_reset_options,
 )
 from medrob_gym.envs.task import offset_action
 from medrob_gym.errors import InvalidArgumentError
@@ -330,7 +332,7 @@ class TeleopEnv(MujocoEnv, utils.EzPickle, MasterFeed):
     | `max_error_mm`     | `20.0`       | the error at which the tracking term is clipped (mm), (0, 1e6] |
     | `master_params`    | `None`       | a full MasterParams (overrides tremor_um, noise_um; the same limits) |
     | `split`            | `None`       | None, `"train"` or `"test"`: disjoint master, tremor and channel draws |
-    | `render_mode`      | `None`       | None, `"rgb_array"` (headless with MUJOCO_GL=egl), `"human"` |
+    | `render_mode`      | `None`       | None, `"rgb_array"` (headless with MUJOCO_GL=egl), `"human"`, `"depth_array"` |
     | `width`            | `480`        | rendered image width (pixels), 1-4096                |
     | `height`           | `480`        | rendered image height (pixels), 1-4096               |
 
@@ -338,7 +340,10 @@ class TeleopEnv(MujocoEnv, utils.EzPickle, MasterFeed):
     ``master_params={}``), the constructor raises
     :class:`~medrob_gym.errors.InvalidArgumentError` naming the argument and its limit; so
     does an unknown keyword argument (the only extra ones, passed on to gymnasium's
-    ``MujocoEnv``, are ``default_camera_config``, ``max_geom`` and ``visual_options``).
+    ``MujocoEnv``, are ``default_camera_config``, ``max_geom`` and ``visual_options``), and
+    a ``render_mode`` not in the table (e.g. ``"ansi"``), before any rendering is tried.
+    ``reset`` takes no options: ``options`` other than None or ``{}`` raise
+    InvalidArgumentError; a ``step`` before the first ``reset`` raises ``RuntimeError``.
 
     Rendering (camera ``task``): the arm over a checker floor, lit from the camera's side, the
     tip in red and a green cross at the intended (scaled, tremor-free) master position.
@@ -418,6 +423,8 @@ class TeleopEnv(MujocoEnv, utils.EzPickle, MasterFeed):
             tremor_weight,
             **kwargs,
         )
+        # up front, as the other envs (MujocoEnv would accept any mode until render())
+        check_render_mode(render_mode, self.metadata["render_modes"])
         self.split = None if split is None else check_choice(split, "split", SPLITS)
         self._reset_seed: int | None = None
         # the documented limits (docstring, "Arguments"); the channel and the master check
@@ -557,6 +564,7 @@ class TeleopEnv(MujocoEnv, utils.EzPickle, MasterFeed):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Float32Array, dict[str, Any]]:
+        check_reset_options(options, "TeleopEnv")  # before anything changes
         self._reset_seed = seed  # reset_model draws the episode from the split's stream of it
         return super().reset(seed=seed, options=options)  # type: ignore[no-any-return]
 
@@ -622,6 +630,8 @@ class TeleopEnv(MujocoEnv, utils.EzPickle, MasterFeed):
         # checked before anything changes; then plain floats: numpy's per-call overhead
         # dominates for 2-3 numbers
         act = clip_action(SCALAR, check_action(action, self._act_shape).tolist())
+        if self._k >= self._received.shape[0]:  # no episode yet (the buffers are empty)
+            raise RuntimeError("TeleopEnv.step() called before reset(); call reset()")
         ctrl = self.controller
         tau, ctrl.q_d_ = command(
             self.params,

@@ -25,8 +25,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import ArrayLike
 
-from medrob_gym.envs._checks import check_action, check_buffer, check_count
-from medrob_gym.envs._vector import check_vector_args, sub_env_seeds
+from medrob_gym.envs._checks import check_action, check_buffer, check_count, check_reset_options
+from medrob_gym.envs._vector import check_reset_first, check_vector_args, sub_env_seeds
 from medrob_gym.envs.teleop import MasterFeed, TeleopEnv
 from medrob_gym.signals.splits import episode_rng
 from medrob_gym.teleop.controller import VECTOR
@@ -64,7 +64,9 @@ class TeleopVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
 
     ``step`` takes exactly ``(num_envs, action_dim)`` finite numbers: another shape or type,
     or a NaN or ±inf anywhere, raises :class:`~medrob_gym.errors.InvalidArgumentError`
-    before anything changes.
+    before anything changes; a ``step`` before the first ``reset`` raises ``RuntimeError``,
+    as the single env does. ``reset`` takes no options (None or ``{}``; anything else raises
+    InvalidArgumentError).
 
     Autoreset follows gymnasium's ``SAME_STEP`` mode (what ``SyncVectorEnv(...,
     autoreset_mode=AutoresetMode.SAME_STEP)`` returns): a sub-env whose episode ended is
@@ -134,6 +136,7 @@ class TeleopVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         self._in_step = True  # every sub-env at the same sample (see _at)
         self._feeds = [MasterFeed.like(env) for _ in range(n)]
         self._rngs = [seeding.np_random(None)[0] for _ in range(n)]
+        self._ready = False  # reset() was called (step() refuses to run before it)
 
     @staticmethod
     def _act_dims(env: TeleopEnv) -> tuple[int, ...]:
@@ -182,10 +185,12 @@ class TeleopVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         options: dict[str, Any] | None = None,
     ) -> tuple[Float32Array, dict[str, Any]]:
         """Reset every sub-env (``seed``: an int, seeding sub-env e with ``seed + e``, or a list)."""
+        check_reset_options(options, "TeleopVectorEnv")  # before anything changes
         seeds = sub_env_seeds(seed, self.num_envs)
         for e, s in enumerate(seeds):
             self._reset_env(e, s)
         self._in_step = True
+        self._ready = True
         info = self._reset_info(self._rows)
         for key in _RESET_KEYS:
             info[f"_{key}"] = np.ones(self.num_envs, dtype=bool)
@@ -219,6 +224,7 @@ class TeleopVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         self, actions: ArrayLike
     ) -> tuple[Float32Array, FloatArray, BoolArray, BoolArray, dict[str, Any]]:
         actions = check_action(actions, self._act_shape, "actions")  # before anything changes
+        check_reset_first(self._ready, self)
         p = self.params
         rows, k = self._rows, self._k
         act = clip_action(VECTOR, list(np.asarray(actions, dtype=np.float64).T))

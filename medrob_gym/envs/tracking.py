@@ -13,11 +13,10 @@ from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
 from medrob_gym._validation import checked_keywords
-from medrob_gym.envs._checks import check_action, check_buffer
+from medrob_gym.envs._checks import check_action, check_buffer, check_render_mode
 from medrob_gym.envs._time_limit import own_time_limit
 from medrob_gym.envs._tracking_core import (
     TrackingParams,
-    check_render_mode,
     check_trace_option,
     episode_metrics_from,
     load_episode_traces,
@@ -184,7 +183,9 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
     episode of ``reset(seed=s)`` is drawn from ``split_rng(split, s)``. User traces have no
     split (``split`` must be None). ``reset(options={"trace": k})`` plays trace ``k`` of
     ``trace_names`` (start drawn; the whole trace when it fits in ``episode_s``), which is how
-    the leaderboard scores every test recording once.
+    the leaderboard scores every test recording once. ``trace`` is the only reset option:
+    ``options`` other than None or a dict, an unknown key, or a ``k`` that is not an int in
+    ``0 .. len(trace_names) - 1`` raise :class:`~medrob_gym.errors.InvalidArgumentError`.
 
     Also available on the unwrapped env: ``sample_rate_hz``, ``latency_steps``, ``scale_mm``,
     ``max_episode_steps``, ``params`` (:class:`~medrob_gym.envs._tracking_core.TrackingParams`).

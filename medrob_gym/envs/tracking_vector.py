@@ -21,7 +21,7 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import ArrayLike
 
 from medrob_gym._validation import checked_keywords
-from medrob_gym.envs._checks import brief, check_action, check_buffer
+from medrob_gym.envs._checks import check_action, check_buffer, check_reset_options
 from medrob_gym.envs._tracking_core import (
     TrackingParams,
     load_episode_traces,
@@ -32,7 +32,7 @@ from medrob_gym.envs._tracking_core import (
     reward,
     transition,
 )
-from medrob_gym.envs._vector import check_vector_args, episode_limit, reseed
+from medrob_gym.envs._vector import check_reset_first, check_vector_args, episode_limit, reseed
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.signals.breathing import BreathingModel, BreathingPrior
 from medrob_gym.signals.splits import episode_rng
@@ -78,7 +78,9 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
 
     ``step`` takes exactly ``(num_envs, axes)`` finite numbers: another shape or type, or a
     NaN or ±inf anywhere (also in the action of a sub-env that autoresets), raises
-    :class:`~medrob_gym.errors.InvalidArgumentError` before anything changes.
+    :class:`~medrob_gym.errors.InvalidArgumentError` before anything changes; a ``step``
+    before the first ``reset`` raises ``RuntimeError``, as the single env does. ``reset``
+    takes no options (None or {}; anything else raises InvalidArgumentError).
 
     ``autoreset_mode`` (gymnasium's :class:`~gymnasium.vector.AutoresetMode`, or its value as
     a string): ``NEXT_STEP`` (the default) resets a sub-env in the step after its episode
@@ -194,6 +196,7 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         # the seed of each sub-env's next episode (a seeded reset), else None (drawn; see
         # medrob_gym.signals.splits.episode_rng), as the single env's reset(seed=...)
         self._pending_seeds: list[int | None] = [None] * n_env
+        self._ready = False  # reset() was called (step() refuses to run before it)
 
     def _reset_envs(self, envs: Sequence[int]) -> None:
         """Draw new episodes for ``envs``, each from its own rng, and store them.
@@ -272,20 +275,21 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
     ) -> tuple[Float32Array, dict[str, Any]]:
         """Reset every sub-env (``seed``: an int, seeding sub-env e with ``seed + e``, or a list).
 
-        ``options`` are refused: the ``trace`` option of the single env picks one trace for one
-        episode, which has no meaning for a batch of autoresetting sub-envs.
+        ``options`` (but None) are refused: the ``trace`` option of the single env picks one
+        trace for one episode, which has no meaning for a batch of autoresetting sub-envs.
         """
-        if options:
-            raise InvalidArgumentError(
-                f"options: the vector Tracking env takes no reset options, got {brief(options)}; "
-                "use the single env's reset(options={'trace': k}) to play one chosen trace"
-            )
+        check_reset_options(
+            options,
+            "TrackingVectorEnv",
+            hint="use the single env's reset(options={'trace': k}) to play one chosen trace",
+        )
         # a seeded sub-env restarts its generator; an unseeded one goes on (as a single env)
         seeds = reseed(self._rngs, seed)
         self._pending_seeds = list(seeds)
         self._reset_envs(range(self.num_envs))
         self._in_step = True
         self._autoreset[:] = False
+        self._ready = True
         info = {
             "measurement_mm": self._tm[self.params.history, 0].copy(),
             "_measurement_mm": np.ones(self.num_envs, dtype=bool),
@@ -305,6 +309,7 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         dict[str, Any],
     ]:
         actions = check_action(actions, self._act_shape, "actions")  # before anything changes
+        check_reset_first(self._ready, self)
         p = self.params
         # [0]: this decision, [1]: the next one; [:, 0]: newest measurement, [:, 1]: target
         mm = self._decision_rows()
