@@ -55,6 +55,15 @@ class CorrelationAgent(Agent):
         model_params, predictor_params: Hyperparameters of the two.
     """
 
+    task_families = ("MedRob/Correlation",)
+    required_measurements = (
+        "surrogate_mm",
+        "xray_new",
+        "xray_mm",
+        "xray_surrogate_mm",
+        "reference_mm",
+    )
+
     def __init__(
         self,
         model: str = "linear",
@@ -77,7 +86,7 @@ class CorrelationAgent(Agent):
         self._corr: Correlator | None = None
 
     def reset(self, task: Task, *, seed: int | None = None) -> None:
-        self._task = task
+        self._task = self.check_task(task)
         self._reference: np.ndarray | None = None  # reference_mm of the reset info
         self._fs = float(task.sample_rate_hz)
         self._latency = int(task.latency_steps)

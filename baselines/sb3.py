@@ -277,10 +277,46 @@ class SB3Agent(Agent):
                 "changes what its policy sees; an agent plays the bare env, so it cannot be "
                 "replayed here (`medrob evaluate` applies the wrapper)"
             )
-        self._residual = None if spec is None else ResidualCore(task, **spec)
+        residual = None if spec is None else ResidualCore(task, **spec)
+        self._check_spaces(task, residual)
+        self._residual = residual
         if self._residual is not None:
             self._residual.reset(seed=seed)
         self._policy.reset()  # a new episode: no frames stacked yet
+
+    def _check_spaces(self, task: Task, residual: ResidualCore | None) -> None:
+        """Refuse an env whose observations (or actions) differ in shape from the ones the
+        policy was trained on: an env made with other env_kwargs (``axes``, ``history``,
+        ``links``, ...) than the training env's."""
+        assert self.metadata_ is not None
+        model = self._policy.model
+        trained_obs = getattr(model, "observation_space", None)
+        trained_act = getattr(model, "action_space", None)
+        obs_shape = task.observation_space.shape
+        act_shape = task.action_space.shape
+        if trained_obs is None or trained_obs.shape is None or obs_shape is None:
+            return
+        # the policy's input: frame_stack copies of the env observation (a residual's with the
+        # base action appended); the env observation it was trained on is what is left
+        n_stack = frame_stack_of(self.metadata_) or 1
+        extra = 0 if residual is None or act_shape is None else int(np.prod(act_shape))
+        want = int(np.prod(trained_obs.shape)) // n_stack - extra
+        what, got, trained = "observations", obs_shape, (want,)
+        if int(np.prod(obs_shape)) == want:
+            if trained_act is None or trained_act.shape is None or act_shape is None:
+                return
+            if tuple(trained_act.shape) == tuple(act_shape):
+                return
+            what, got, trained = "actions", act_shape, tuple(trained_act.shape)
+        env_id = self.metadata_["env_id"]
+        kwargs = dict(self.metadata_.get("env_kwargs") or {})
+        make = ", ".join([repr(env_id), *(f"{k}={v!r}" for k, v in kwargs.items())])
+        raise InvalidArgumentError(
+            f"task: {self.path.name} was trained on {env_id} {what} of shape {trained}, but "
+            f"this env's are of shape {tuple(got)}: the env was made with other env_kwargs "
+            f"than the training env's ({kwargs or 'the defaults'}); make the env with those "
+            f"env_kwargs, e.g. gym.make({make}) (the data split may differ)"
+        )
 
     def act(self, observation: Any, info: dict[str, Any]) -> np.ndarray:
         if self._policy is None:

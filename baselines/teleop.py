@@ -75,6 +75,9 @@ class TeleopAgent(Agent):
             ``channel.max_delay_steps`` old, and the predictor horizon is that + 1 + extra_steps.
     """
 
+    task_families = ("MedRob/Teleop",)
+    required_measurements = ("master_mm", "master_age_ms")
+
     def __init__(
         self,
         canceller: str | None = None,
@@ -109,6 +112,7 @@ class TeleopAgent(Agent):
         self._origin: np.ndarray | None = None
 
     def reset(self, task: Task, *, seed: int | None = None) -> None:
+        self.check_task(task)
         if task.params.get("control_mode", "setpoint") != "setpoint":
             raise InvalidArgumentError(
                 f"{self.name or 'teleop agent'}: needs control_mode='setpoint' (the agents "

@@ -42,6 +42,9 @@ class PredictorAgent(Agent):
         Hyperparameters of the predictor.
     """
 
+    task_families = ("MedRob/Tracking",)
+    required_measurements = ("measurement_mm",)
+
     def __init__(self, predictor: str = "nlms", warm_start: bool = True, **params: Any) -> None:
         self.predictor = predictor
         self.warm_start = warm_start
@@ -51,7 +54,7 @@ class PredictorAgent(Agent):
         self._first = True
 
     def reset(self, task: Task, *, seed: int | None = None) -> None:
-        self._task = task
+        self._task = self.check_task(task)
         self._latency = int(task.latency_steps)
         self._pred = make_predictor(
             self.predictor, max(1, self._latency), float(task.sample_rate_hz), **self.params

@@ -9,6 +9,7 @@ from __future__ import annotations
 import difflib
 import functools
 import inspect
+import math
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any, TypeVar
 
@@ -23,6 +24,7 @@ __all__ = [
     "check_in_range",
     "check_int",
     "check_positive",
+    "check_sample",
     "checked_keywords",
     "did_you_mean",
     "unknown_argument_error",
@@ -154,3 +156,32 @@ def checked_keywords(init: _Init) -> _Init:
         init(self, *args, **kwargs)
 
     return wrapper  # type: ignore[return-value]
+
+
+def check_sample(y: Any, name: str = "y", n_axes: int | None = None) -> FloatArray:
+    """One sample ``y`` as a float64 array ``(d,)``: ``d >= 1`` finite numbers (``d == n_axes``
+    if given); InvalidArgumentError naming ``name`` otherwise.
+
+    Per sample on the hot path of the online estimators (update() at 100+ Hz): a float
+    ndarray of the right shape is checked in < 1 µs (its square sum is finite only if every
+    entry is), anything else takes :func:`~medrob_gym._validation.as_finite_array`'s path and
+    its message. The array is ``np.asarray(y, dtype=np.float64)``, as before the check.
+    """
+    try:
+        arr: FloatArray = np.asarray(y, dtype=np.float64)
+    except (TypeError, ValueError):
+        arr = as_finite_array(y, name, ndim=1, layout="(axes,)")  # raises: not numbers
+    if arr.ndim != 1 or not math.isfinite(arr @ arr):
+        # the general check: its message (or a huge finite sample, whose square overflows)
+        arr = as_finite_array(arr, name, ndim=1, layout="(axes,)")
+    d = arr.shape[0]
+    if d == 0 or (n_axes is not None and d != n_axes):
+        if d == 0:
+            raise InvalidArgumentError(
+                f"{name}: has 0 axes (shape (0,)); a sample needs at least one value"
+            )
+        raise InvalidArgumentError(
+            f"{name}: expected {n_axes} axes (as in the first sample), got shape {arr.shape}; "
+            "call reset() to start a new signal"
+        )
+    return arr

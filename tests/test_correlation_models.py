@@ -84,3 +84,75 @@ def test_bad_input() -> None:
     )
     with pytest.raises(InvalidArgumentError, match="velocity"):
         m.predict(np.zeros((3, 1)))
+
+
+# ------------------------------------------------------------------ misuse: clear errors
+@pytest.mark.parametrize("name", ["svr", "polynomial"])
+def test_a_vector_velocity_on_a_model_fitted_without_one_says_so(name: str) -> None:
+    rng = np.random.default_rng(3)
+    s = rng.normal(size=(20, 2))
+    m = make_correlation_model(name).fit(s, s @ [[1.0], [2.0]])
+    with pytest.raises(InvalidArgumentError, match=r"fitted without a velocity") as err:
+        m.predict(s, np.column_stack([s[:, 0], s[:, 1]]))
+    assert "scalar" not in str(err.value)
+    # fitted with a scalar velocity: that message stays
+    m = make_correlation_model(name).fit(s, s @ [[1.0], [2.0]], surrogate_velocity=s[:, 0])
+    with pytest.raises(InvalidArgumentError, match=r"fitted with a scalar velocity"):
+        m.predict(s, s)
+
+
+@pytest.mark.parametrize("name", list(CORRELATION_MODELS))
+def test_predict_on_no_samples_is_an_empty_result(name: str) -> None:
+    s, v, t = hysteretic_pair(30)
+    m = make_correlation_model(name).fit(s, t, surrogate_velocity=v)
+    out = m.predict(np.zeros((0, 1)), surrogate_velocity=np.zeros(0))
+    assert out.shape == (0, 2)
+    assert make_correlation_model(name).fit(s, t).predict(np.zeros((0, 1))).shape == (0, 2)
+    with pytest.raises(InvalidArgumentError, match=r"surrogate: has 0 axes"):
+        m.predict(np.zeros((3, 0)))
+
+
+@pytest.mark.parametrize(
+    ("name", "params", "match"),
+    [
+        ("polynomial", {"degree": 0}, r"degree: must be >= 1"),
+        ("polynomial", {"degree": 1.5}, r"degree: expected an integer"),
+        ("polynomial", {"alpha": -1.0}, r"alpha: must be"),
+        ("polynomial", {"alpha": "1"}, r"alpha: expected a number"),
+        ("svr", {"gamma": "bad"}, r"gamma: must be 'scale', 'auto' or a number > 0"),
+        ("svr", {"gamma": -1.0}, r"gamma: must be 'scale', 'auto' or a number > 0"),
+        ("svr", {"gamma": None}, r"gamma: must be 'scale', 'auto' or a number > 0"),
+        ("svr", {"C": 0.0}, r"C: must be"),
+        ("svr", {"C": "10"}, r"C: expected a number"),
+        ("svr", {"epsilon": -0.1}, r"epsilon: must be"),
+    ],
+)
+def test_bad_hyperparameters_are_refused_at_construction(
+    name: str, params: dict[str, object], match: str
+) -> None:
+    with pytest.raises(InvalidArgumentError, match=match):
+        make_correlation_model(name, **params)
+    # a model built directly (or changed by set_params) is checked at fit
+    s, _v, t = hysteretic_pair(30)
+    with pytest.raises(InvalidArgumentError, match=match):
+        CORRELATION_MODELS[name](**params).fit(s, t)
+
+
+def test_good_hyperparameters_are_accepted() -> None:
+    s, v, t = hysteretic_pair(30)
+    for gamma in ("scale", "auto", 0.5, 2):
+        make_correlation_model("svr", gamma=gamma).fit(s, t, surrogate_velocity=v).predict(s, v)
+
+
+@pytest.mark.parametrize("name", list(CORRELATION_MODELS))
+def test_a_velocity_of_the_wrong_shape_is_refused_even_if_unused(name: str) -> None:
+    s, v, t = hysteretic_pair(30)
+    with pytest.raises(InvalidArgumentError, match=r"surrogate_velocity: 5 rows but surrogate"):
+        make_correlation_model(name).fit(s, t, surrogate_velocity=v[:5])
+    m = make_correlation_model(name).fit(s, t, surrogate_velocity=v)
+    with pytest.raises(InvalidArgumentError, match=r"surrogate_velocity: 5 rows but surrogate"):
+        m.predict(s, v[:5])
+    with pytest.raises(InvalidArgumentError, match=r"surrogate_velocity: expected shape \(30,\)"):
+        m.predict(s, 1.0)
+    with pytest.raises(InvalidArgumentError, match=r"surrogate_velocity: expected shape \(30,\)"):
+        m.predict(s, np.zeros((30, 2)))

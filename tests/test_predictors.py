@@ -278,3 +278,38 @@ def test_cross_axis_rls_uses_the_other_axes() -> None:
         pred = RLSPredictor(horizon=2, taps=6, cross_axis=cross).predict_trace(y)
         errs[cross] = float(np.sqrt(np.mean((pred[1000:-2, 1] - y[1002:, 1]) ** 2)))
     assert errs[True] < 0.05 * errs[False]
+
+
+# ------------------------------------------------------------------ misuse: shared checks
+@pytest.mark.parametrize("name", [n for n in ALL_PREDICTORS if n != "gru"])
+def test_a_signal_without_axes_is_refused(name: str) -> None:
+    with pytest.raises(InvalidArgumentError, match=r"Y: has 0 axes \(shape \(10, 0\)\)"):
+        make_predictor(name, 2, 10.0).predict_trace(np.zeros((10, 0)))
+    with pytest.raises(InvalidArgumentError, match=r"Y: has 0 axes"):
+        make_predictor(name, 2, 10.0).predict_streams(np.zeros((2, 10, 0)))
+    with pytest.raises(InvalidArgumentError, match=r"y: has 0 axes"):
+        make_predictor(name, 2, 10.0).update(np.zeros(0))
+
+
+@pytest.mark.parametrize("rate", ["10", None, True, [10.0]])
+def test_a_sample_rate_that_is_not_a_number_is_refused(rate: object) -> None:
+    with pytest.raises(InvalidArgumentError, match=r"sample_rate_hz: expected a number, got"):
+        make_predictor("nlms", 4, rate)  # type: ignore[arg-type]
+    p = NLMSPredictor(horizon=4, sample_rate_hz=rate)  # type: ignore[arg-type]
+    with pytest.raises(InvalidArgumentError, match=r"sample_rate_hz: expected a number"):
+        p.update([1.0])
+
+
+def test_update_after_predict_streams_names_the_streams_and_the_fix() -> None:
+    p = make_predictor("nlms", 2, 10.0)
+    p.predict_streams(np.zeros((2, 10, 3)))
+    with pytest.raises(InvalidArgumentError) as err:
+        p.update(np.zeros(3))
+    msg = str(err.value)
+    assert "state of 2 streams" in msg and "predict_streams" in msg
+    assert "reset()" in msg and "new predictor" in msg
+    p.reset()
+    assert p.update(np.zeros(3)).shape == (3,)
+    # one stream left by predict_streams continues (the documented path)
+    p.predict_streams(np.zeros((1, 10, 3)))
+    assert p.update(np.zeros(3)).shape == (3,)

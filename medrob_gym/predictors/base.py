@@ -27,6 +27,7 @@ Because one code path (``_step`` on a batch) serves the single stream and the ma
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Iterable, Sequence
 from typing import Any
 
@@ -34,11 +35,26 @@ import numpy as np
 from numpy.typing import NDArray
 from sklearn.base import BaseEstimator
 
-from medrob_gym._validation import as_finite_array, check_in_range, check_int, check_positive
+from medrob_gym._validation import (
+    as_finite_array,
+    check_in_range,
+    check_int,
+    check_positive,
+    check_sample,
+)
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.typing import FloatArray
 
-__all__ = ["FloatArray", "Predictor", "check_half_open", "check_sequence", "lagged"]
+__all__ = [
+    "FloatArray",
+    "Predictor",
+    "check_axes",
+    "check_half_open",
+    "check_number",
+    "check_sample",
+    "check_sequence",
+    "lagged",
+]
 
 
 class Predictor(BaseEstimator):  # type: ignore[misc]
@@ -62,7 +78,7 @@ class Predictor(BaseEstimator):  # type: ignore[misc]
     def _check_params(self) -> None:
         """Raise :class:`InvalidArgumentError` for a bad hyperparameter. Subclasses extend it."""
         check_int(self.horizon, "horizon", minimum=1)
-        check_positive(self.sample_rate_hz, "sample_rate_hz")
+        check_positive(check_number(self.sample_rate_hz, "sample_rate_hz"), "sample_rate_hz")
 
     @property
     def dt_s(self) -> float:
@@ -90,13 +106,19 @@ class Predictor(BaseEstimator):  # type: ignore[misc]
 
     def update(self, y: Any) -> FloatArray:
         """Feed the newest sample ``y`` (``(d,)``, mm); return the prediction of ``y[n+horizon]``."""
-        arr = as_finite_array(y, "y", ndim=1, layout="(axes,)")
+        arr = check_sample(y, "y")
         if not self.is_started:
             self._begin(1, arr.shape[0])
-        elif self.n_streams_ != 1 or self.n_axes_ != arr.shape[0]:
+        elif self.n_streams_ != 1:
             raise InvalidArgumentError(
-                f"y: expected {self.n_axes_} axes (as in the first sample) on one stream, got "
-                f"shape {arr.shape}; call reset() to start a new signal"
+                f"y: update() feeds one stream, but the predictor holds the state of "
+                f"{self.n_streams_} streams (left by predict_streams); call reset() first to "
+                "start a single stream, or use a new predictor for it"
+            )
+        elif self.n_axes_ != arr.shape[0]:
+            raise InvalidArgumentError(
+                f"y: expected {self.n_axes_} axes (as in the first sample), got shape "
+                f"{arr.shape}; call reset() to start a new signal"
             )
         out = self._step(arr[None, :])
         self.n_seen_ += 1
@@ -109,7 +131,7 @@ class Predictor(BaseEstimator):  # type: ignore[misc]
         ``reset()`` followed by ``[update(y) for y in Y]``. The predictor is left in the state
         after the last sample, so :meth:`update` can continue the stream.
         """
-        arr = as_finite_array(Y, "Y", ndim=2, layout="(samples, axes)")
+        arr = check_axes(as_finite_array(Y, "Y", ndim=2, layout="(samples, axes)"), "Y")
         return self.predict_streams(arr[None])[0]
 
     def predict_streams(self, Y: Any) -> FloatArray:
@@ -117,7 +139,7 @@ class Predictor(BaseEstimator):  # type: ignore[misc]
 
         ``out[s]`` equals ``predict_trace(Y[s])``; all streams are advanced together in NumPy.
         """
-        arr = as_finite_array(Y, "Y", ndim=3, layout="(streams, samples, axes)")
+        arr = check_axes(as_finite_array(Y, "Y", ndim=3, layout="(streams, samples, axes)"), "Y")
         self.reset()
         n_streams, n_t, n_axes = arr.shape
         self._begin(n_streams, n_axes)
@@ -153,6 +175,24 @@ def check_half_open(value: Any, name: str, low: float, high: float) -> float:
     if not x > low:
         raise InvalidArgumentError(f"{name}: must be in ({low}, {high}], got {value!r}")
     return x
+
+
+def check_axes(arr: FloatArray, name: str) -> FloatArray:
+    """``arr`` (its last dimension: the axes) if it has at least one axis."""
+    if arr.shape[-1] == 0:
+        raise InvalidArgumentError(
+            f"{name}: has 0 axes (shape {arr.shape}); a signal needs at least one axis, its "
+            "last dimension"
+        )
+    return arr
+
+
+def check_number(value: Any, name: str) -> Any:
+    """``value`` if it is a real number (not a string, a bool or None), as the envs' keyword
+    arguments require; InvalidArgumentError otherwise."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise InvalidArgumentError(f"{name}: expected a number, got {value!r:.60}")
+    return value
 
 
 def check_sequence(values: Any, name: str) -> tuple[Any, ...]:

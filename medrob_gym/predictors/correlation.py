@@ -15,7 +15,11 @@ surrogate (Schweikard & Ernst 2015, "Motion correlation and tracking"; CyberKnif
 
 The velocity (``surrogate_velocity``, mm/s, ``(N,)`` or ``(N, d_s)``) is optional everywhere; a
 vector velocity is projected onto the surrogate's principal direction (found at ``fit``), which
-gives the inhale/exhale sign.
+gives the inhale/exhale sign. A model that does not use it (``linear``) still checks its shape.
+
+Hyperparameters are checked when the model is built by :func:`make_correlation_model` (and
+again at ``fit``); ``predict`` on no samples returns an empty ``(0, d_t)`` result, as the
+predictors do on an empty trace.
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ from sklearn.svm import SVR
 
 from medrob_gym._validation import as_finite_array, check_int, check_positive
 from medrob_gym.errors import InvalidArgumentError
+from medrob_gym.predictors.base import check_number
 from medrob_gym.typing import FloatArray
 
 __all__ = [
@@ -50,6 +55,10 @@ def _as_2d(x: Any, name: str) -> FloatArray:
         arr = arr[:, None]
     if arr.ndim != 2:
         raise InvalidArgumentError(f"{name}: expected shape (N,) or (N, d), got {arr.shape}")
+    if arr.shape[1] == 0:
+        raise InvalidArgumentError(
+            f"{name}: has 0 axes (shape {arr.shape}); it needs at least one, its last dimension"
+        )
     return arr
 
 
@@ -59,27 +68,45 @@ class Correlator(BaseEstimator):  # type: ignore[misc]
     name: str = ""
     #: whether the model uses the surrogate velocity when given
     uses_velocity: bool = False
+    #: how the velocity was given to fit: "scalar", "vector", None (not given, or not used)
+    velocity_fitted_: str | None
 
     def _min_samples(self, n_features: int) -> int:
         return n_features + 1
 
+    def _check_params(self) -> None:
+        """Raise :class:`InvalidArgumentError` for a bad hyperparameter. Subclasses extend it."""
+
     def _velocity(
         self, surrogate: FloatArray, velocity: Any, *, fitting: bool
     ) -> FloatArray | None:
-        if velocity is None or not self.uses_velocity:
+        if velocity is None:
             return None
         v = as_finite_array(velocity, "surrogate_velocity")
-        if v.shape[0] != surrogate.shape[0]:
+        n = surrogate.shape[0]
+        if v.ndim not in (1, 2) or (v.ndim == 2 and v.shape[1] != surrogate.shape[1]):
             raise InvalidArgumentError(
-                f"surrogate_velocity: {v.shape[0]} rows but surrogate has {surrogate.shape[0]}"
+                f"surrogate_velocity: expected shape ({n},) or {surrogate.shape} (one row per "
+                f"surrogate sample), got {v.shape}"
             )
+        if v.shape[0] != n:
+            raise InvalidArgumentError(
+                f"surrogate_velocity: {v.shape[0]} rows but surrogate has {n}; give one "
+                "velocity per surrogate sample"
+            )
+        if not self.uses_velocity:
+            return None  # checked, not used
+        if fitting:
+            self.velocity_fitted_ = "scalar" if v.ndim == 1 else "vector"
         if v.ndim == 1:
             return v
-        if v.ndim != 2 or v.shape[1] != surrogate.shape[1]:
-            raise InvalidArgumentError(
-                f"surrogate_velocity: expected shape (N,) or {surrogate.shape}, got {v.shape}"
-            )
         if not fitting and not hasattr(self, "axis_"):
+            if getattr(self, "velocity_fitted_", None) is None:
+                raise InvalidArgumentError(
+                    f"surrogate_velocity: the {self.name} model was fitted without a velocity, "
+                    "so it has no main axis to project a vector velocity on (and does not use "
+                    "one); predict without surrogate_velocity, or fit with one"
+                )
             raise InvalidArgumentError(
                 "surrogate_velocity: fitted with a scalar velocity; pass a scalar (N,) one"
             )
@@ -91,6 +118,7 @@ class Correlator(BaseEstimator):  # type: ignore[misc]
 
     def fit(self, surrogate: Any, target: Any, surrogate_velocity: Any = None) -> Correlator:
         """Fit on ``N`` pairs: surrogate ``(N, d_s)`` and target ``(N, d_t)`` (mm)."""
+        self._check_params()
         s = _as_2d(surrogate, "surrogate")
         t = _as_2d(target, "target")
         if s.shape[0] != t.shape[0]:
@@ -104,6 +132,9 @@ class Correlator(BaseEstimator):  # type: ignore[misc]
             )
         self.n_target_axes_ = t.shape[1]
         self.n_surrogate_axes_ = s.shape[1]
+        self.velocity_fitted_ = None
+        if hasattr(self, "axis_"):  # a refit: no main axis of an earlier fit's velocity
+            del self.axis_
         v = self._velocity(s, surrogate_velocity, fitting=True)
         self._fit(s, t, v)
         return self
@@ -118,6 +149,8 @@ class Correlator(BaseEstimator):  # type: ignore[misc]
                 f"surrogate: fitted on {self.n_surrogate_axes_} axes, got {s.shape[1]}"
             )
         v = self._velocity(s, surrogate_velocity, fitting=False)
+        if s.shape[0] == 0:  # no samples: no estimates (sklearn refuses an empty input)
+            return np.zeros((0, self.n_target_axes_))
         return np.asarray(self._predict(s, v), dtype=float).reshape(s.shape[0], -1)
 
     def _fit(self, s: FloatArray, t: FloatArray, v: FloatArray | None) -> None:  # pragma: no cover
@@ -157,9 +190,12 @@ class PolynomialCorrelation(Correlator):
         self.hysteresis = hysteresis
         self.alpha = alpha
 
-    def _pipeline(self) -> Pipeline:
+    def _check_params(self) -> None:
         check_int(self.degree, "degree", minimum=1)
-        check_positive(self.alpha, "alpha", allow_zero=True)
+        check_positive(check_number(self.alpha, "alpha"), "alpha", allow_zero=True)
+
+    def _pipeline(self) -> Pipeline:
+        self._check_params()
         return make_pipeline(
             StandardScaler(), PolynomialFeatures(self.degree), Ridge(alpha=self.alpha)
         )
@@ -168,7 +204,7 @@ class PolynomialCorrelation(Correlator):
         return int(PolynomialFeatures(self.degree).fit(np.zeros((1, d_s))).n_output_features_)
 
     def _min_samples(self, n_features: int) -> int:
-        check_int(self.degree, "degree", minimum=1)
+        self._check_params()
         return self._n_features(n_features) + 1
 
     def _fit(self, s: FloatArray, t: FloatArray, v: FloatArray | None) -> None:
@@ -210,12 +246,30 @@ class SVRCorrelation(Correlator):
     def _min_samples(self, n_features: int) -> int:
         return 5
 
+    def _check_params(self) -> None:
+        check_positive(check_number(self.C, "C"), "C")
+        check_positive(check_number(self.epsilon, "epsilon"), "epsilon", allow_zero=True)
+        gamma = self.gamma
+        if isinstance(gamma, str):
+            if gamma not in ("scale", "auto"):
+                raise InvalidArgumentError(
+                    f"gamma: must be 'scale', 'auto' or a number > 0 (the RBF kernel's "
+                    f"coefficient), got {gamma!r}"
+                )
+        else:
+            try:
+                check_positive(check_number(gamma, "gamma"), "gamma")
+            except InvalidArgumentError as exc:
+                raise InvalidArgumentError(
+                    f"gamma: must be 'scale', 'auto' or a number > 0 (the RBF kernel's "
+                    f"coefficient), got {gamma!r}"
+                ) from exc
+
     def _features(self, s: FloatArray, v: FloatArray | None) -> FloatArray:
         return s if v is None else np.column_stack([s, v])
 
     def _fit(self, s: FloatArray, t: FloatArray, v: FloatArray | None) -> None:
-        check_positive(self.C, "C")
-        check_positive(self.epsilon, "epsilon", allow_zero=True)
+        self._check_params()
         self.with_velocity_ = v is not None
         svr = SVR(kernel="rbf", C=self.C, epsilon=self.epsilon, gamma=self.gamma)
         self.model_ = make_pipeline(StandardScaler(), MultiOutputRegressor(svr)).fit(
@@ -250,4 +304,6 @@ def make_correlation_model(name: str, **params: Any) -> Correlator:
     unknown = sorted(set(params) - set(cls._get_param_names()))
     if unknown:
         raise InvalidArgumentError(f"{name}: unknown hyperparameter(s) {', '.join(unknown)}")
-    return cls(**params)
+    model = cls(**params)
+    model._check_params()
+    return model

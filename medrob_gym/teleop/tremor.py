@@ -37,7 +37,13 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import signal
 
-from medrob_gym._validation import as_finite_array, check_in_range, check_int, check_positive
+from medrob_gym._validation import (
+    as_finite_array,
+    check_in_range,
+    check_int,
+    check_positive,
+    check_sample,
+)
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.typing import FloatArray
 
@@ -97,30 +103,59 @@ def _steady_state(sos: FloatArray, y0: FloatArray) -> FloatArray:
 
 
 class TremorEstimator:
-    """Common interface: ``update(y) -> tremor estimate``; ``cancel(y) = y - update(y)``."""
+    """Common interface: ``update(y) -> tremor estimate``; ``cancel(y) = y - update(y)``.
+
+    :meth:`update` checks each sample as the predictors' ``update`` does (a 1-D array of
+    finite numbers, as many axes as the first sample since :meth:`reset`) *before* the state
+    changes, so a refused sample leaves the estimator as it was; subclasses implement
+    :meth:`_update` (the step on a checked sample) and :meth:`reset` (which must call
+    :meth:`_reset_axes`).
+    """
 
     sample_rate_hz: float
+    #: the number of axes of the signal since :meth:`reset` (None: no sample seen yet)
+    n_axes_: int | None = None
 
     def reset(self) -> None:
         raise NotImplementedError
 
+    def _reset_axes(self) -> None:
+        self.n_axes_ = None
+
     def update(self, y: FloatArray) -> FloatArray:
         """Feed one sample ``y`` (d,) (mm); return the estimated tremor in it (d,) (mm)."""
+        arr = check_sample(y, "y", self.n_axes_)
+        if self.n_axes_ is None:
+            self.n_axes_ = arr.shape[0]
+        return self._update(arr)
+
+    def _update(self, y: FloatArray) -> FloatArray:
+        """:meth:`update` on a checked sample ``y`` (d,) float64."""
         raise NotImplementedError
 
     def cancel(self, y: FloatArray) -> FloatArray:
         """Feed one sample; return it with the estimated tremor removed (d,)."""
-        y = np.asarray(y, dtype=np.float64)
-        return y - self.update(y)
+        tremor = self.update(y)  # checks y
+        return np.asarray(y, dtype=np.float64) - tremor
 
     def estimate_trace(self, Y: FloatArray) -> FloatArray:
         """Tremor estimates for a whole trace (T, d), from a fresh state (same numbers as update)."""
-        Y = as_finite_array(Y, "Y", ndim=2)
+        Y = _check_trace(Y)
         self.reset()
+        self.n_axes_ = Y.shape[1]
         out = np.empty_like(Y)
         for k in range(Y.shape[0]):
-            out[k] = self.update(Y[k])
+            out[k] = self._update(Y[k])  # checked above, as a whole
         return out
+
+
+def _check_trace(Y: FloatArray) -> FloatArray:
+    arr = as_finite_array(Y, "Y", ndim=2, layout="(samples, axes)")
+    if arr.shape[1] == 0:
+        raise InvalidArgumentError(
+            f"Y: has 0 axes (shape {arr.shape}); a signal needs at least one axis"
+        )
+    return arr
 
 
 class _Prefiltered(TremorEstimator):
@@ -184,6 +219,7 @@ class WFLC(_Prefiltered):
         self.reset()
 
     def reset(self) -> None:
+        self._reset_axes()
         self._prefilter_reset()
         self.omega_: FloatArray | None = None  # rad/sample, (d,)
         self.theta_: FloatArray | None = None  # reference phase, (d,)
@@ -198,8 +234,7 @@ class WFLC(_Prefiltered):
             raise RuntimeError("WFLC.frequency_hz_: no sample seen yet")
         return self.omega_ * self.sample_rate_hz / (2 * np.pi)
 
-    def update(self, y: FloatArray) -> FloatArray:
-        y = np.asarray(y, dtype=np.float64)
+    def _update(self, y: FloatArray) -> FloatArray:
         d = y.shape[0]
         if self.omega_ is None:
             w0 = 2 * np.pi * self.f0_hz / self.sample_rate_hz
@@ -282,13 +317,13 @@ class BMFLC(_Prefiltered):
         return self._freqs_hz.copy()
 
     def reset(self) -> None:
+        self._reset_axes()
         self._prefilter_reset()
         self.k_ = 0
         self.a_: FloatArray | None = None  # (d, n_f)
         self.b_: FloatArray | None = None
 
-    def update(self, y: FloatArray) -> FloatArray:
-        y = np.asarray(y, dtype=np.float64)
+    def _update(self, y: FloatArray) -> FloatArray:
         if self.a_ is None:
             self.a_ = np.zeros((y.shape[0], self._omega.size))
             self.b_ = np.zeros((y.shape[0], self._omega.size))
@@ -340,18 +375,21 @@ class ButterworthLowpass(TremorEstimator):
         self.reset()
 
     def reset(self) -> None:
+        self._reset_axes()
         self.zi_: FloatArray | None = None
 
-    def update(self, y: FloatArray) -> FloatArray:
-        y = np.asarray(y, dtype=np.float64)
+    def _update(self, y: FloatArray) -> FloatArray:
         if self.zi_ is None:
             self.zi_ = _steady_state(self._sos, y)
         # per sample: the hand-written step (sosfilt costs ~30 µs a call), same numbers
         return np.asarray(y - _sosfilt_sample(self._sos, self.zi_, y))
 
     def estimate_trace(self, Y: FloatArray) -> FloatArray:
-        Y = as_finite_array(Y, "Y", ndim=2)
+        Y = _check_trace(Y)
         self.reset()
+        if Y.shape[0] == 0:
+            return np.empty_like(Y)
         zi = _steady_state(self._sos, Y[0])
         low, self.zi_ = signal.sosfilt(self._sos, Y, axis=0, zi=zi)
+        self.n_axes_ = Y.shape[1]  # update() can continue the trace
         return np.asarray(Y - low)

@@ -1,0 +1,149 @@
+"""Agents and play_episode used the wrong way fail with one clear InvalidArgumentError: an agent
+on another env family, a trained agent on an env made with other env_kwargs (another
+observation shape), a vector env or a step count < 1 given to play_episode."""
+
+from __future__ import annotations
+
+import warnings
+from types import MappingProxyType
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from medrob_gym.baselines.agent import play_episode, task_family
+from medrob_gym.baselines.registry import agents_for, make_agent
+
+import medrob_gym  # noqa: F401  (registers the envs)
+from medrob_gym.envs import ENV_IDS
+from medrob_gym.envs.task import ALL_KEYS, Task, task_of
+from medrob_gym.errors import InvalidArgumentError
+
+
+def make_env(env_id: str, **kwargs: Any) -> gym.Env[Any, Any]:
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", ".*is out of date", DeprecationWarning)
+        return gym.make(env_id, **kwargs)
+
+
+# ------------------------------------------------------------------ item 2: observation shapes
+@pytest.mark.parametrize(
+    ("env_id", "agent", "kwargs", "trained", "got"),
+    [
+        ("MedRob/Tracking-v1", "ppo", {"axes": 3}, "(18,)", "(52,)"),
+        ("MedRob/Tracking-v1", "ppo", {"history": 8}, "(18,)", "(10,)"),
+        ("MedRob/Teleop-v1", "ppo-residual", {"links": 3}, "(31,)", "(34,)"),
+    ],
+)
+def test_a_trained_agent_refuses_an_env_with_another_observation_shape(
+    env_id: str, agent: str, kwargs: dict[str, Any], trained: str, got: str
+) -> None:
+    with pytest.raises(InvalidArgumentError) as err:
+        play_episode(make_env(env_id, **kwargs), make_agent(env_id, agent), 0, steps=5)
+    msg = str(err.value)
+    assert f"observations of shape {trained}" in msg
+    assert f"this env's are of shape {got}" in msg
+    assert "'split': 'train'" in msg  # the training env_kwargs, from the agent's metadata
+    assert f"gym.make({env_id!r}" in msg
+
+
+def test_a_trained_agent_still_plays_the_env_it_was_trained_on() -> None:
+    env_id = "MedRob/Tracking-v1"
+    rec = play_episode(make_env(env_id), make_agent(env_id, "ppo"), 0, steps=3)
+    assert len(rec.rewards) == 3
+
+
+# ------------------------------------------------------------------ item 3: the task's family
+@pytest.mark.parametrize(
+    ("agent_env", "agent", "env_id", "kind"),
+    [
+        ("MedRob/Tracking-v1", "nlms", "MedRob/Teleop-v1", "Tracking"),
+        ("MedRob/Correlation-v0", "linear", "MedRob/Tracking-v1", "Correlation"),
+        ("MedRob/Teleop-v1", "wflc+kalman", "MedRob/Tracking-v1", "Teleop"),
+    ],
+)
+def test_a_classical_agent_on_another_env_names_the_env_and_its_own(
+    agent_env: str, agent: str, env_id: str, kind: str
+) -> None:
+    with pytest.raises(InvalidArgumentError) as err:
+        play_episode(make_env(env_id), make_agent(agent_env, agent), 0, steps=3)
+    msg = str(err.value)
+    assert msg.startswith(f"task: {env_id} is not a {kind} task; agent {agent!r} plays ")
+    assert agent_env in msg
+    assert f"agents_for({env_id!r})" in msg
+
+
+FAMILY_ENVS = (
+    "MedRob/Tracking-v1",
+    "MedRob/Correlation-v0",
+    "MedRob/Teleop-v1",
+    "MedRob/PIDTuning-v0",
+)
+TASKS = {env_id: task_of(make_env(env_id)) for env_id in ENV_IDS}
+
+
+@pytest.mark.parametrize("agent_env", FAMILY_ENVS)
+def test_every_classical_agent_refuses_the_task_of_every_other_family(agent_env: str) -> None:
+    family = agent_env.rsplit("-v", 1)[0]
+    for name, spec in agents_for(agent_env).items():
+        if spec.kind == "rl" or name == "random":
+            continue
+        for env_id, task in TASKS.items():
+            if env_id.startswith(family + "-v"):
+                continue
+            with pytest.raises(InvalidArgumentError, match=rf"^task: {env_id} is not a"):
+                spec.make().reset(task, seed=0)
+
+
+def test_task_family_knows_an_env_made_without_gym_make() -> None:
+    from medrob_gym.envs.tracking import TrackingEnv
+
+    task = task_of(TrackingEnv())
+    assert task_family(task) == "MedRob/Tracking"
+    assert task_family(TASKS["MedRob/PIDTuning-v0"]) == "MedRob/PIDTuning"
+    make_agent("MedRob/Tracking-v1", "nlms").reset(task, seed=0)  # accepted
+
+
+def foreign_task(keys: tuple[str, ...]) -> Task:
+    """The task of another package's env declaring the measurement keys ``keys``."""
+    box = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+    params = {"sample_rate_hz": 10.0, "latency_steps": 2, "scale_mm": 20.0, "history": 0}
+    return Task("Other/Env-v0", box, box, keys, MappingProxyType(params))
+
+
+def test_another_packages_env_is_played_if_it_has_the_agents_measurements() -> None:
+    agent = make_agent("MedRob/Tracking-v1", "nlms")
+    agent.reset(foreign_task(("measurement_mm",)), seed=0)  # the Tracking agents' contract
+    agent.reset(foreign_task(ALL_KEYS), seed=0)  # declares none: every key of its info
+    with pytest.raises(
+        InvalidArgumentError,
+        match=r"^task: Other/Env-v0 is not a Tracking task \(it has no measurement "
+        r"measurement_mm\); agent 'nlms' plays",
+    ):
+        agent.reset(foreign_task(("master_mm",)), seed=0)
+
+
+# ------------------------------------------------------------------ item 4: play_episode
+@pytest.mark.parametrize("steps", [0, -1, True, 2.0])
+def test_play_episode_refuses_a_step_count_below_one(steps: Any) -> None:
+    env = make_env("MedRob/Tracking-v1")
+    with pytest.raises(InvalidArgumentError, match=r"steps: must be an integer >= 1.*or None"):
+        play_episode(env, make_agent("MedRob/Tracking-v1", "nlms"), 0, steps=steps)
+
+
+def test_play_episode_plays_the_steps_asked_for() -> None:
+    env = make_env("MedRob/Tracking-v1")
+    assert len(play_episode(env, make_agent("MedRob/Tracking-v1", "nlms"), 0, steps=1).rewards) == 1
+    assert len(play_episode(env, make_agent("MedRob/Tracking-v1", "nlms"), 0, steps=4).rewards) == 4
+
+
+@pytest.mark.parametrize("mode", ["vector_entry_point", "sync"])
+def test_play_episode_refuses_a_vector_env(mode: str) -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        env = gym.make_vec("MedRob/Tracking-v1", num_envs=2, vectorization_mode=mode)
+    with pytest.raises(
+        InvalidArgumentError, match=r"env: play_episode plays one env, got a vector"
+    ):
+        play_episode(env, make_agent("MedRob/Tracking-v1", "nlms"), 0, steps=3)
+    env.close()
