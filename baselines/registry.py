@@ -7,6 +7,7 @@ imports them (the list :data:`AGENT_MODULES`) and returns what is registered for
 from __future__ import annotations
 
 import importlib
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -47,6 +48,7 @@ class AgentSpec:
 
 _REGISTRY: dict[str, dict[str, AgentSpec]] = {env_id: {} for env_id in ENV_IDS}
 _loaded = False
+_loading = False  # the built-in agent modules are being imported (by _load_all)
 
 
 def register_agent(
@@ -58,9 +60,40 @@ def register_agent(
     kind: str = "classical",
     **kwargs: Any,
 ) -> None:
-    """Register ``factory(**kwargs)`` as agent ``name`` on ``env_id``."""
+    """Register ``factory(**kwargs)`` as agent ``name`` on ``env_id``.
+
+    ``name`` is a row of the leaderboard and part of file names: letters, digits and
+    ``_ . + -``, starting with a letter or digit. A name already registered on ``env_id`` by
+    other code (a built-in agent, another plugin) is refused, whichever was imported first;
+    the same module registering it again (a re-import) replaces its own entry.
+    """
     _check_env(env_id, "env_id")
+    if not isinstance(name, str) or not _NAME.fullmatch(name):
+        raise InvalidArgumentError(
+            f"name: {name!r} is not an agent name; use letters, digits and _ . + - (starting "
+            "with a letter or digit): it names a leaderboard row and its files"
+        )
+    if not _loading and not _origin(factory).startswith("medrob_gym.baselines."):
+        # a plugin's name is checked against the built-in agents, loaded first (not while a
+        # built-in module registers its own: the others may import it half-initialised)
+        _load_all()
+    old = _REGISTRY[env_id].get(name)
+    if old is not None and _origin(old.factory) != _origin(factory):
+        raise InvalidArgumentError(
+            f"name: agent {name!r} is already registered on {env_id} ({old.description!r}, "
+            f"from {_origin(old.factory)}); register yours under another name"
+        )
     _REGISTRY[env_id][name] = AgentSpec(env_id, name, factory, description, dict(kwargs), kind)
+
+
+#: the agent names register_agent takes
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
+
+
+def _origin(factory: Callable[..., Agent]) -> str:
+    """``module.qualname`` of a factory (the same after a re-import of its module)."""
+    module = getattr(factory, "__module__", "?")
+    return f"{module}.{getattr(factory, '__qualname__', repr(factory))}"
 
 
 def _check_env(env_id: str, name: str) -> None:
@@ -71,11 +104,15 @@ def _check_env(env_id: str, name: str) -> None:
 
 
 def _load_all() -> None:
-    global _loaded
-    if _loaded:
+    global _loaded, _loading
+    if _loaded or _loading:
         return
-    for mod in AGENT_MODULES:
-        importlib.import_module(mod)
+    _loading = True
+    try:
+        for mod in AGENT_MODULES:
+            importlib.import_module(mod)
+    finally:
+        _loading = False
     _loaded = True
 
 

@@ -5,13 +5,14 @@ observation shape), a vector env or a step count < 1 given to play_episode."""
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import pytest
-from medrob_gym.baselines.agent import play_episode, task_family
+from medrob_gym.baselines.agent import Agent, play_episode, task_family
 from medrob_gym.baselines.registry import agents_for, make_agent
 
 import medrob_gym  # noqa: F401  (registers the envs)
@@ -86,7 +87,10 @@ TASKS = {env_id: task_of(make_env(env_id)) for env_id in ENV_IDS}
 def test_every_classical_agent_refuses_the_task_of_every_other_family(agent_env: str) -> None:
     family = agent_env.rsplit("-v", 1)[0]
     for name, spec in agents_for(agent_env).items():
-        if spec.kind == "rl" or name == "random":
+        # the built-in agents only: a test's own agent (test_isolation's "cheat") may be
+        # registered in this process too
+        builtin = getattr(spec.factory, "__module__", "").startswith("medrob_gym.baselines")
+        if spec.kind == "rl" or name == "random" or not builtin:
             continue
         for env_id, task in TASKS.items():
             if env_id.startswith(family + "-v"):
@@ -147,3 +151,65 @@ def test_play_episode_refuses_a_vector_env(mode: str) -> None:
     ):
         play_episode(env, make_agent("MedRob/Tracking-v1", "nlms"), 0, steps=3)
     env.close()
+
+
+class _Mine(Agent):
+    def act(self, observation: Any, info: dict[str, Any]) -> np.ndarray:
+        return np.zeros(1, np.float32)
+
+
+@pytest.mark.parametrize("name", ["", "x|y", "a/b", "with space", "`z`", "-lead", 3])
+def test_an_agent_name_that_would_break_a_table_or_a_file_name_is_refused(name: Any) -> None:
+    from medrob_gym.baselines.registry import register_agent
+
+    with pytest.raises(InvalidArgumentError, match=r"^name: .* is not an agent name"):
+        register_agent("MedRob/PIDTuning-v0", name, _Mine, "mine")
+
+
+def test_a_plugin_cannot_take_a_built_in_agents_name() -> None:
+    # caught: registered before the built-ins loaded, the plugin was silently overwritten by
+    # the baseline; registered after, its row was labelled 'ziegler-nichols'
+    from medrob_gym.baselines import registry
+
+    with pytest.raises(InvalidArgumentError, match=r"'ziegler-nichols' is already registered"):
+        registry.register_agent("MedRob/PIDTuning-v0", "ziegler-nichols", _Mine, "mine")
+    assert registry.agents_for("MedRob/PIDTuning-v0")["ziegler-nichols"].factory is not _Mine
+    # the same code registering its own name again (a re-import of its module) is fine
+    try:
+        registry.register_agent("MedRob/PIDTuning-v0", "mine-twice", _Mine, "mine")
+        registry.register_agent("MedRob/PIDTuning-v0", "mine-twice", _Mine, "mine, again")
+        assert registry.agents_for("MedRob/PIDTuning-v0")["mine-twice"].description == "mine, again"
+    finally:  # other tests in this process list the env's agents
+        registry._REGISTRY["MedRob/PIDTuning-v0"].pop("mine-twice", None)
+
+
+def test_the_cache_key_sees_every_file_of_a_plugin_package(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # caught: only the package's __init__.py was hashed, so an edit to the module holding the
+    # agent (or an agent file shipped in the package) reused the old results
+    from medrob_gym.leaderboard import cache
+
+    def _module_hash(module: str) -> str:  # the fingerprint is computed once per process
+        cache._module_hash.cache_clear()
+        return cache._module_hash(module)
+
+    pkg = tmp_path / "mypkg_hash_probe"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("from .core import FRACTION\n")
+    (pkg / "core.py").write_text("FRACTION = 0.5\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    before = _module_hash("mypkg_hash_probe")
+    (pkg / "core.py").write_text("FRACTION = 0.3\n")
+    edited = _module_hash("mypkg_hash_probe")
+    (pkg / "agent.zip").write_bytes(b"weights")
+    shipped = _module_hash("mypkg_hash_probe")
+    assert len({before, edited, shipped}) == 3
+    (pkg / "__pycache__").mkdir()  # Python's own cache is not the plugin
+    (pkg / "__pycache__" / "core.cpython-311.pyc").write_bytes(b"compiled")
+    assert _module_hash("mypkg_hash_probe") == shipped
+    single = tmp_path / "single_probe.py"
+    single.write_text("X = 1\n")
+    one = _module_hash("single_probe")
+    single.write_text("X = 2\n")
+    assert _module_hash("single_probe") != one

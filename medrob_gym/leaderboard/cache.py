@@ -109,10 +109,21 @@ def code_fingerprint() -> str:
 
 @functools.cache
 def _module_hash(module: str) -> str:
+    """A plugin's fingerprint: its module file, or for a package every file in its folder
+    (its other modules, an agent file it ships; ``__pycache__`` left out). Files it reads from
+    elsewhere are not seen: ``--no-cache`` recomputes those cells."""
     spec = importlib.util.find_spec(module)
     if spec is None or spec.origin is None or not Path(spec.origin).is_file():
         return ""
-    return hashlib.sha256(Path(spec.origin).read_bytes()).hexdigest()[:16]
+    h = hashlib.sha256()
+    if spec.submodule_search_locations:  # a package: its whole folder
+        for folder in map(Path, spec.submodule_search_locations):
+            for f in sorted(folder.rglob("*")):
+                if f.is_file() and "__pycache__" not in f.parts:
+                    h.update(str(f.relative_to(folder)).encode() + b"\0" + f.read_bytes())
+    else:
+        h.update(Path(spec.origin).read_bytes())
+    return h.hexdigest()[:16]
 
 
 def _canonical(obj: Any) -> bytes:
