@@ -544,3 +544,23 @@ def test_env_wrapper_must_name_a_gymnasium_wrapper(tmp_path: Path, spec: str, pa
     assert load_config("ppo", "X-v0", ok).env_wrapper == [
         {"gymnasium.wrappers.TimeLimit": {"max_episode_steps": 5}}
     ]
+
+
+def test_the_readmes_configs_path_finds_the_shipped_file_from_any_folder(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # caught: from the wheel, `medrob train --config configs/ppo.yml` (the README's and the
+    # --help's spelling) failed with "No such file or directory": there is no configs/ folder
+    from medrob_gym.rl.config import config_path
+
+    monkeypatch.chdir(tmp_path)
+    assert config_path("ppo", "configs/ppo-residual.yml") == CONFIG_DIR / "ppo-residual.yml"
+    assert config_path("ppo", "ppo-residual.yml") == CONFIG_DIR / "ppo-residual.yml"
+    # a file of the user's own wins; other folders are theirs, not the shipped ones
+    (tmp_path / "configs").mkdir()
+    mine = tmp_path / "configs" / "ppo.yml"
+    mine.write_text("default:\n  n_timesteps: 8\n")
+    assert config_path("ppo", "configs/ppo.yml") == Path("configs/ppo.yml")
+    assert config_path("ppo", "elsewhere/ppo.yml") == Path("elsewhere/ppo.yml")
+    with pytest.raises(ConfigError, match=r"cannot read .*the shipped ones are .*ppo\.yml.* bare"):
+        load_config("ppo", "X-v0", tmp_path / "nope.yml")

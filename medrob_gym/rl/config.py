@@ -737,16 +737,18 @@ class AlgoConfig:
 def config_path(algo: str, path: str | Path | None = None) -> Path:
     """``path`` if given, else the shipped ``configs/<algo>.yml``.
 
-    A bare file name that is not a file here but is one of the shipped configs (e.g.
-    ``ppo-residual.yml``) is the shipped file, so an installed package needs no checkout.
+    A bare file name, or ``configs/<name>`` as the README and ``--help`` write it, that is not
+    a file here but is one of the shipped configs (e.g. ``ppo-residual.yml``) is the shipped
+    file, so an installed package needs no checkout.
     """
     if algo not in ALGOS:
         raise ConfigError(f"algo: unknown algorithm {algo!r}; choose one of {', '.join(ALGOS)}")
     if path is None:
         return CONFIG_DIR / f"{algo}.yml"
     file = Path(path)
-    if not file.exists() and file.parent == Path() and (CONFIG_DIR / file.name).is_file():
-        return CONFIG_DIR / file.name
+    shipped = CONFIG_DIR / file.name
+    if not file.exists() and file.parent in (Path(), Path("configs")) and shipped.is_file():
+        return shipped
     return file
 
 
@@ -849,7 +851,11 @@ def _read_yaml(file: Path) -> dict[Any, Any]:
     try:
         raw = file.read_bytes()
     except OSError as exc:
-        raise ConfigError(f"{file}: cannot read the config file ({exc.strerror})") from exc
+        names = ", ".join(sorted(p.name for p in CONFIG_DIR.glob("*.yml")))
+        raise ConfigError(
+            f"{file}: cannot read the config file ({exc.strerror}); the shipped ones are "
+            f"{names} (give the bare name; `python -m medrob_gym.configs NAME` prints a path)"
+        ) from exc
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
