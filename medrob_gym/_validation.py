@@ -10,6 +10,7 @@ import difflib
 import functools
 import inspect
 import math
+import numbers
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any, TypeVar
 
@@ -20,9 +21,11 @@ from medrob_gym.typing import FloatArray
 
 __all__ = [
     "as_finite_array",
+    "check_axes",
     "check_choice",
     "check_in_range",
     "check_int",
+    "check_number",
     "check_positive",
     "check_sample",
     "checked_keywords",
@@ -185,3 +188,21 @@ def check_sample(y: Any, name: str = "y", n_axes: int | None = None) -> FloatArr
             "call reset() to start a new signal"
         )
     return arr
+
+
+def check_axes(arr: FloatArray, name: str) -> FloatArray:
+    """``arr`` (its last dimension: the axes) if it has at least one axis."""
+    if arr.shape[-1] == 0:
+        raise InvalidArgumentError(
+            f"{name}: has 0 axes (shape {arr.shape}); a signal needs at least one axis, its "
+            "last dimension"
+        )
+    return arr
+
+
+def check_number(value: Any, name: str) -> Any:
+    """``value`` if it is a real number (not a string, a bool or None), as the envs' keyword
+    arguments require; InvalidArgumentError otherwise."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise InvalidArgumentError(f"{name}: expected a number, got {value!r:.60}")
+    return value

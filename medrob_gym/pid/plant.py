@@ -18,13 +18,12 @@ torque after saturation (|τ| ≤ ``torque_limit_nm``) and a pure transport dela
 
 from __future__ import annotations
 
-import numbers
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
 import numpy as np
 
-from medrob_gym._validation import check_choice, check_in_range, check_positive
+from medrob_gym._validation import check_choice, check_in_range, check_number, check_positive
 from medrob_gym.errors import InvalidArgumentError
 
 __all__ = [
@@ -80,11 +79,7 @@ class JointParams:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, str | bytes | bool) or not isinstance(value, numbers.Real):
-                raise InvalidArgumentError(
-                    f"JointParams.{f.name}: expected a number, got {value!r}"
-                )
+            check_number(getattr(self, f.name), f"JointParams.{f.name}")
             allow_zero = f.name in ("damping_nms", "motor_inertia_kgm2", "motor_delay_s")
             allow_zero = allow_zero or f.name in ("sensor_noise_rad", "gravity_mps2")
             check_positive(getattr(self, f.name), f"JointParams.{f.name}", allow_zero=allow_zero)

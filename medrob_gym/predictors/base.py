@@ -27,7 +27,6 @@ Because one code path (``_step`` on a batch) serves the single stream and the ma
 
 from __future__ import annotations
 
-import numbers
 from collections.abc import Iterable, Sequence
 from typing import Any
 
@@ -37,8 +36,10 @@ from sklearn.base import BaseEstimator
 
 from medrob_gym._validation import (
     as_finite_array,
+    check_axes,
     check_in_range,
     check_int,
+    check_number,
     check_positive,
     check_sample,
 )
@@ -175,24 +176,6 @@ def check_half_open(value: Any, name: str, low: float, high: float) -> float:
     if not x > low:
         raise InvalidArgumentError(f"{name}: must be in ({low}, {high}], got {value!r}")
     return x
-
-
-def check_axes(arr: FloatArray, name: str) -> FloatArray:
-    """``arr`` (its last dimension: the axes) if it has at least one axis."""
-    if arr.shape[-1] == 0:
-        raise InvalidArgumentError(
-            f"{name}: has 0 axes (shape {arr.shape}); a signal needs at least one axis, its "
-            "last dimension"
-        )
-    return arr
-
-
-def check_number(value: Any, name: str) -> Any:
-    """``value`` if it is a real number (not a string, a bool or None), as the envs' keyword
-    arguments require; InvalidArgumentError otherwise."""
-    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
-        raise InvalidArgumentError(f"{name}: expected a number, got {value!r:.60}")
-    return value
 
 
 def check_sequence(values: Any, name: str) -> tuple[Any, ...]:

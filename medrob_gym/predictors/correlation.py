@@ -34,9 +34,8 @@ from sklearn.pipeline import Pipeline, make_pipeline
 from sklearn.preprocessing import PolynomialFeatures, StandardScaler
 from sklearn.svm import SVR
 
-from medrob_gym._validation import as_finite_array, check_int, check_positive
+from medrob_gym._validation import as_finite_array, check_int, check_number, check_positive
 from medrob_gym.errors import InvalidArgumentError
-from medrob_gym.predictors.base import check_number
 from medrob_gym.typing import FloatArray
 
 __all__ = [

@@ -39,6 +39,7 @@ from scipy import signal
 
 from medrob_gym._validation import (
     as_finite_array,
+    check_axes,
     check_in_range,
     check_int,
     check_positive,
@@ -124,10 +125,14 @@ class TremorEstimator:
 
     def update(self, y: FloatArray) -> FloatArray:
         """Feed one sample ``y`` (d,) (mm); return the estimated tremor in it (d,) (mm)."""
+        return self._update(self._checked(y))
+
+    def _checked(self, y: FloatArray) -> FloatArray:
+        """``y`` as a checked float64 sample; the first one since :meth:`reset` sets ``n_axes_``."""
         arr = check_sample(y, "y", self.n_axes_)
         if self.n_axes_ is None:
             self.n_axes_ = arr.shape[0]
-        return self._update(arr)
+        return arr
 
     def _update(self, y: FloatArray) -> FloatArray:
         """:meth:`update` on a checked sample ``y`` (d,) float64."""
@@ -135,27 +140,18 @@ class TremorEstimator:
 
     def cancel(self, y: FloatArray) -> FloatArray:
         """Feed one sample; return it with the estimated tremor removed (d,)."""
-        tremor = self.update(y)  # checks y
-        return np.asarray(y, dtype=np.float64) - tremor
+        arr = self._checked(y)
+        return arr - self._update(arr)
 
     def estimate_trace(self, Y: FloatArray) -> FloatArray:
         """Tremor estimates for a whole trace (T, d), from a fresh state (same numbers as update)."""
-        Y = _check_trace(Y)
+        Y = check_axes(as_finite_array(Y, "Y", ndim=2, layout="(samples, axes)"), "Y")
         self.reset()
         self.n_axes_ = Y.shape[1]
         out = np.empty_like(Y)
         for k in range(Y.shape[0]):
             out[k] = self._update(Y[k])  # checked above, as a whole
         return out
-
-
-def _check_trace(Y: FloatArray) -> FloatArray:
-    arr = as_finite_array(Y, "Y", ndim=2, layout="(samples, axes)")
-    if arr.shape[1] == 0:
-        raise InvalidArgumentError(
-            f"Y: has 0 axes (shape {arr.shape}); a signal needs at least one axis"
-        )
-    return arr
 
 
 class _Prefiltered(TremorEstimator):
@@ -385,7 +381,7 @@ class ButterworthLowpass(TremorEstimator):
         return np.asarray(y - _sosfilt_sample(self._sos, self.zi_, y))
 
     def estimate_trace(self, Y: FloatArray) -> FloatArray:
-        Y = _check_trace(Y)
+        Y = check_axes(as_finite_array(Y, "Y", ndim=2, layout="(samples, axes)"), "Y")
         self.reset()
         if Y.shape[0] == 0:
             return np.empty_like(Y)
