@@ -1,7 +1,8 @@
 """Which agents exist for which environment.
 
 Modules that define agents call :func:`register_agent` at import time. :func:`agents_for`
-imports them (the list :data:`AGENT_MODULES`) and returns what is registered for an env id.
+imports them (the list :data:`AGENT_MODULES`) and returns what is registered for an env id;
+:func:`envs_of` the env ids an agent name is registered for.
 """
 
 from __future__ import annotations
@@ -123,12 +124,20 @@ def agents_for(env_id: str) -> dict[str, AgentSpec]:
     return dict(_REGISTRY[env_id])
 
 
+def envs_of(name: str) -> list[str]:
+    """The env ids an agent called ``name`` is registered for (empty: no such agent)."""
+    _load_all()
+    return [env_id for env_id, specs in _REGISTRY.items() if name in specs]
+
+
 def make_agent(env_id: str, name: str) -> Agent:
     """Build the agent registered as ``name`` for ``env_id``."""
     specs = agents_for(env_id)
     if name not in specs:
+        elsewhere = envs_of(name)
+        where = f" (it is registered for {', '.join(elsewhere)} only)" if elsewhere else ""
         raise InvalidArgumentError(
-            f"agent: no agent {name!r} for {env_id}; available: {', '.join(sorted(specs))}"
+            f"agent: no agent {name!r} for {env_id}{where}; available: {', '.join(sorted(specs))}"
         )
     return specs[name].make()
 

@@ -28,5 +28,15 @@ class ConfigError(MedRobError, ValueError):
     """A configuration file (YAML) is malformed: unknown key, wrong type, bad value."""
 
 
+class InvalidActionError(MedRobError, ValueError):
+    """An agent returned an action its env refuses (NaN or ±inf, another shape, not numbers).
+
+    The message names the agent, the env, the episode (dataset, seed) and the step, says what
+    was wrong with the action and what to return instead. The leaderboard counts it as a
+    failed cell of that agent (like an exception raised by the agent), not as a mistake in
+    the command: the other cells still run.
+    """
+
+
 class DataRepairWarning(UserWarning):
     """A data file had glitches that were repaired; the message names the file and the rows."""

@@ -213,3 +213,15 @@ def test_the_cache_key_sees_every_file_of_a_plugin_package(
     one = _module_hash("single_probe")
     single.write_text("X = 2\n")
     assert _module_hash("single_probe") != one
+
+
+def test_make_agent_of_another_env_says_where_it_is_registered() -> None:
+    # "no agent 'ziegler-nichols' for MedRob/Tracking-v1" left the user guessing which env has it
+    with pytest.raises(
+        InvalidArgumentError,
+        match=r"no agent 'ziegler-nichols' for MedRob/Tracking-v1 \(it is registered for "
+        r"MedRob/PIDTuning-v0 only\); available: .*nlms",
+    ):
+        make_agent("MedRob/Tracking-v1", "ziegler-nichols")
+    with pytest.raises(InvalidArgumentError, match=r"no agent 'nope' for MedRob/Tracking-v1; "):
+        make_agent("MedRob/Tracking-v1", "nope")

@@ -25,6 +25,7 @@ from medrob_gym.baselines import registry
 from medrob_gym.baselines.agent import Agent, RandomAgent
 
 from medrob_gym import cli
+from medrob_gym.envs._checks import check_action
 from medrob_gym.envs.task import Task
 from medrob_gym.errors import DataError, DataRepairWarning, InvalidArgumentError
 from medrob_gym.leaderboard import PROFILES, run_leaderboard
@@ -43,6 +44,8 @@ from medrob_gym.leaderboard.runner import run_cell, run_cell_safe
 TESTS = Path(__file__).resolve().parent
 WALK = "LBTest/Walk-v0"
 PLAIN = "LBTest/Plain-v0"
+#: a WalkEnv that checks its actions (not in profile lbtest: profile lbtest-actions)
+CHECKED = "LBTest/Checked-v0"
 DRIFT_MM = 0.3
 
 
@@ -85,6 +88,13 @@ class WalkEnv(gym.Env[np.ndarray, np.ndarray]):
         }
 
 
+class CheckedWalkEnv(WalkEnv):
+    """WalkEnv whose ``step`` refuses a NaN or a wrong shape, by the check every env here runs."""
+
+    def step(self, action: np.ndarray):  # type: ignore[no-untyped-def]
+        return super().step(check_action(action, (1,)))
+
+
 class HoldAgent(Agent):
     def act(self, observation: Any, info: dict[str, Any]) -> np.ndarray:
         return np.asarray(observation, dtype=np.float64)
@@ -109,6 +119,24 @@ class SlowAgent(HoldAgent):
         return super().act(observation, info)
 
 
+class NanAtStep3Agent(HoldAgent):
+    """Holds, but its third action is NaN."""
+
+    def reset(self, task: Task, *, seed: int | None = None) -> None:
+        self._calls = 0
+
+    def act(self, observation: Any, info: dict[str, Any]) -> np.ndarray:
+        self._calls += 1
+        return np.array([np.nan]) if self._calls == 3 else super().act(observation, info)
+
+
+class WideAgent(Agent):
+    """Three numbers where the env takes one."""
+
+    def act(self, observation: Any, info: dict[str, Any]) -> np.ndarray:
+        return np.zeros(3)
+
+
 def register() -> None:
     """Register the test envs, agents and profiles (idempotent)."""
     for env_id in (WALK, PLAIN):
@@ -120,6 +148,12 @@ def register() -> None:
         registry.register_agent(env_id, "drift", DriftAgent, "hold + known drift")
     registry.register_agent(PLAIN, "crash", CrashAgent, "raises")
     registry.register_agent(PLAIN, "slow", SlowAgent, "sleeps in act")
+    if CHECKED not in gym.registry:
+        gym.register(CHECKED, entry_point="test_leaderboard:CheckedWalkEnv")
+    registry._REGISTRY.setdefault(CHECKED, {})
+    registry.register_agent(CHECKED, "hold", HoldAgent, "hold the newest sample")
+    registry.register_agent(CHECKED, "nan-at-3", NanAtStep3Agent, "NaN at its third step")
+    registry.register_agent(CHECKED, "wide", WideAgent, "actions of the wrong shape")
     PROFILES["lbtest"] = Profile(
         "lbtest",
         (
@@ -129,6 +163,9 @@ def register() -> None:
     )
     PROFILES["lbtest-slow"] = Profile(
         "lbtest-slow", (EnvPlan(PLAIN, tuple(range(12)), {"steps": 40, "slow_ms": 10.0}),)
+    )
+    PROFILES["lbtest-actions"] = Profile(
+        "lbtest-actions", (EnvPlan(CHECKED, (0, 1), {"steps": 8}),)
     )
 
 
@@ -376,6 +413,38 @@ def test_failed_cells_leave_their_row_out_and_fail_the_cli(
     assert not any("crash" in p.read_text() for p in (tmp_path / "cache").glob("*.json"))
 
 
+@pytest.mark.parametrize("workers", [1, 2])  # in this process; in worker processes
+def test_a_bad_action_is_a_failed_cell_of_one_line_not_a_stopped_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], workers: int
+) -> None:
+    """An action the env refuses (NaN, wrong shape) fails the agent's cells like an exception
+    of the agent: the other cells run, nothing of it is cached, exit 1 (it stopped the whole
+    run with exit 2, as a mistake in the command)."""
+    argv = ["leaderboard", "--profile", "lbtest-actions", "--import", "test_leaderboard"]
+    argv += ["--agents", "hold", "nan-at-3", "wide", "--workers", str(workers)]
+    assert cli.main([*argv, "--out", str(tmp_path), "--no-plots", "--no-html"]) == 1
+    err = capsys.readouterr().err
+    failed = [line for line in err.splitlines() if "cell failed" in line]
+    fix = "make the agent's act() return a finite array of shape (1,) (task.action_space.shape)"
+    for seed in (0, 1):
+        assert (
+            f"medrob leaderboard: cell failed: {CHECKED} nan-at-3 seed {seed}, step 3: agent "
+            f"'nan-at-3' returned an action that {CHECKED} refuses (action: must be finite (NaN "
+            f"and ±inf are refused); 1 of 1 entries are not, the first at index 0: nan); {fix}"
+        ) in failed
+        assert (
+            f"medrob leaderboard: cell failed: {CHECKED} wide seed {seed}, step 1: agent 'wide' "
+            f"returned an action that {CHECKED} refuses (action: expected shape (1,), got shape "
+            f"(3,)); {fix}"
+        ) in failed
+    assert len(failed) == 4 and "Traceback" not in err and "error:" not in err
+    assert "4 of 6 cells failed; their rows are missing" in err
+    rows = json.loads((tmp_path / "leaderboard.json").read_text())["rows"]
+    assert [(r["agent"], r["seeds"]) for r in rows] == [("hold", [0, 1])]
+    cached = [json.loads(p.read_text()) for p in (tmp_path / "cache").glob("*.json")]
+    assert sorted(e["cell"]["agent"] for e in cached) == ["hold", "hold"]
+
+
 # -- report ---------------------------------------------------------------------------------
 
 
@@ -540,6 +609,107 @@ def test_cli_user_errors_exit_2_with_one_line(
     assert cli.main(["leaderboard", "--profile", "nope", "--out", str(tmp_path)]) == 2
     assert "available: quick, full" in capsys.readouterr().err
     assert _cli("--update-expected", "--out", str(tmp_path)) == 2
+
+
+def test_an_agent_of_other_envs_says_where_it_is_registered_and_what_the_env_has(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Not "unknown agent": the name exists, for other envs (in the profile or not)."""
+    assert _cli("--envs", WALK, "--agents", "crash", "--out", str(tmp_path)) == 2
+    walk = ", ".join(sorted(registry.agents_for(WALK)))
+    assert capsys.readouterr().err == (
+        f"medrob leaderboard: error: --agents: agent 'crash' exists but is registered for "
+        f"{PLAIN} only, not for {WALK} (run it with --envs {PLAIN}); available: {WALK}: {walk}\n"
+    )
+    assert _cli("--agents", "wide", "nope", "--out", str(tmp_path)) == 2
+    plain = ", ".join(sorted(registry.agents_for(PLAIN)))
+    assert capsys.readouterr().err == (
+        f"medrob leaderboard: error: --agents: unknown agent(s) 'nope'; agent 'wide' exists "
+        f"but is registered for {CHECKED} only, not for {WALK}, {PLAIN} (profile 'lbtest' does "
+        f"not score {CHECKED}: register it for one of those); available: {WALK}: {walk}; "
+        f"{PLAIN}: {plain}\n"
+    )
+    assert not tmp_path.joinpath("leaderboard.json").exists()
+
+
+PLUGIN_ERRORS = {
+    "syntax": ("x = = 1\n", ":1: SyntaxError: invalid syntax: x = = 1"),
+    "indentation": (
+        "def f():\nreturn 1\n",
+        ":2: IndentationError: expected an indented block after function definition on line 1: "
+        "return 1",
+    ),
+    "missing dependency": (
+        "import os\nimport no_such_dependency_of_a_plugin\n",
+        ":2: ModuleNotFoundError: No module named 'no_such_dependency_of_a_plugin'",
+    ),
+    "import error": (
+        "import json\nfrom json import no_such_name\n",
+        ":2: ImportError: cannot import name 'no_such_name' from 'json'",
+    ),
+    "raises": (
+        "def setup():\n    raise RuntimeError('no GPU here')\n\n\nsetup()\n",
+        ":2: RuntimeError: no GPU here",
+    ),
+    # the plugin's line, not the line of medrob_gym's register_agent that raised
+    "register_agent refuses": (
+        "from medrob_gym.baselines.agent import RandomAgent\n"
+        "from medrob_gym.baselines.registry import register_agent\n"
+        "register_agent('MedRob/Tracking-v1', 'my agent', RandomAgent, 'random')\n",
+        ":3: InvalidArgumentError: name: 'my agent' is not an agent name;",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(PLUGIN_ERRORS))
+def test_a_plugin_that_fails_to_import_is_one_line_exit_2_before_any_cell(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], case: str
+) -> None:
+    """Its file:line and error, not a traceback with exit 1."""
+    source, where = PLUGIN_ERRORS[case]
+    (tmp_path / "plugins").mkdir()
+    plugin = tmp_path / "plugins" / "broken_plugin.py"
+    plugin.write_text(source)
+    monkeypatch.syspath_prepend(str(plugin.parent))
+    assert _cli("broken_plugin", "--agents", "hold", "--out", str(tmp_path / "out")) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(
+        f"medrob leaderboard: error: --import: cannot import 'broken_plugin': {plugin}{where}"
+    ), err
+    assert err.endswith(" (python -c 'import broken_plugin' shows the whole traceback)\n")
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert not (tmp_path / "out").exists()  # before any cell ran
+
+
+def test_a_missing_plugin_package_is_one_line_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
+    assert _cli("no_such_plugin_pkg.agents", "--out", "unused") == 2
+    assert capsys.readouterr().err == (
+        "medrob leaderboard: error: --import: no module 'no_such_plugin_pkg.agents' on the "
+        "Python path (PYTHONPATH)\n"
+    )
+
+
+def test_a_plugin_that_fails_to_import_in_the_workers_is_one_line_exit_2(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The worker processes import the plugins again: the same one line, exit 2."""
+    (tmp_path / "plugins").mkdir()
+    plugin = tmp_path / "plugins" / "worker_broken.py"
+    plugin.write_text(
+        "import multiprocessing\n\n"
+        "if multiprocessing.parent_process() is not None:  # a spawned worker\n"
+        "    raise RuntimeError('only in a worker')\n"
+    )
+    monkeypatch.syspath_prepend(str(plugin.parent))
+    argv = ("worker_broken", "--envs", PLAIN, "--agents", "hold", "--workers", "2")
+    assert _cli(*argv, "--out", str(tmp_path / "out"), "--no-plots") == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"medrob leaderboard: error: {PLAIN} hold seed "), err
+    assert err.endswith(
+        f": --import: cannot import 'worker_broken': {plugin}:4: RuntimeError: only in a worker "
+        "(python -c 'import worker_broken' shows the whole traceback)\n"
+    ), err
+    assert err.count("\n") == 1
 
 
 def test_a_broken_data_file_is_one_line_exit_2(

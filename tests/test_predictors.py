@@ -268,6 +268,24 @@ def test_params_and_reset_follow_the_sklearn_idiom() -> None:
     assert learned == []
 
 
+@pytest.mark.parametrize("name", ["nlms", "ridge", "kalman"])
+def test_set_params_on_a_started_predictor_is_refused_until_reset(name: str) -> None:
+    # a started predictor's rings and filters are sized for the old horizon: carrying on after
+    # set_params(horizon=...) predicted with a mix of both (silently)
+    p = make_predictor(name, 2, 10.0)
+    p.set_params(horizon=3)  # not started: fine
+    for y in np.linspace(0.0, 1.0, 30):
+        p.update([y])
+    p.set_params(horizon=3)  # the value it has: fine
+    with pytest.raises(InvalidArgumentError, match=r"seen 30 samples with horizon=3.*reset\(\)"):
+        p.set_params(horizon=5)
+    assert p.horizon == 3 and p.n_seen_ == 30  # nothing changed
+    p.reset().set_params(horizon=5)
+    fresh = make_predictor(name, 5, 10.0)
+    Y = np.sin(np.linspace(0.0, 6.0, 40))[:, None]
+    np.testing.assert_array_equal(p.predict_trace(Y), fresh.predict_trace(Y))
+
+
 def test_cross_axis_rls_uses_the_other_axes() -> None:
     # axis 1 repeats axis 0 three samples later: a 2-step prediction of axis 1 is in axis 0
     rng = np.random.default_rng(5)

@@ -222,8 +222,13 @@ def run(args: argparse.Namespace) -> int:
     )
     doc = lb.document
     status = 0
-    for cell, tb in lb.errors.items():
-        print(f"medrob leaderboard: cell failed: {cell.label()}\n{tb}", file=sys.stderr)
+    for cell, error in lb.errors.items():
+        label = cell.label()
+        if "\n" in error.strip():  # a traceback (an agent that raised)
+            print(f"medrob leaderboard: cell failed: {label}\n{error}", file=sys.stderr)
+        else:  # one line (a refused action, an invalid result), naming the cell
+            line = error if error.startswith(label) else f"{label}: {error}"
+            print(f"medrob leaderboard: cell failed: {line}", file=sys.stderr)
         status = 1
     if lb.errors:
         print(

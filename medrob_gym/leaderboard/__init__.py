@@ -45,7 +45,8 @@ class LeaderboardRun:
     document: dict[str, Any]
     cells: list[Cell]
     results: dict[Cell, dict[str, Any]]
-    #: failed cells -> traceback text
+    #: failed cells -> why: a traceback (the agent raised) or one line (a refused action, an
+    #: invalid result), which names the cell
     errors: dict[Cell, str] = field(default_factory=dict)
     #: written files ("json", "md", "html")
     files: dict[str, Path] = field(default_factory=dict)

@@ -29,6 +29,7 @@ from __future__ import annotations
 import hashlib
 import importlib
 import json
+import traceback
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -302,16 +303,60 @@ def _user_datasets(
 
 
 def import_plugins(imports: Iterable[str]) -> None:
-    """Import plugin modules (they register agents); a missing one is a user error."""
+    """Import plugin modules (they register agents).
+
+    A module that is not on the path, or that fails to import (a SyntaxError, an ImportError of
+    its own, any exception it raises), is a user error (InvalidArgumentError): one line naming
+    the module, where it failed (``file:line``; a SyntaxError's line text) and why.
+    """
     for mod in imports:
         try:
             importlib.import_module(mod)
         except ModuleNotFoundError as exc:
-            if exc.name != mod:
-                raise
-            raise InvalidArgumentError(
-                f"--import: no module {mod!r} on the Python path (PYTHONPATH)"
-            ) from exc
+            # the module itself (or its package) is missing, not a module it imports
+            if exc.name is not None and (mod == exc.name or mod.startswith(exc.name + ".")):
+                raise InvalidArgumentError(
+                    f"--import: no module {mod!r} on the Python path (PYTHONPATH)"
+                ) from exc
+            raise _import_failed(mod, exc) from exc
+        except Exception as exc:
+            raise _import_failed(mod, exc) from exc
+
+
+#: modules whose frames never hold the line that broke a plugin's import (the import machinery,
+#: medrob_gym's own functions a plugin calls, e.g. register_agent raising on a taken name)
+_NOT_THE_PLUGIN = ("importlib", "_frozen_importlib", "medrob_gym")
+
+
+def _import_failed(mod: str, exc: Exception) -> InvalidArgumentError:
+    """The one-line error for plugin ``mod`` whose import raised ``exc``."""
+    frames = [
+        (frame.f_code.co_filename, line, str(frame.f_globals.get("__name__", "")))
+        for frame, line in traceback.walk_tb(exc.__traceback__)
+    ]
+    # the plugin's own file: the frame running its module code (none for its own SyntaxError)
+    origin = next((f for f, _, name in frames if name == mod), None)
+    if isinstance(exc, SyntaxError):  # its file, line and text (no frame of the broken file)
+        where = f"{exc.filename or '?'}:{exc.lineno or '?'}"
+        text = (exc.text or "").strip()
+        what = f"{type(exc).__name__}: {exc.msg}" + (f": {text}" if text else "")
+    else:
+        # the deepest frame of code outside medrob_gym and the import machinery: the plugin's
+        # line (or the line of a library it imports) that raised
+        mine = [
+            (f, line)
+            for f, line, name in frames
+            if not f.startswith("<frozen") and name.split(".")[0] not in _NOT_THE_PLUGIN
+        ]
+        file, line = (mine or [(f, line) for f, line, _ in frames] or [("?", 0)])[-1]
+        where = f"{file}:{line}"
+        message = (str(exc).strip().splitlines() or [""])[0]
+        what = f"{type(exc).__name__}: {message}" if message else type(exc).__name__
+    named = f" ({origin})" if origin is not None and not where.startswith(f"{origin}:") else ""
+    return InvalidArgumentError(
+        f"--import: cannot import {mod!r}{named}: {where}: {what} "
+        f"(python -c 'import {mod}' shows the whole traceback)"
+    )
 
 
 def _trace_names(env_id: str, kwargs: Mapping[str, Any]) -> tuple[str, ...]:
@@ -333,6 +378,37 @@ def _trace_names(env_id: str, kwargs: Mapping[str, Any]) -> tuple[str, ...]:
     return names
 
 
+def _unknown_agents(
+    names: Sequence[str], available: Mapping[str, Sequence[str]], profile: Profile
+) -> InvalidArgumentError:
+    """The error for ``--agents`` names not registered for any of the chosen envs
+    (``available``: their agents): an unknown name, or one registered for other envs only."""
+    from medrob_gym.baselines.registry import envs_of
+
+    names = list(dict.fromkeys(names))  # each name once
+    nowhere = [a for a in names if not envs_of(a)]
+    problems = [f"unknown agent(s) {', '.join(map(repr, nowhere))}"] if nowhere else []
+    scored = {plan.env_id for plan in profile.envs}
+    chosen = ", ".join(available)
+    for name in names:
+        others = envs_of(name)
+        if not others:
+            continue
+        runnable = [e for e in others if e in scored]
+        fix = (
+            f"run it with --envs {' '.join(runnable)}"
+            if runnable
+            else f"profile {profile.name!r} does not score {', '.join(others)}: register it "
+            f"for {chosen if len(available) == 1 else 'one of those'}"
+        )
+        problems.append(
+            f"agent {name!r} exists but is registered for {', '.join(others)} only, not for "
+            f"{chosen} ({fix})"
+        )
+    per_env = "; ".join(f"{e}: {', '.join(n)}" for e, n in available.items())
+    return InvalidArgumentError(f"--agents: {'; '.join(problems)}; available: {per_env}")
+
+
 def build_cells(
     profile: Profile,
     *,
@@ -352,13 +428,10 @@ def build_cells(
     env_ids = resolve_env_ids(profile, envs)
     available = {env_id: sorted(agents_for(env_id)) for env_id in env_ids}
     if agents:
-        every = sorted({a for names in available.values() for a in names})
+        every = {a for names in available.values() for a in names}
         unknown = [a for a in agents if a not in every]
         if unknown:
-            per_env = "; ".join(f"{e}: {', '.join(n)}" for e, n in available.items())
-            raise InvalidArgumentError(
-                f"--agents: unknown agent(s) {', '.join(map(repr, unknown))}; available: {per_env}"
-            )
+            raise _unknown_agents(unknown, available, profile)
     builtin = {*_BUILTIN_DATASETS, *(d for plan in profile.envs for d in plan.datasets)}
     user = _user_datasets(data, out, builtin) if data else None
     cells: list[Cell] = []

@@ -5,6 +5,10 @@ The loop is the one documented in :mod:`medrob_gym.baselines.agent`. Only the ti
 (local backend) or a Ray task; it returns plain JSON-able data and never raises: a failing
 cell comes back as ``{"error": <traceback>}`` (``{"error": <message>, "user_error": True}``
 for a :class:`~medrob_gym.errors.MedRobError`, e.g. a broken ``--data`` file) so that one broken agent does not stop the run.
+An action the env refuses (its ``step`` raises :class:`~medrob_gym.errors.InvalidArgumentError`:
+a NaN, another shape) is the agent's fault, not the command's: it comes back as a failed cell
+with a one-line :class:`~medrob_gym.errors.InvalidActionError` message naming the cell and
+the step, like an exception raised by the agent.
 """
 
 from __future__ import annotations
@@ -17,7 +21,14 @@ import traceback
 import warnings
 from typing import Any
 
-from medrob_gym.errors import DataRepairWarning, MedRobError
+import gymnasium as gym
+
+from medrob_gym.errors import (
+    DataRepairWarning,
+    InvalidActionError,
+    InvalidArgumentError,
+    MedRobError,
+)
 from medrob_gym.leaderboard.grid import Cell, import_plugins
 
 __all__ = ["init_worker", "run_cell", "run_cell_safe"]
@@ -37,10 +48,42 @@ def _finite_or_none(x: Any) -> float | None:
     return v if math.isfinite(v) else None
 
 
+class _RefusedActions(gym.Wrapper[Any, Any, Any, Any]):
+    """The env of ``cell``, its steps counted: an action its ``step`` refuses (an
+    InvalidArgumentError, raised before the env changes anything) is an InvalidActionError
+    naming the cell, the step, what was wrong and what the agent must return instead."""
+
+    def __init__(self, env: gym.Env[Any, Any], cell: Cell) -> None:
+        super().__init__(env)
+        self._cell = cell
+        self._steps = 0
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        self._steps = 0
+        return self.env.reset(seed=seed, options=options)
+
+    def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
+        self._steps += 1
+        try:
+            return self.env.step(action)
+        except InvalidArgumentError as exc:
+            space = self.env.action_space
+            want = (
+                f"a finite array of shape {space.shape} (task.action_space.shape)"
+                if isinstance(space, gym.spaces.Box)
+                else f"an element of task.action_space ({space})"
+            )
+            raise InvalidActionError(
+                f"{self._cell.label()}, step {self._steps}: agent {self._cell.agent!r} returned "
+                f"an action that {self._cell.env_id} refuses ({exc}); make the agent's act() "
+                f"return {want}"
+            ) from exc
+
+
 def run_cell(cell: Cell) -> dict[str, Any]:
     """Play the cell's episode; return its return, metrics, steps and agent time."""
-    import gymnasium as gym
-
     import medrob_gym  # noqa: F401  (registers the envs)
     from medrob_gym.baselines.agent import play_episode
     from medrob_gym.baselines.registry import make_agent
@@ -56,7 +99,7 @@ def run_cell(cell: Cell) -> dict[str, Any]:
         warnings.filterwarnings("ignore", ".*is out of date", DeprecationWarning)
         # a --data folder's repairs were told once when the grid was built (grid._user_datasets)
         warnings.filterwarnings("ignore", category=DataRepairWarning)
-        env = gym.make(cell.env_id, **cell.env_kwargs)
+        env = _RefusedActions(gym.make(cell.env_id, **cell.env_kwargs), cell)
     try:
         agent = make_agent(cell.env_id, cell.agent)
         if "torch" in sys.modules:
@@ -83,6 +126,8 @@ def run_cell_safe(cell: Cell) -> dict[str, Any]:
     """:func:`run_cell`, with an exception returned as ``{"cell", "error"}``."""
     try:
         return run_cell(cell)
+    except InvalidActionError as exc:  # this agent's bug, not the command's: its cell fails
+        return {"cell": cell.as_dict(), "error": str(exc)}
     except MedRobError as exc:  # a user's mistake (e.g. an unreadable --data file): one line
         return {"cell": cell.as_dict(), "error": str(exc), "user_error": True}
     except Exception:

@@ -93,6 +93,28 @@ class Predictor(BaseEstimator):  # type: ignore[misc]
             delattr(self, key)
         return self
 
+    def set_params(self, **params: Any) -> Predictor:
+        """Set hyperparameters (scikit-learn's ``set_params``); return ``self``.
+
+        On a started predictor a change is refused: its learned state was built for the old
+        values (a ring buffer of ``horizon`` samples, a filter of ``taps`` weights), so carrying
+        on would predict with a mix of both. Call :meth:`reset` first
+        (``p.reset().set_params(...)``) to start over with the new values. Setting a value it
+        already has is allowed.
+        """
+        if self.is_started:
+            current = self.get_params(deep=False)
+            changed = [k for k, v in params.items() if k in current and not _same(current[k], v)]
+            if changed:
+                olds = ", ".join(f"{k}={current[k]!r}" for k in changed)
+                raise InvalidArgumentError(
+                    f"set_params: {type(self).__name__} has seen {self.n_seen_} samples with "
+                    f"{olds}; its learned state is built for these values, so call reset() "
+                    f"first (p.reset().set_params(...)) to start over with the new ones"
+                )
+        super().set_params(**params)
+        return self
+
     @property
     def is_started(self) -> bool:
         """Whether the predictor has seen data since construction or the last :meth:`reset`."""
@@ -168,6 +190,14 @@ class Predictor(BaseEstimator):  # type: ignore[misc]
 
     def __repr__(self, N_CHAR_MAX: int = 700) -> str:
         return str(super().__repr__(N_CHAR_MAX=N_CHAR_MAX))
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Whether two hyperparameter values are equal (sequences element-wise, never an array)."""
+    try:
+        return bool(np.array_equal(np.asarray(a, dtype=object), np.asarray(b, dtype=object)))
+    except (TypeError, ValueError):
+        return a is b
 
 
 def check_half_open(value: Any, name: str, low: float, high: float) -> float:
