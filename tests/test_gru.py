@@ -119,12 +119,88 @@ def test_beats_none_on_a_known_ar2_process_after_adaptation() -> None:
         pred = make_predictor("gru", 1, 10.0, **params).predict_trace(y)
         return score_prediction(y, pred, 1, start).relative_rms
 
-    frozen = rel(alphas=(1e12,))  # ~ no correction: the network alone (measured 0.78)
-    default = rel()  # regularised towards the network (the prior): measured 0.58
-    weak = rel(alphas=(0.01,))  # nearly unregularised: the least-squares optimum (0.53)
+    # stages 1-3 (no blend with ridge)
+    frozen = rel(alphas=(1e12,), blend_memory_s=None)  # ~ the network alone (measured 0.78)
+    default = rel(blend_memory_s=None)  # regularised towards the network: measured 0.58
+    weak = rel(alphas=(0.01,), blend_memory_s=None)  # nearly unregularised: the optimum (0.53)
     assert frozen > best + 0.2
     assert default < min(0.65, frozen - 0.15)
     assert weak < best + 0.03
+    # the blend (stage 4, the default at 10 Hz) leans on ridge, which fits this linear process:
+    # even the frozen network ends near the optimum (measured 0.527), and the default no worse
+    # than its own stages 1-3 (measured 0.530)
+    assert rel(alphas=(1e12,)) < best + 0.015
+    assert rel() < min(default, best + 0.015)
+
+
+def _blend_reference(
+    Y: np.ndarray, net: np.ndarray, lin: np.ndarray, h: int, memory_s: float, fs: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Stage 4 written out sample by sample: ``lin + β (net - lin)``, ``β`` the clipped
+    least-squares fit of lin's errors on ``net - lin`` over the pairs whose target arrived."""
+    lam = np.exp(-1.0 / (memory_s * fs))
+    num = den = 0.0
+    out, betas = np.empty_like(Y), np.empty(len(Y))
+    for n in range(len(Y)):
+        if n >= h:  # the prediction made at n - h is of Y[n]
+            diff = net[n - h] - lin[n - h]
+            num = lam * num + float(diff @ (Y[n] - lin[n - h]))
+            den = lam * den + float(diff @ diff)
+        betas[n] = min(max(num / den, 0.0), 1.0) if den > 1e-12 else 1.0
+        out[n] = lin[n] + betas[n] * (net[n] - lin[n])
+    return out, betas
+
+
+@pytest.mark.parametrize("h", [1, 4, 10])
+def test_blend_is_ridge_plus_the_fitted_share_of_the_network(h: int) -> None:
+    # the default at 10 Hz: stages 1-3 and ridge side by side, mixed by the β fitted on the
+    # targets that have arrived; a pair shifted by a sample, β fitted on the wrong error or a
+    # forgetting per step of the wrong time constant changes the predictions
+    Y = synthetic_trace(90.0, 10.0, axes=3, seed=7, noise_mm=0.2).position_mm
+    net = make_predictor("gru", h, 10.0, blend_memory_s=None).predict_trace(Y)
+    lin = make_predictor("ridge", h, 10.0).predict_trace(Y)
+    p = make_predictor("gru", h, 10.0)
+    got = p.predict_trace(Y)
+    want, betas = _blend_reference(Y, net, lin, h, 100.0, 10.0)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+    assert p.beta_ == pytest.approx([betas[-1]], abs=1e-12)
+    assert 0.05 < betas[-1] < 0.95  # a real mixture here, not one of the two
+    short, _ = _blend_reference(Y, net, lin, h, 30.0, 10.0)
+    np.testing.assert_allclose(
+        make_predictor("gru", h, 10.0, blend_memory_s=30.0).predict_trace(Y), short, atol=1e-9
+    )
+    assert np.abs(short - want).max() > 1e-3  # the time constant matters
+
+
+def test_blend_leans_on_ridge_when_the_network_is_wrong(tmp_path: Path) -> None:
+    # a network whose head points the wrong way: β must go to 0 (the output becomes ridge's),
+    # where a sign error in the fit would push it to 1 (the wrong network)
+    good = load_weights(
+        resources.files("medrob_gym.predictors").joinpath("weights", "gru-10hz.npz")
+    )
+    path = replace(good, W_out=-3.0 * good.W_out, b_out=-3.0 * good.b_out).save(tmp_path / "w.npz")
+    Y = synthetic_trace(120.0, 10.0, axes=3, seed=2, noise_mm=0.1).position_mm
+    p = make_predictor("gru", 4, 10.0, weights=str(path), alphas=(1e12,))
+    out = p.predict_trace(Y)
+    lin = make_predictor("ridge", 4, 10.0).predict_trace(Y)
+    assert p.beta_[0] < 0.02
+    assert np.abs(out[-300:] - lin[-300:]).max() < 0.05 * np.abs(np.diff(Y, axis=0)).max()
+
+
+def test_blend_memory_auto_blends_at_10_hz_only() -> None:
+    Y = synthetic_trace(40.0, 26.0, axes=3, seed=3, noise_mm=0.1).position_mm
+    assert make_predictor("gru", 3, 10.0).blend_memory() == 100.0
+    p26 = make_predictor("gru", 3, 26.0)
+    assert p26.blend_memory() is None  # not validated at 26 Hz: the network and stage 3 alone
+    np.testing.assert_array_equal(
+        p26.predict_trace(Y), make_predictor("gru", 3, 26.0, blend_memory_s=None).predict_trace(Y)
+    )
+    assert not hasattr(p26, "linear_")
+    blended = make_predictor("gru", 3, 26.0, blend_memory_s=100.0).predict_trace(Y)
+    assert np.abs(blended - p26.predict_trace(Y)).max() > 1e-3
+    for bad, match in [("always", "a time in s, None or 'auto'"), (0.0, "> 0"), (-5, "> 0")]:
+        with pytest.raises(InvalidArgumentError, match=rf"^blend_memory_s: .*{match}"):
+            make_predictor("gru", 3, 10.0, blend_memory_s=bad)
 
 
 def test_same_input_gives_identical_output() -> None:

@@ -1,6 +1,6 @@
-"""``gru``: a small pre-trained recurrent network, adapted online by ridge regression on its state.
+"""``gru``: a small pre-trained recurrent network, adapted online, blended online with ``ridge``.
 
-Three stages, all causal (the prediction made at sample ``n`` uses ``y[0..n]`` only):
+Four stages, all causal (the prediction made at sample ``n`` uses ``y[0..n]`` only):
 
 1. **Normalised inputs, per axis.** The one-sample increment ``Δy[n] = y[n] - y[n-1]`` is
    divided by its running RMS ``s[n]`` (exponentially weighted, time constant
@@ -27,8 +27,20 @@ Three stages, all causal (the prediction made at sample ``n`` uses ``y[0..n]`` o
    On held-out train sessions the mean over a few ``α`` was more robust than any one ``α`` or
    than choosing among them by recent error, and one regression per axis was as good as one
    over the states of all axes at half the cost per sample. Until the first solve the
-   correction is 0 (the network alone). Prediction:
-   ``ŷ_a[n+h] = y_a[n] + s_a[n] · (o_h,a[n] + Δw_aᵀ φ_a[n])``.
+   correction is 0 (the network alone). Prediction of the network and its correction:
+   ``ŷ_net,a[n+h] = y_a[n] + s_a[n] · (o_h,a[n] + Δw_aᵀ φ_a[n])``.
+4. **Online blend with ``ridge``** (``blend_memory_s``; ``None`` stops after stage 3; the
+   default ``"auto"`` blends at 10 Hz only, :data:`BLEND_MEMORY_S`). The
+   linear baseline :class:`~medrob_gym.predictors.ridge.RidgePredictor` (its defaults) runs
+   beside the network, a linear autoregressive path as in LSTNet's "highway" (Lai et al.,
+   2018). The output is ``ŷ[n+h] = ŷ_ridge[n+h] + β[n] (ŷ_net[n+h] - ŷ_ridge[n+h])``, per
+   stream: ``β[n]`` is the least-squares fit of ``ridge``'s errors ``y[m+h] - ŷ_ridge[m+h]`` to
+   the differences ``ŷ_net[m+h] - ŷ_ridge[m+h]`` over the predictions whose target has arrived
+   (``m + h <= n``), in mm over all axes, forgotten by ``exp(-1 / (blend_memory_s · f_s))``
+   per sample and clipped to [0, 1] (the network's share; 1 before the first target). On the
+   four held-out train sessions the blend took the mean ratio to ``ridge`` from 0.952 to
+   0.928 at 400 ms and from 0.927 to 0.895 at 1000 ms (two seeds alike; docs/predictors.md):
+   where the breathing is so regular that ``ridge`` is hard to beat, β falls towards 0.
 
 **Horizons and sample rates.** The network's time constants are learned in samples, so the
 weights belong to one sample rate; each file covers every horizon ``1..max_horizon`` samples
@@ -64,10 +76,11 @@ from medrob_gym._validation import check_int, check_positive
 from medrob_gym.errors import DataError, InvalidArgumentError
 from medrob_gym.io import atomic_write_bytes
 from medrob_gym.predictors.base import Predictor, check_sequence
-from medrob_gym.predictors.ridge import _single_thread
+from medrob_gym.predictors.ridge import RidgePredictor, _single_thread
 from medrob_gym.typing import FloatArray
 
 __all__ = [
+    "BLEND_MEMORY_S",
     "SHIPPED_WEIGHTS",
     "CausalFeatures",
     "GRUPredictor",
@@ -87,6 +100,10 @@ FEATURE_CLIP = 10.0
 TARGET_CLIP = 50.0
 #: the running RMS values are floored at this (mm), so a constant signal gives zero inputs
 SCALE_FLOOR_MM = 1e-9
+#: ``blend_memory_s="auto"``: sample rate (Hz) -> the blend's time constant (s). The blend with
+#: ``ridge`` was chosen by leave-one-session-out on the train sessions at 10 Hz (docs/
+#: predictors.md); at other rates (``Tracking-v1``'s 26 Hz) it was never validated, so it is off
+BLEND_MEMORY_S: dict[float, float | None] = {10.0: 100.0}
 #: the version of the weights file layout
 FORMAT_VERSION = 1
 
@@ -327,7 +344,7 @@ def _load_cached(source: Any, stamp: tuple[int, int, int] | None) -> GRUWeights:
 
 # ------------------------------------------------------------------------------ predictor
 class GRUPredictor(Predictor):
-    """Pre-trained GRU + online ridge on its state, averaged over ``alphas`` (see the module).
+    """Pre-trained GRU + online ridge on its state, blended online with ``ridge`` (see the module).
 
     Args:
         alphas: Scale-free ridge regularisations; the correction is the mean of their solutions
@@ -337,6 +354,10 @@ class GRUPredictor(Predictor):
         refit_every: New pairs between two solves.
         weights: A weights file from :mod:`~medrob_gym.predictors.gru_pretrain`; ``None``: the
             shipped weights for ``sample_rate_hz`` (see the module: 10 and 26 Hz).
+        blend_memory_s: Time constant (s) of the online fit of the network's share ``β`` in the
+            blend with ``ridge`` (stage 4); ``None``: no blend, the network and its online
+            correction alone; ``"auto"``: :data:`BLEND_MEMORY_S` (100 s at 10 Hz, where the
+            blend was validated; ``None`` at other rates, e.g. ``Tracking-v1``'s 26 Hz).
     """
 
     name = "gru"
@@ -350,6 +371,7 @@ class GRUPredictor(Predictor):
         memory_s: float = 100.0,
         refit_every: int = 20,
         weights: str | None = None,
+        blend_memory_s: float | str | None = "auto",
     ) -> None:
         super().__init__(horizon=horizon, sample_rate_hz=sample_rate_hz)
         self.alphas = alphas
@@ -357,6 +379,7 @@ class GRUPredictor(Predictor):
         self.memory_s = memory_s
         self.refit_every = refit_every
         self.weights = weights
+        self.blend_memory_s = blend_memory_s
 
     def network(self) -> GRUWeights:
         """The network these hyperparameters select (checked against the rate and horizon)."""
@@ -381,6 +404,16 @@ class GRUPredictor(Predictor):
             )
         return net
 
+    def blend_memory(self) -> float | None:
+        """The blend's time constant (s) these hyperparameters select (``None``: no blend)."""
+        if self.blend_memory_s == "auto":
+            rate = float(self.sample_rate_hz)
+            for shipped, memory_s in BLEND_MEMORY_S.items():
+                if abs(rate - shipped) <= RATE_TOLERANCE * shipped:
+                    return memory_s
+            return None
+        return None if self.blend_memory_s is None else float(self.blend_memory_s)
+
     def _check_params(self) -> None:
         super()._check_params()
         alphas = check_sequence(self.alphas, "alphas")
@@ -391,6 +424,13 @@ class GRUPredictor(Predictor):
         check_int(self.taps, "taps", minimum=0)
         check_positive(self.memory_s, "memory_s")
         check_int(self.refit_every, "refit_every", minimum=1)
+        if isinstance(self.blend_memory_s, str):
+            if self.blend_memory_s != "auto":
+                raise InvalidArgumentError(
+                    f"blend_memory_s: a time in s, None or 'auto', got {self.blend_memory_s!r}"
+                )
+        elif self.blend_memory_s is not None:
+            check_positive(self.blend_memory_s, "blend_memory_s")
         if self.weights is not None and not isinstance(self.weights, str | Path):
             raise InvalidArgumentError(
                 f"weights: expected a file path or None, got {self.weights!r}"
@@ -425,6 +465,18 @@ class GRUPredictor(Predictor):
         self.skip_ = int(np.ceil(fs))  # pairs with a regressor from the first second: skipped
         alphas = np.array([float(a) for a in self.alphas])
         self.ridge_ = alphas[:, None, None] * np.eye(dim) / dim  # α · I / D per lane
+        self.blend_s_ = self.blend_memory()
+        if self.blend_s_ is not None:  # stage 4: ridge beside the network
+            self.linear_ = RidgePredictor(h, fs)
+            self.linear_._begin(S, d)
+            # the network's and ridge's predictions of the last h + 1 samples (mm)
+            self.ring_net_ = np.zeros((h + 1, S, d))
+            self.ring_lin_ = np.zeros((h + 1, S, d))
+            # β = num / den: the forgotten sums of (net - ridge)·(y - ridge) and |net - ridge|²
+            self.blend_num_ = np.zeros(S)
+            self.blend_den_ = np.zeros(S)
+            self.blend_lam_ = float(np.exp(-1.0 / (self.blend_s_ * fs)))
+            self.beta_ = np.ones(S)  # the network's share, per stream
 
     def _solve(self) -> None:
         R, lam = self.n_pending_, self.lam_
@@ -451,7 +503,33 @@ class GRUPredictor(Predictor):
         S, d = y.shape
         x, s = self.features_.push(y)
         self.state_ = net.step(x.reshape(S * d, 2), self.state_)
-        return self._adapt(y, x, s, net.head(self.state_, h).reshape(S, d))
+        y_net = self._adapt(y, x, s, net.head(self.state_, h).reshape(S, d))
+        if self.blend_s_ is None:
+            return y_net
+        return self._blend(y, y_net)
+
+    def _blend(self, y: FloatArray, y_net: FloatArray) -> FloatArray:
+        """Stage 4 at sample ``n``: ``ridge`` steps on ``y``; the output is ``ridge``'s
+        prediction plus ``β`` times the network's difference from it (see the module)."""
+        h, n = self.horizon, self.n_seen_
+        y_lin = self.linear_._step(y)
+        self.linear_.n_seen_ += 1
+        k_now, k_old = n % (h + 1), (n - h) % (h + 1)
+        if n >= h:  # the predictions made at n - h meet their target y[n] now
+            diff = self.ring_net_[k_old] - self.ring_lin_[k_old]  # (S, d) mm
+            num, den, lam = self.blend_num_, self.blend_den_, self.blend_lam_
+            num *= lam
+            num += (diff * (y - self.ring_lin_[k_old])).sum(axis=1)
+            den *= lam
+            den += (diff * diff).sum(axis=1)
+            # β = num / den in [0, 1]; 1 (the network alone) until a difference has met a target
+            beta = self.beta_
+            beta.fill(1.0)
+            np.divide(num, den, out=beta, where=den > 1e-12)
+            np.minimum(np.maximum(beta, 0.0, out=beta), 1.0, out=beta)
+        self.ring_net_[k_now] = y_net
+        self.ring_lin_[k_now] = y_lin
+        return np.asarray(y_lin + self.beta_[:, None] * (y_net - y_lin))
 
     def _adapt(self, y: FloatArray, x: FloatArray, s: FloatArray, o: FloatArray) -> FloatArray:
         """The online stage on the network's output ``o`` (``(S, d)``), after its step at ``y``.
