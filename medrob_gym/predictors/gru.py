@@ -39,8 +39,9 @@ Four stages, all causal (the prediction made at sample ``n`` uses ``y[0..n]`` on
    (``m + h <= n``), in mm over all axes, forgotten by ``exp(-1 / (blend_memory_s · f_s))``
    per sample and clipped to [0, 1] (the network's share; 1 before the first target). On the
    four held-out train sessions the blend took the mean ratio to ``ridge`` from 0.952 to
-   0.928 at 400 ms and from 0.927 to 0.895 at 1000 ms (two seeds alike; docs/predictors.md):
-   where the breathing is so regular that ``ridge`` is hard to beat, β falls towards 0.
+   0.928 at 400 ms and from 0.927 to 0.895 at 1000 ms (two seeds alike; docs/predictors.md);
+   β was smallest (0.5-0.7 on average) on the session whose regular breathing ``ridge``
+   predicts best.
 
 **Horizons and sample rates.** The network's time constants are learned in samples, so the
 weights belong to one sample rate; each file covers every horizon ``1..max_horizon`` samples
