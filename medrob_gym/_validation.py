@@ -21,8 +21,10 @@ from medrob_gym.typing import FloatArray
 
 __all__ = [
     "as_finite_array",
+    "brief",
     "check_axes",
     "check_choice",
+    "check_flag",
     "check_in_range",
     "check_int",
     "check_number",
@@ -79,6 +81,8 @@ def as_finite_array(
 
 def check_positive(value: Any, name: str, *, allow_zero: bool = False) -> float:
     """Return ``value`` as a float, checking that it is finite and > 0 (or >= 0)."""
+    if isinstance(value, bool | np.bool_):  # float(True) is 1.0: never meant as a number
+        raise InvalidArgumentError(f"{name}: expected a number, got {value!r}")
     try:
         x = float(value)
     except (TypeError, ValueError) as exc:
@@ -93,6 +97,8 @@ def check_in_range(
     value: Any, name: str, low: float, high: float, *, inclusive: bool = True
 ) -> float:
     """Return ``value`` as a float, checking ``low <= value <= high`` (or strict)."""
+    if isinstance(value, bool | np.bool_):  # float(True) is 1.0: never meant as a number
+        raise InvalidArgumentError(f"{name}: expected a number, got {value!r}")
     try:
         x = float(value)
     except (TypeError, ValueError) as exc:
@@ -198,6 +204,19 @@ def check_axes(arr: FloatArray, name: str) -> FloatArray:
             "last dimension"
         )
     return arr
+
+
+def brief(value: Any, width: int = 60) -> str:
+    """``repr(value)`` on one line, cut to ``width`` characters (for one-line messages)."""
+    text = " ".join(repr(value).split())
+    return text if len(text) <= width else text[: width - 3] + "..."
+
+
+def check_flag(value: Any, name: str) -> bool:
+    """``value`` if it is a bool (NumPy's included); InvalidArgumentError otherwise."""
+    if not isinstance(value, bool | np.bool_):
+        raise InvalidArgumentError(f"{name}: expected True or False, got {brief(value, 60)}")
+    return bool(value)
 
 
 def check_number(value: Any, name: str) -> Any:

@@ -17,7 +17,7 @@ import os
 import stat
 import sys
 import tempfile
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -216,6 +216,41 @@ def check_output_paths(
                 f"{name}: {target} is also the {seen[key]} path; one would overwrite the other"
             )
         seen[key] = name
+
+
+def check_outputs_not_inputs(
+    outputs: Mapping[str, str | os.PathLike[str] | None],
+    inputs: Iterable[str | os.PathLike[str]],
+    input_option: str,
+    read_suffixes: Iterable[str] = (),
+) -> None:
+    """Refuse an output file that is one of the input files, or that lies in an input folder
+    and has a suffix in ``read_suffixes`` (a later run would read it as input): writing it would
+    destroy a recording, or mix results into the data. Inputs that are not existing paths (a
+    built-in dataset's name) are ignored."""
+    suffixes = {x.lower() for x in read_suffixes}
+    files: set[Path] = set()
+    folders: set[Path] = set()
+    for raw in inputs:
+        path = Path(raw)
+        if path.is_dir():
+            folders.add(path.resolve())
+        elif path.exists():
+            files.add(path.resolve())
+    for name, out in outputs.items():
+        if out is None:
+            continue
+        target = Path(out).resolve()
+        if target in files:
+            raise InvalidArgumentError(
+                f"{name}: {out} is one of the {input_option} files; writing it would destroy "
+                "that data: choose another path"
+            )
+        if target.parent in folders and target.suffix.lower() in suffixes:
+            raise InvalidArgumentError(
+                f"{name}: {out} lies in the {input_option} folder {target.parent} and ends in "
+                f"{target.suffix}: the next run would read it as data; write it elsewhere"
+            )
 
 
 #: exit status when the reader of stdout quit early (``| head``): 128 + SIGPIPE, as a shell

@@ -267,8 +267,12 @@ def test_weights_file_round_trip_and_bad_files(tmp_path: Path) -> None:
     with pytest.raises(InvalidArgumentError, match="trained at 10 Hz"):
         make_predictor("gru", 2, 26.0, weights=str(path))
     (tmp_path / "bad.npz").write_bytes(b"not a zip file")
-    with pytest.raises(DataError, match="not a gru weights file"):
+    # NumPy's own text suggested loading the junk with allow_pickle=True
+    with pytest.raises(
+        DataError, match=r"not a gru weights file \(not a NumPy .npz archive\)"
+    ) as e:
         make_predictor("gru", 2, 10.0, weights=str(tmp_path / "bad.npz"))
+    assert "pickle" not in str(e.value) and "gru_pretrain --out FILE" in str(e.value)
     with pytest.raises(DataError, match="no such"):
         make_predictor("gru", 2, 10.0, weights=str(tmp_path / "missing.npz"))
 

@@ -209,8 +209,12 @@ def test_the_default_predictor_list_skips_a_predictor_without_weights_for_the_ra
     assert "| knn |" not in out.out  # the default runs the leaderboard's predictors only
     assert cli.main([*args, "--predictor", "nlms", "gru"]) == 2
     out = capsys.readouterr()
-    # naming the predictor, the file and the horizon
-    assert f"error: gru on {tmp_path / 'a.csv'} (400 ms): sample_rate_hz:" in out.err, out.err
+    # a named predictor that serves none of the traces: one line, the rate, horizon and why
+    assert (
+        "error: --predictor: gru cannot run on any of these traces and horizons (20 Hz, 400 ms: "
+        "sample_rate_hz: gru has pretrained weights for 10 Hz, 26 Hz"
+    ) in out.err, out.err
+    assert "| nlms |" not in out.out  # before any run
     # and before any run (here nlms's would come first): the progress never moved
     from medrob_gym.errors import InvalidArgumentError
     from medrob_gym.predictors.protocol import evaluate
@@ -552,3 +556,103 @@ def test_the_plot_is_written_in_the_format_its_extension_names(
         == 0
     )
     assert out.read_bytes().startswith(magic)
+
+
+def test_a_named_predictor_is_skipped_on_the_traces_it_cannot_serve(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # `--predictor gru ridge` on a 10 Hz and a 15 Hz trace stopped the whole run (no ridge
+    # figures either) because gru has no 15 Hz weights; now gru runs on the 10 Hz one only
+    a = write_csv(tmp_path / "a10.csv", seconds=40.0, rate=10.0)
+    b = write_csv(tmp_path / "b15.csv", seconds=40.0, rate=15.0)
+    args = ["predict", "--data", str(a), str(b), "--predictor", "gru", "ridge"]
+    out_json = tmp_path / "o.json"
+    assert main([*args, "--horizon-ms", "400", "--no-progress", "--json", str(out_json)]) == 0
+    out = capsys.readouterr()
+    assert "note: gru skipped on b15 (400 ms): sample_rate_hz:" in out.err
+    rows = json.loads(out_json.read_text())["results"]
+    assert sorted((r["predictor"], r["trace"]) for r in rows) == [
+        ("gru", "a10"),
+        ("ridge", "a10"),
+        ("ridge", "b15"),
+    ]
+    assert "| gru (on 1 of 2 traces) |" in out.out
+
+
+def test_a_predictor_named_twice_is_refused(capsys: pytest.CaptureFixture[str]) -> None:
+    # it ran twice: duplicate rows in the table and the JSON
+    assert main(["predict", "--data", "extmarker", "--predictor", "ridge", "none", "ridge"]) == 2
+    assert "--predictor: 'ridge' is listed twice; name each predictor once" in (
+        capsys.readouterr().err
+    )
+
+
+def test_outputs_never_overwrite_the_data(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # `--data victim.csv --json victim.csv` replaced the recording by the JSON (exit 0)
+    monkeypatch.chdir(tmp_path)
+    victim = write_csv(tmp_path / "victim.csv")
+    before = victim.read_bytes()
+    folder = tmp_path / "traces"
+    folder.mkdir()
+    write_csv(folder / "one.csv")
+    cases = [
+        (["--data", "victim.csv", "--json", "victim.csv"], "--json: victim.csv is one of the"),
+        (["--data", "victim.csv", "--plot", str(victim)], f"--plot: {victim} is one of the"),
+        (["--data", "traces", "--json", "traces/r.csv"], "lies in the --data folder"),
+        (
+            ["--protocol", "pohl2022", "--data", "victim.csv", "--json", "./victim.csv"],
+            "--json: victim.csv is one of the --data files; writing it would destroy",
+        ),
+    ]
+    for args, needle in cases:
+        assert main(["predict", "--predictor", "none", "--no-progress", *args]) == 2, args
+        assert needle in capsys.readouterr().err
+    assert victim.read_bytes() == before
+    assert sorted(p.name for p in folder.iterdir()) == ["one.csv"]
+    # a JSON beside the traces is not read as one: allowed
+    assert main(["predict", "--predictor", "none", "--no-progress", "--data", "traces",
+                 "--json", "traces/r.json"]) == 0  # fmt: skip
+
+
+def test_gru_on_recordings_it_was_pre_trained_on_is_flagged_in_sample(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # `--data extmarker --predictor gru ridge` printed gru 0.900 x ridge with no word that 12 of
+    # the 18 traces were its training data (the out-of-sample figure is 0.909)
+    from importlib import resources
+
+    data = resources.files("medrob_gym.signals").joinpath("data", "extmarker")
+    train = str(data / "201205111055-LAR-1-N-117-6.csv")  # a train session
+    test = str(data / "201205101522-UAC-1-N-138-6.csv")  # a test session
+    out_json = tmp_path / "o.json"
+    args = ["predict", "--data", train, test, "--predictor", "gru", "none", "--horizon-ms", "400"]
+    assert main([*args, "--no-progress", "--json", str(out_json)]) == 0
+    err = capsys.readouterr().err
+    assert (
+        "note: gru's network was pre-trained on recordings of the sessions of 1 of these 2 traces "
+        "(sessions 201205111055): its figures on them are in-sample"
+    ) in err
+    protocol = json.loads(out_json.read_text())["protocol"]
+    assert protocol["gru_in_sample"] == ["201205111055-LAR-1-N-117-6"]
+    assert main([*args[:2], test, *args[4:], "--no-progress", "--json", str(out_json)]) == 0
+    assert "in-sample" not in capsys.readouterr().err
+    assert json.loads(out_json.read_text())["protocol"]["gru_in_sample"] == []
+
+
+def test_pohl2022_says_when_a_trace_is_not_10_hz(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # the protocol reads rows as 10 Hz samples: a 26 Hz file ran with "100 ms" horizons of 38 ms
+    path = write_csv(tmp_path / "fast.csv", seconds=60.0, rate=26.0)
+    args = ["predict", "--protocol", "pohl2022", "--data", str(path), "--predictor", "none"]
+    assert main([*args, "--horizon-ms", "100", "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    assert (
+        "note: fast: 26 Hz, but --protocol pohl2022 reads every row as a 10 Hz sample "
+        "(timestamps ignored, as in Pohl et al.): its horizons are rows, so '100 ms' is 38.5 ms"
+    ) in err
+    ten = write_csv(tmp_path / "ten.csv", seconds=80.0, rate=10.0)
+    assert main([*args[:4], str(ten), *args[5:], "--horizon-ms", "100", "--no-progress"]) == 0
+    assert "reads every row" not in capsys.readouterr().err

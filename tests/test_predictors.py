@@ -331,3 +331,25 @@ def test_update_after_predict_streams_names_the_streams_and_the_fix() -> None:
     # one stream left by predict_streams continues (the documented path)
     p.predict_streams(np.zeros((1, 10, 3)))
     assert p.update(np.zeros(3)).shape == (3,)
+
+
+@pytest.mark.parametrize(
+    ("name", "params", "needle"),
+    [
+        # a string flag was taken as True ("no" ran with the axes crossed)
+        ("rls", {"cross_axis": "no"}, "cross_axis: expected True or False, got 'no'"),
+        ("svr", {"cross_axis": 0}, "cross_axis: expected True or False, got 0"),
+        ("lms", {"normalized": "false"}, "normalized: expected True or False, got 'false'"),
+        # True was taken as the number 1 (gru blended with a 1 s memory)
+        ("gru", {"blend_memory_s": True}, "blend_memory_s: expected a number, got True"),
+        ("nlms", {"eps": np.True_}, "eps: expected a number, got"),
+        # both ends of a half-open interval read the same: a value above it said "[0.0, 1.0]"
+        ("ridge", {"forgetting": 1.5}, r"forgetting: must be in \(0.0, 1.0\], got 1.5"),
+        ("ridge", {"forgetting": 0}, r"forgetting: must be in \(0.0, 1.0\], got 0"),
+    ],
+)
+def test_hyperparameters_of_the_wrong_kind_are_refused(
+    name: str, params: dict[str, object], needle: str
+) -> None:
+    with pytest.raises(InvalidArgumentError, match=needle):
+        make_predictor(name, 2, 10.0, **params)

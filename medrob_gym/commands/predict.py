@@ -32,7 +32,13 @@ from medrob_gym._validation import check_positive
 from medrob_gym.envs._checks import check_limit
 from medrob_gym.envs._tracking_core import MAX_SAMPLE_RATE_HZ
 from medrob_gym.errors import DataError, InvalidArgumentError
-from medrob_gym.io import atomic_path, atomic_write_json, check_output_paths, file_argument
+from medrob_gym.io import (
+    atomic_path,
+    atomic_write_json,
+    check_output_paths,
+    check_outputs_not_inputs,
+    file_argument,
+)
 
 HELP = "run the online motion predictors on breathing traces (files or folders)"
 
@@ -76,9 +82,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
         default=None,
         metavar="NAME",
         help=f"predictors to run (default: all: {', '.join(PREDICTORS)}; also: "
-        f"{', '.join(EXTRA_PREDICTORS)}; by default a predictor that cannot serve a trace, e.g. "
-        "gru at a sample rate it has no weights for, is skipped on that trace with a note; "
-        "--protocol pohl2022 has its own list, docs/predictors.md)",
+        f"{', '.join(EXTRA_PREDICTORS)}; a predictor that cannot serve a trace, e.g. gru at a "
+        "sample rate it has no weights for, is skipped on that trace with a note, and a named "
+        "one that can serve none is an error; --protocol pohl2022 has its own list, "
+        "docs/predictors.md)",
     )
     parser.add_argument(
         "--warmup-s",
@@ -131,6 +138,13 @@ def _load(paths: list[str]) -> list[Any]:
         if issubclass(w.category, DataRepairWarning):
             print(f"medrob predict: note: {w.message}", file=sys.stderr)
     return traces
+
+
+def _check_not_data(outputs: dict[str, Any], data: list[str]) -> None:
+    """An output that is a --data file (or a trace file in a --data folder) is refused."""
+    from medrob_gym.signals.loaders import TRACE_SUFFIXES
+
+    check_outputs_not_inputs(outputs, data, "--data", TRACE_SUFFIXES)
 
 
 def format_table(results: list[Any]) -> str:
@@ -341,7 +355,20 @@ def _run_pohl(args: argparse.Namespace) -> int:
         check_positive(h, "--horizon-ms")
     horizons = sorted({horizon_samples(h, pohl2022.SAMPLE_RATE_HZ) for h in hms})
     check_output_paths({"--json": args.json})
-    seqs = pohl2022.sequences(_load(args.data), pohl2022.VAL_END + max(horizons) + 2)
+    _check_not_data({"--json": args.json}, args.data)
+    traces = _load(args.data)
+    for tr in traces:  # the protocol reads rows as 10 Hz samples (as the paper's code)
+        rate = tr.sample_rate_hz
+        if abs(rate - pohl2022.SAMPLE_RATE_HZ) > 0.05 * pohl2022.SAMPLE_RATE_HZ:
+            ms = 1e3 / rate
+            print(
+                f"medrob predict: note: {tr.name}: {rate:.4g} Hz, but --protocol pohl2022 reads "
+                f"every row as a 10 Hz sample (timestamps ignored, as in Pohl et al.): its "
+                f"horizons are rows, so '100 ms' is {ms:.3g} ms of this trace; put it on 10 Hz "
+                "first or use the default --protocol warmup",
+                file=sys.stderr,
+            )
+    seqs = pohl2022.sequences(traces, pohl2022.VAL_END + max(horizons) + 2)
     total = pohl2022.n_units(len(seqs), methods)
     results = []
     with tqdm(total=total, desc="pohl2022", unit="run", disable=args.no_progress) as bar:
@@ -360,6 +387,53 @@ def _run_pohl(args: argparse.Namespace) -> int:
         )
         print(f"wrote {args.json}")
     return 0
+
+
+def _check_serves_a_trace(
+    traces: list[Any], predictors: list[str], horizons_ms: list[float], params: dict[str, Any]
+) -> None:
+    """Each named predictor must serve at least one (trace, horizon); the others of its runs
+    are skipped with a note (e.g. gru on a trace at a rate it has no weights for)."""
+    from medrob_gym.predictors import make_predictor
+    from medrob_gym.predictors.protocol import horizon_samples, uniform
+
+    rates = sorted({uniform(tr).sample_rate_hz for tr in traces})
+    for name in predictors:
+        reason = ""
+        for fs in rates:
+            for hms in horizons_ms:
+                try:
+                    make_predictor(name, horizon_samples(hms, fs), fs, **params.get(name, {}))
+                except InvalidArgumentError as exc:
+                    reason = reason or f"{fs:g} Hz, {hms:g} ms: {exc}"
+                    continue
+                break
+            else:
+                continue
+            break
+        else:
+            raise InvalidArgumentError(
+                f"--predictor: {name} cannot run on any of these traces and horizons ({reason})"
+            )
+
+
+def _gru_in_sample(traces: list[Any], params: dict[str, Any]) -> list[str]:
+    """The traces of a session whose recordings gru's network (for the trace's rate) was
+    pre-trained on: its figures on them are in-sample (the weights' ``meta`` lists them)."""
+    from medrob_gym.predictors import make_predictor
+    from medrob_gym.predictors.protocol import uniform
+    from medrob_gym.signals import recording_of
+
+    inside = []
+    for tr in traces:
+        try:
+            net = make_predictor("gru", 1, uniform(tr).sample_rate_hz, **params.get("gru", {}))
+            seen = net.network().meta.get("data", {}).get("recordings", [])
+        except InvalidArgumentError:  # gru does not run on this trace
+            continue
+        if recording_of(tr) in {str(name).split("-", 1)[0] for name in seen}:
+            inside.append(tr.name)
+    return inside
 
 
 def _gru_weights(
@@ -412,9 +486,14 @@ def run(args: argparse.Namespace) -> int:
         args.horizon_ms = list(DEFAULT_HORIZONS_MS)
     if args.warmup_s is None:
         args.warmup_s = DEFAULT_WARMUP_S
-    skip_unsupported = args.predictor is None
+    named = args.predictor is not None
     if args.predictor is None:
         args.predictor = list(PREDICTORS)
+    twice = [n for k, n in enumerate(args.predictor) if n in args.predictor[:k]]
+    if twice:
+        raise InvalidArgumentError(
+            f"--predictor: {twice[0]!r} is listed twice; name each predictor once"
+        )
     # the default runs the leaderboard's predictors; the extra ones (knn) run when named
     unknown = [n for n in args.predictor if n not in ALL_PREDICTORS]
     if unknown:
@@ -428,6 +507,7 @@ def run(args: argparse.Namespace) -> int:
         check_limit(args.rate_hz, "--rate-hz", 1.0, MAX_SAMPLE_RATE_HZ, unit="Hz")
     params, gru_weights = _gru_weights(args.gru_weights, args.predictor)
     check_output_paths({"--json": args.json, "--plot": args.plot})
+    _check_not_data({"--json": args.json, "--plot": args.plot}, args.data)
     if args.plot is not None:
         plot_format(args.plot)  # an unknown extension fails now, not after the runs
     traces = _load(args.data)
@@ -448,8 +528,23 @@ def run(args: argparse.Namespace) -> int:
         for hms in args.horizon_ms:
             h = horizon_samples(hms, u.sample_rate_hz)
             _check_scorable(u, check_trace(u, args.warmup_s, h), h, args.warmup_s)
+    if named:  # a named predictor that can serve no trace at all is an error, before any run
+        _check_serves_a_trace(traces, args.predictor, args.horizon_ms, params)
     protocol = protocol_dict(traces, args.horizon_ms, args.warmup_s, args.predictor, args.rate_hz)
     protocol["gru_weights"] = gru_weights
+    if "gru" in args.predictor:
+        inside = _gru_in_sample(traces, params)
+        protocol["gru_in_sample"] = inside
+        if inside:
+            print(
+                f"medrob predict: note: gru's network was pre-trained on recordings of the "
+                f"sessions of {len(inside)} of these {len(traces)} traces (sessions "
+                f"{', '.join(sorted({name.split('-', 1)[0] for name in inside}))}): "
+                "its figures on them are in-sample; for out-of-sample figures pass only other "
+                "recordings, e.g. the test split's (sessions 201205101522 and 201205101536, "
+                "docs/predictors.md)",
+                file=sys.stderr,
+            )
     if gru_weights is not None:
         protocol["hyperparameters"] += "; gru with the weights in gru_weights, not the shipped ones"
     for item in protocol["horizon_rounding"]:
@@ -467,7 +562,7 @@ def run(args: argparse.Namespace) -> int:
             args.warmup_s,
             keep_predictions=args.plot is not None,
             progress=bar,
-            skip_unsupported=skip_unsupported,
+            skip_unsupported=True,
             on_skip=lambda msg: tqdm.write(f"medrob predict: note: {msg}", file=sys.stderr),
             params=params,
         )

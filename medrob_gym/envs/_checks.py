@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from medrob_gym._validation import check_int
+from medrob_gym._validation import brief, check_flag, check_int
 from medrob_gym.errors import InvalidArgumentError
 
 __all__ = [
@@ -54,12 +54,6 @@ MAX_BUFFER_BYTES = 1 << 30
 
 # on a 1-D array this short, a Python loop over tolist() is the fastest exact finite test
 _SHORT = 8
-
-
-def brief(value: Any, width: int = 60) -> str:
-    """``repr(value)`` on one line, cut to ``width`` characters (for one-line messages)."""
-    text = " ".join(repr(value).split())
-    return text if len(text) <= width else text[: width - 3] + "..."
 
 
 def _shape_text(shape: tuple[int, ...]) -> str:
@@ -160,13 +154,6 @@ def check_count(value: Any, name: str, low: int, high: int) -> int:
     if n > high:
         raise InvalidArgumentError(f"{name}: must be at most {high}, got {brief(value)}")
     return n
-
-
-def check_flag(value: Any, name: str) -> bool:
-    """``value`` if it is a bool (NumPy's included); InvalidArgumentError otherwise."""
-    if not isinstance(value, bool | np.bool_):
-        raise InvalidArgumentError(f"{name}: expected True or False, got {brief(value, 60)}")
-    return bool(value)
 
 
 def check_instance(value: Any, name: str, cls: type, *, optional: bool = True) -> Any:

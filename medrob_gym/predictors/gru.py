@@ -326,7 +326,12 @@ def _load_cached(source: Any, stamp: tuple[int, int, int] | None) -> GRUWeights:
     except FileNotFoundError as exc:
         raise DataError(f"{where}: no such gru weights file") from exc
     except (OSError, ValueError, KeyError) as exc:
-        raise DataError(f"{where}: not a gru weights file ({exc})") from exc
+        # NumPy's text for a file that is no .npz invites loading it with allow_pickle=True
+        why = "not a NumPy .npz archive" if "pickle" in str(exc) else str(exc)
+        raise DataError(
+            f"{where}: not a gru weights file ({why}); write one with python -m "
+            "medrob_gym.predictors.gru_pretrain --out FILE"
+        ) from exc
     if head.get("format") != FORMAT_VERSION:
         raise DataError(
             f"{where}: gru weights format {head.get('format')!r}, this version reads "

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from medrob_gym._validation import check_int, check_positive
+from medrob_gym._validation import check_flag, check_int, check_positive
 from medrob_gym.predictors.base import Predictor, _History, check_half_open
 from medrob_gym.typing import FloatArray
 
@@ -91,6 +91,7 @@ class LMSPredictor(Predictor):
         super()._check_params()
         check_positive(self.mu, "mu")
         check_positive(self.eps, "eps")
+        check_flag(self.normalized, "normalized")
 
     def _start(self, n_streams: int, n_axes: int) -> None:
         self.w_ = np.ones((n_streams, n_axes))
@@ -199,6 +200,7 @@ class RLSPredictor(Predictor):
         check_int(self.taps, "taps", minimum=1)
         check_half_open(self.forgetting, "forgetting", 0.0, 1.0)
         check_positive(self.delta, "delta")
+        check_flag(self.cross_axis, "cross_axis")
 
     def _start(self, n_streams: int, n_axes: int) -> None:
         m = self.taps * n_axes if self.cross_axis else self.taps

@@ -24,7 +24,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import NDArray
 from sklearn.svm import SVR
 
-from medrob_gym._validation import check_int, check_positive
+from medrob_gym._validation import check_flag, check_int, check_positive
 from medrob_gym.predictors.base import Predictor, _History
 from medrob_gym.typing import FloatArray
 
@@ -84,6 +84,7 @@ class SVRPredictor(Predictor):
         super()._check_params()
         check_int(self.taps, "taps", minimum=1)
         check_positive(self.window_s, "window_s")
+        check_flag(self.cross_axis, "cross_axis")
         check_int(self.retrain_every, "retrain_every", minimum=1)
         check_positive(self.error_factor, "error_factor")
         check_int(self.min_train, "min_train", minimum=2)
