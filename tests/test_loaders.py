@@ -81,6 +81,23 @@ def test_known_glitches_are_repaired_and_reported() -> None:
     assert by_name[BUNDLED[0].stem].n_samples == n_rows - 1  # only the sentinel removed
 
 
+def test_a_folder_with_several_broken_files_names_them_all(tmp_path: Path) -> None:
+    # the run stopped at the first broken file: the next ones showed up one rerun at a time
+    (tmp_path / "a.csv").write_text("time,x\n0,1\n0.2,2\n0.1,3\n")
+    (tmp_path / "b.csv").write_text("time,x\n0,1\n0.1,2\n")
+    (tmp_path / "c.csv").write_text("time,x\n0,1\n0.1,nan\n")
+    with pytest.raises(DataError) as exc:
+        load_traces(tmp_path, warn=False)
+    text = str(exc.value)
+    assert text.startswith("2 of 3 trace files cannot be read: ")
+    assert f"{tmp_path / 'a.csv'}: line 4: time 0.1 does not increase" in text
+    assert f"{tmp_path / 'c.csv'}: line 3: column 'x' is 'nan'" in text
+    assert "b.csv" not in text
+    (tmp_path / "a.csv").unlink()  # one broken file: its own message, as before
+    with pytest.raises(DataError, match=r"^\S*c\.csv: line 3"):
+        load_traces(tmp_path, warn=False)
+
+
 def test_load_traces_takes_files_and_folders(tmp_path: Path) -> None:
     (tmp_path / "b.csv").write_text("time,x\n0,1\n0.1,2\n")
     (tmp_path / "a.csv").write_text("time,x\n0,1\n0.1,2\n")
@@ -140,6 +157,8 @@ def _write(tmp_path: Path, text: str, name: str = "broken.csv") -> Path:
         ("time,x\n0,1\n", "only one sample"),
         # milliseconds under a header the loader reads as seconds: a 0.01 Hz "trace"
         ("timestamp,x,y,z\n0,1,2,3\n100,2,2,3\n200,3,2,3\n", r"0\.01 Hz.*time in ms\?"),
+        # microseconds under a header read as seconds: not "is the time in ms?"
+        ("time_us,x\n0,1\n38462,2\n76924,3\n", r"2\.6e-05 Hz.*is the time in µs\? convert"),
         # seconds under time_ms: 10 Hz read as 10 kHz is in range; 1 kHz read as 1 MHz is not
         ("time_ms,x\n0,1\n0.001,2\n0.002,3\n", r"1e\+06 Hz.*in s under a header time_ms"),
         # the columns in another order than time,x[,y,z] (the header is not used to reorder)

@@ -656,3 +656,34 @@ def test_pohl2022_says_when_a_trace_is_not_10_hz(
     ten = write_csv(tmp_path / "ten.csv", seconds=80.0, rate=10.0)
     assert main([*args[:4], str(ten), *args[5:], "--horizon-ms", "100", "--no-progress"]) == 0
     assert "reads every row" not in capsys.readouterr().err
+
+
+def test_the_plot_names_the_axis_and_marks_a_mean_over_fewer_traces(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # the bar of gru averaged 1 of 2 traces with no word of it, the y axis read "axis 0", and a
+    # horizon gru serves nowhere (1100 ms > its 1000 ms) took a mean of nothing (RuntimeWarning)
+    import warnings
+
+    from matplotlib.figure import Figure
+
+    figures: list[Figure] = []
+    save = Figure.savefig
+
+    def keep(self: Figure, *args: object, **kwargs: object) -> None:
+        figures.append(self)
+        save(self, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", keep)
+    a = write_csv(tmp_path / "a10.csv", seconds=40.0, rate=10.0)
+    b = write_csv(tmp_path / "b15.csv", seconds=40.0, rate=15.0)
+    args = ["predict", "--data", str(a), str(b), "--predictor", "gru", "ridge"]
+    args += ["--horizon-ms", "400", "1100", "--no-progress", "--plot", str(tmp_path / "p.png")]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        assert main(args) == 0
+    (fig,) = figures
+    labels = [t.get_text() for t in fig.axes[2].get_xticklabels()]
+    assert labels == ["gru\n(1 of 2 traces)", "ridge"]
+    Y = np.loadtxt(a, delimiter=",", skiprows=1)[:, 1:]
+    assert fig.axes[0].get_ylabel() == f"{'xyz'[int(np.argmax(Y.var(axis=0)))]} (mm)"

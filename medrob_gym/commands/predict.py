@@ -251,7 +251,7 @@ def plot(results: list[Any], traces: list[Any], path: Path, warmup_s: float) -> 
         )
     ax0.set(
         xlabel="time (s)",
-        ylabel=f"axis {axis} (mm)",
+        ylabel=f"{'xyz'[axis] if Y.shape[1] <= 3 else f'axis {axis}'} (mm)",
         title=f"{first.name}: predictions {runs[0].horizon_ms:g} ms ahead",
     )
     ax0.legend(fontsize=7, ncol=4)
@@ -266,13 +266,19 @@ def plot(results: list[Any], traces: list[Any], path: Path, warmup_s: float) -> 
     horizons = sorted({r.requested_ms for r in results})
     width = 0.8 / len(horizons)
     for j, hz in enumerate(horizons):
-        vals = [
-            np.mean([r.relative_rms for r in results if r.predictor == n and r.requested_ms == hz])
+        per = [
+            [r.relative_rms for r in results if r.predictor == n and r.requested_ms == hz]
             for n in names
         ]
+        vals = [np.mean(v) if v else np.nan for v in per]  # nan: skipped there, no bar
         ax2.bar(np.arange(len(names)) + j * width, vals, width, label=f"{hz:g} ms")
     ax2.axhline(1.0, color="k", lw=0.8)
-    ax2.set_xticks(np.arange(len(names)) + 0.4 - width / 2, names)
+    n_traces = len({r.trace for r in results})
+    labels = []
+    for n in names:  # a mean over fewer traces says so, as the summary table does
+        k = len({r.trace for r in results if r.predictor == n})
+        labels.append(n if k == n_traces else f"{n}\n({k} of {n_traces} traces)")
+    ax2.set_xticks(np.arange(len(names)) + 0.4 - width / 2, labels)
     ax2.set(ylabel="mean relative RMS", title="error per predictor (none = 1)")
     ax2.legend(fontsize=8)
     fig.tight_layout()

@@ -335,11 +335,12 @@ def _check_samples(path: Path, parsed: _Parsed, max_gap_periods: float) -> float
     period = float(np.median(dt))
     low, high = SAMPLE_RATE_RANGE_HZ
     if not low <= 1.0 / period <= high:
-        hint = (
-            "is the time in ms? name the first header field time_ms (or t_ms, timestamp_ms)"
-            if 1.0 / period < low
-            else "is the time in s under a header time_ms (or in µs)?"
-        )
+        if period >= 1000.0:  # steps of thousands of "s": microseconds
+            hint = "is the time in µs? convert it to s, or to ms under a header time_ms"
+        elif 1.0 / period < low:
+            hint = "is the time in ms? name the first header field time_ms (or t_ms, timestamp_ms)"
+        else:
+            hint = "is the time in s under a header time_ms (or in µs)?"
         raise DataError(
             f"{path}: lines {lines[0]}-{lines[-1]}: the median step is {period:g} s, a sample "
             f"rate of {1.0 / period:.3g} Hz, outside [{low:g}, {high:g}] Hz; {hint}"
@@ -350,7 +351,8 @@ def _check_samples(path: Path, parsed: _Parsed, max_gap_periods: float) -> float
         raise DataError(
             f"{path}: line {lines[i + 1]}: the time jumps from {t[i]:g} s (line {lines[i]}) to "
             f"{t[i + 1]:g} s, {dt[i] / period:.3g} sample periods of {period * 1000:.4g} ms; at "
-            f"most {max_gap_periods:g} are bridged by interpolation (max_gap_periods). Split "
+            f"most {max_gap_periods:g} are bridged (max_gap_periods; the grid holds the last "
+            "sample across them, or resample interpolates). Split "
             "the file there into two traces, or fix the time"
             + (f" ({gaps.size} such gaps)" if gaps.size > 1 else "")
         )
@@ -472,7 +474,18 @@ def _load_files(
     if not items:
         raise DataError("paths: no trace file given")
     files = _trace_files(items)
-    traces = [load_trace(f, warn=warn(f), max_gap_periods=max_gap_periods) for f in files]
+    traces, errors = [], []
+    for f in files:  # every file is read, so that one run names all the broken ones
+        try:
+            traces.append(load_trace(f, warn=warn(f), max_gap_periods=max_gap_periods))
+        except DataError as exc:
+            errors.append(str(exc))
+    if len(errors) == 1:
+        raise DataError(errors[0])
+    if errors:
+        raise DataError(
+            f"{len(errors)} of {len(files)} trace files cannot be read: " + "; ".join(errors)
+        )
     return [
         tr if tr.name == label else dataclasses.replace(tr, name=label)
         for tr, label in zip(traces, _labels(files), strict=True)
