@@ -687,3 +687,21 @@ def test_the_plot_names_the_axis_and_marks_a_mean_over_fewer_traces(
     assert labels == ["gru\n(1 of 2 traces)", "ridge"]
     Y = np.loadtxt(a, delimiter=",", skiprows=1)[:, 1:]
     assert fig.axes[0].get_ylabel() == f"{'xyz'[int(np.argmax(Y.var(axis=0)))]} (mm)"
+
+
+def test_a_gap_the_loader_lets_through_gets_a_note(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # a 0.45 s gap in a 10 Hz trace (4.5 periods, under the loader's limit of 5) was held by the
+    # grid without a word: the predictors saw the marker stand still, and that was scored
+    def cut(rows: FloatArray) -> None:
+        rows[300:, 0] += 0.35  # after t = 30 s the clock jumps by 0.35 s: a 0.45 s step
+
+    path = write_csv(tmp_path / "gappy.csv", seconds=60.0, edit=cut)
+    args = ["predict", "--data", str(path), "--predictor", "none", "--horizon-ms", "400"]
+    assert main([*args, "--no-progress"]) == 0
+    assert (
+        "note: gappy: 1 gap(s) of more than 2 sample periods, the longest 0.45 s after t = 29.9 s"
+    ) in capsys.readouterr().err
+    assert main([*args[:2], str(write_csv(tmp_path / "even.csv")), *args[3:]]) == 0
+    assert "gap(s)" not in capsys.readouterr().err

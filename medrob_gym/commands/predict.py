@@ -140,6 +140,30 @@ def _load(paths: list[str]) -> list[Any]:
     return traces
 
 
+#: a step longer than this many nominal periods is a gap worth a note (the grid holds across it)
+GAP_NOTE_PERIODS = 2.0
+
+
+def _note_gaps(traces: list[Any]) -> None:
+    """A note for each trace with steps over :data:`GAP_NOTE_PERIODS` periods: the loader lets
+    them through (up to its ``max_gap_periods``), and the grid holds the last sample across
+    them, so the predictors see the marker stand still there."""
+    for tr in traces:
+        t = np.asarray(tr.t_s, dtype=np.float64)
+        dt = np.diff(t)
+        period = 1.0 / float(tr.sample_rate_hz)
+        gaps = np.flatnonzero(dt > GAP_NOTE_PERIODS * period)
+        if gaps.size:
+            k = int(gaps[np.argmax(dt[gaps])])
+            print(
+                f"medrob predict: note: {tr.name}: {gaps.size} gap(s) of more than "
+                f"{GAP_NOTE_PERIODS:g} sample periods, the longest {dt[k]:.3g} s after "
+                f"t = {t[k] - t[0]:.4g} s; the grid holds the last sample across them (the "
+                "predictors see the marker stand still there, and those samples are scored)",
+                file=sys.stderr,
+            )
+
+
 def _check_not_data(outputs: dict[str, Any], data: list[str]) -> None:
     """An output that is a --data file (or a trace file in a --data folder) is refused."""
     from medrob_gym.signals.loaders import TRACE_SUFFIXES
@@ -517,6 +541,7 @@ def run(args: argparse.Namespace) -> int:
     if args.plot is not None:
         plot_format(args.plot)  # an unknown extension fails now, not after the runs
     traces = _load(args.data)
+    _note_gaps(traces)
     if args.rate_hz is not None:  # before the checks: every later step sees the new grid
         for k, tr in enumerate(traces):
             try:
