@@ -424,3 +424,29 @@ def test_a_folder_given_to_load_trace_is_named(tmp_path: Path) -> None:
     with pytest.raises(DataError, match=r"is a folder; use load_traces\(\)") as exc:
         load_trace(tmp_path)
     assert str(tmp_path) in str(exc.value)
+
+
+@pytest.mark.parametrize(
+    ("rate_hz", "decimals", "scale", "header"),
+    [(26.0, 0, 1e3, "time_ms"), (15.0, 4, 1.0, "time"), (15.0, 0, 1e3, "time_ms")],
+)
+def test_rounded_timestamps_give_the_true_rate(
+    tmp_path: Path, rate_hz: float, decimals: int, scale: float, header: str
+) -> None:
+    # whole ms at 26 Hz: steps of 38 and 39 ms, whose median read as 26.3 Hz (a 400 ms horizon
+    # became 11 samples = 418 ms); 4-decimal seconds at 15 Hz read as 14.99 Hz
+    t = np.round(np.arange(0.0, 60.0, 1.0 / rate_hz) * scale, decimals)
+    x = 5.0 * np.sin(2 * np.pi * 0.25 * t / scale)
+    path = tmp_path / "r.csv"
+    rows = [f"{a:.{decimals}f},{b:.4f}" for a, b in zip(t, x, strict=True)]
+    path.write_text(f"{header},x\n" + "\n".join(rows))
+    assert load_trace(path).sample_rate_hz == pytest.approx(rate_hz, rel=2e-4)
+
+
+def test_the_bundled_rates_are_their_median_steps() -> None:
+    # their steps (100 ms, and 116-117 ms where the camera took 7 frames) are not a rounded
+    # clock: the rounding rule must leave them at the median, 10 Hz, as every figure assumes
+    for path in BUNDLED:
+        tr = load_trace(path, warn=False)
+        assert tr.sample_rate_hz == 1.0 / float(np.median(np.diff(tr.t_s)))
+        assert tr.sample_rate_hz == pytest.approx(10.0, abs=1e-9)

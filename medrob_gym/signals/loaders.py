@@ -27,8 +27,9 @@ thousands of samples.
   :data:`MAX_TRACE_BYTES` (64 MiB, ~1.5 million rows; split longer recordings). This check
   names the file only.
 * No gap between two samples may exceed :data:`MAX_GAP_PERIODS` (5) nominal sample periods
-  (``1 / sample_rate_hz``, the median step). The bundled ExtMarker files' largest step is
-  116.7 ms = 1.17 periods of 100 ms (a dropped camera frame), well inside. A longer gap is an
+  (``1 / sample_rate_hz``: the median step, or the mean step of timestamps rounded to a clock
+  tick, :func:`_nominal_period`). The bundled ExtMarker files' largest step is 117 ms = 1.17
+  periods of 100 ms (a dropped camera frame), well inside. A longer gap is an
   error, not a split or a fill: split the file there into two traces yourself, or pass a larger
   ``max_gap_periods`` if interpolating across it is what you want.
 * No position may lie beyond :data:`MAX_ABS_POSITION_MM` (10 m) from the origin on any axis:
@@ -314,6 +315,27 @@ def _load_plain_csv(path: Path, lines: list[tuple[int, str]]) -> _Parsed:
     return _Parsed(arr[:, 0] * scale_to_s, arr[:, 1:], axes, line_nos, repairs)
 
 
+def _nominal_period(dt: FloatArray) -> float:
+    """The nominal sample period (s) of the steps ``dt``: their median, unless the timestamps
+    are rounded to a clock tick.
+
+    Whole milliseconds at 26 Hz give steps of 38 and 39 ms; their median, 38 ms, reads as
+    26.3 Hz (a 400 ms horizon became 11 samples = 418 ms, and the grid held one sample in 80
+    twice). When the regular steps (within ±50 % of the median) take two or three values at
+    most two ticks apart, the tick being at most a tenth of the period, their mean is the
+    period. The bundled ExtMarker steps (100 ms, and 116-117 ms where the camera took 7 frames
+    instead of 6) are not rounded in this sense and keep their median (tested).
+    """
+    period = float(np.median(dt))
+    regular = dt[(dt > 0.5 * period) & (dt < 1.5 * period)]
+    values = np.unique(np.round(regular, 9))
+    if 2 <= values.size <= 3:
+        tick = float(np.min(np.diff(values)))
+        if tick <= 0.1 * period and values[-1] - values[0] <= 2.0 * tick + 1e-9:
+            return float(regular.mean())
+    return period
+
+
 def _check_samples(path: Path, parsed: _Parsed, max_gap_periods: float) -> float:
     """The nominal sample rate (Hz) of ``parsed``, after the checks of the module docstring."""
     t, pos, lines = parsed.t_s, parsed.position_mm, parsed.line_nos
@@ -332,7 +354,7 @@ def _check_samples(path: Path, parsed: _Parsed, max_gap_periods: float) -> float
             "(a lost marker or a stuck recorder?)"
         )
     dt = np.diff(t)
-    period = float(np.median(dt))
+    period = _nominal_period(dt)
     low, high = SAMPLE_RATE_RANGE_HZ
     if not low <= 1.0 / period <= high:
         if period >= 1000.0:  # steps of thousands of "s": microseconds
@@ -342,7 +364,7 @@ def _check_samples(path: Path, parsed: _Parsed, max_gap_periods: float) -> float
         else:
             hint = "is the time in s under a header time_ms (or in µs)?"
         raise DataError(
-            f"{path}: lines {lines[0]}-{lines[-1]}: the median step is {period:g} s, a sample "
+            f"{path}: lines {lines[0]}-{lines[-1]}: the nominal step is {period:g} s, a sample "
             f"rate of {1.0 / period:.3g} Hz, outside [{low:g}, {high:g}] Hz; {hint}"
         )
     gaps = np.flatnonzero(dt > max_gap_periods * period)
