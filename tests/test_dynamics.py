@@ -133,6 +133,16 @@ def test_pendulum_bad_input_names_argument(kwargs, name):
         pendulum_torque(**args)
 
 
+def test_a_bad_sequence_is_quoted_as_the_user_wrote_it():
+    # docs/models.md quotes `lengths: must be > 0, got [0.3, -1.0]`; the message read
+    # `got array([ 0.3, -1. ])`
+    with pytest.raises(InvalidArgumentError) as exc:
+        PlanarArm(lengths=(0.3, -1.0), masses=(1.0, 1.0))
+    assert str(exc.value) == "lengths: must be > 0, got [0.3, -1.0]"
+    with pytest.raises(InvalidArgumentError, match=r"^damping: must be >= 0, got -0\.1$"):
+        pendulum_torque(0.1, 0.0, 0.0, 1.0, 1.0, damping=-0.1)
+
+
 # -- PlanarArm vs MuJoCo ------------------------------------------------------------------
 
 

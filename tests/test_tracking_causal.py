@@ -361,3 +361,24 @@ def test_synthetic_rate_hz_is_refused_where_it_means_nothing(
     with pytest.raises(InvalidArgumentError, match=r"^synthetic_rate_hz: ") as info:
         gym.make(V1, **{"synthetic_rate_hz": 10.0, **kwargs})
     assert text in str(info.value)
+
+
+def test_the_before_after_script_of_the_docs_runs(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # docs/scripts/causal_table.py called agent.reset(env) after the Agent API took a Task: it
+    # crashed on its first agent. One recording, one latency, `none`: v1 (causal) is worse
+    from doc_scripts import doc_script
+
+    from medrob_gym.signals.datasets import dataset_path
+
+    script = doc_script("causal_table")
+    monkeypatch.setattr(script, "AGENTS", ("none",))
+    monkeypatch.setattr(script, "LATENCIES_MS", (115.0,))
+    path = str(dataset_path("extmarker") / "201205111055-LAC-1-N-117-6.csv")
+    script.main([path])
+    row = capsys.readouterr().out.splitlines()[-1]
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[:2] == ["115 ms", "none"]
+    v0, v1, ratio = (float(c) for c in cells[2:])
+    assert v1 > 1.1 * v0 and ratio == pytest.approx(v1 / v0, abs=0.01)

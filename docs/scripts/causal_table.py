@@ -14,6 +14,7 @@ import warnings
 
 import gymnasium as gym
 import numpy as np
+from medrob_gym.baselines.agent import play_episode
 from medrob_gym.baselines.registry import make_agent
 
 import medrob_gym  # noqa: F401  (registers the ids)
@@ -27,20 +28,17 @@ IDS = ("MedRob/Tracking-v0", "MedRob/Tracking-v1")
 
 def rmse(env_id: str, agent_name: str, path: str, latency_ms: float) -> float:
     env = gym.make(env_id, dataset=[path], axes=3, latency_ms=latency_ms, episode_s=86400.0)
-    agent = make_agent(env_id, agent_name)
-    obs, info = env.reset(seed=0)
-    agent.reset(env, seed=0)
-    done = False
-    while not done:
-        obs, _, terminated, truncated, info = env.step(agent.act(obs, info))
-        done = terminated or truncated
-    return float(env.unwrapped.episode_metrics()["rmse_mm"])
+    # the package's episode loop: the agent sees the task and the measurements only
+    rec = play_episode(env, make_agent(env_id, agent_name), 0)
+    env.close()
+    return float(rec.metrics["rmse_mm"])
 
 
-def main() -> None:
+def main(files: list[str] | None = None) -> None:
     warnings.simplefilter("ignore", DataRepairWarning)  # the bundled files' documented repairs
     warnings.simplefilter("ignore", DeprecationWarning)  # gymnasium: "Tracking-v0 is out of date"
-    files = sorted(str(p) for p in dataset_path("extmarker").glob("*.csv"))
+    if files is None:
+        files = sorted(str(p) for p in dataset_path("extmarker").glob("*.csv"))
     print("| latency | agent | v0 RMSE (mm) | v1 RMSE (mm) | v1 / v0 |")
     print("|---:|---|---:|---:|---:|")
     for lat in LATENCIES_MS:

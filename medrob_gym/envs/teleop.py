@@ -343,7 +343,8 @@ class TeleopEnv(MujocoEnv, utils.EzPickle, MasterFeed):
     ``MujocoEnv``, are ``default_camera_config``, ``max_geom`` and ``visual_options``), and
     a ``render_mode`` not in the table (e.g. ``"ansi"``), before any rendering is tried.
     ``reset`` takes no options: ``options`` other than None or ``{}`` raise
-    InvalidArgumentError; a ``step`` before the first ``reset`` raises ``RuntimeError``.
+    InvalidArgumentError; a ``step`` before the first ``reset`` raises ``RuntimeError`` (through
+    ``gym.make``, Gymnasium's ``OrderEnforcing`` wrapper raises its ``ResetNeeded`` first).
 
     Rendering (camera ``task``): the arm over a checker floor, lit from the camera's side, the
     tip in red and a green cross at the intended (scaled, tremor-free) master position.

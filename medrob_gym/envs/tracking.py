@@ -114,7 +114,7 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
     Flattened row-major: index ``i * axes + j``; with ``causal=True`` one more entry at the
     end (index ``(history + 1) * axes``): the newest measurement's age in env sample periods,
     ``latency_steps`` + (time since its recorded sample) ``* sample_rate_hz`` (3.0 for
-    synthetic breathing at the defaults; 3 to ~5.6 for ExtMarker at 26 Hz).
+    synthetic breathing at the defaults; 3 to 6 for ExtMarker at 26 Hz).
 
     ## Rewards
 

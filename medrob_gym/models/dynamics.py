@@ -31,7 +31,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 from numpy.typing import ArrayLike
 
-from medrob_gym._validation import as_finite_array, check_choice, check_positive
+from medrob_gym._validation import as_finite_array, brief, check_choice, check_positive
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.models.kinematics import dls_solve, planar_2link_ik
 from medrob_gym.typing import FloatArray
@@ -54,7 +54,8 @@ def _positive(x: ArrayLike, name: str, *, allow_zero: bool = False) -> FloatArra
     bad = arr < 0 if allow_zero else arr <= 0
     if np.any(bad):
         bound = ">= 0" if allow_zero else "> 0"
-        raise InvalidArgumentError(f"{name}: must be {bound}, got {np.asarray(x)!r:.80}")
+        got = brief(arr.tolist() if arr.ndim else float(arr), 80)  # [0.3, -1.0], not array(...)
+        raise InvalidArgumentError(f"{name}: must be {bound}, got {got}")
     return arr
 
 

@@ -45,7 +45,7 @@ GRAVITY_MPS2: dict[str, tuple[float, float]] = {
 #: :data:`GRAVITY_MPS2`. Mass and length are the link + instrument mass and its centre-of-mass
 #: distance from the joint axis; the motor inertia and the viscous damping (back-EMF and gear
 #: friction) are reflected through the gearbox, which makes most joints (over)damped:
-#: damping ratios ≈ 0.3–7.6 (median 1.3), nominal 1.14.
+#: damping ratios 0.2–9.2 (median 1.36; 99.8 % of the draws in 0.26–6.3), nominal 1.14.
 DEFAULT_RANGES: dict[str, tuple[float, float]] = {
     "mass_kg": (0.5, 2.0),
     "length_m": (0.2, 0.5),
