@@ -428,22 +428,18 @@ def _check_serves_a_trace(
     from medrob_gym.predictors.protocol import horizon_samples, uniform
 
     rates = sorted({uniform(tr).sample_rate_hz for tr in traces})
+    combos = [(fs, hms) for fs in rates for hms in horizons_ms]
     for name in predictors:
-        reason = ""
-        for fs in rates:
-            for hms in horizons_ms:
-                try:
-                    make_predictor(name, horizon_samples(hms, fs), fs, **params.get(name, {}))
-                except InvalidArgumentError as exc:
-                    reason = reason or f"{fs:g} Hz, {hms:g} ms: {exc}"
-                    continue
-                break
-            else:
-                continue
-            break
+        reasons = []
+        for fs, hms in combos:
+            try:
+                make_predictor(name, horizon_samples(hms, fs), fs, **params.get(name, {}))
+                break  # it serves this rate and horizon
+            except InvalidArgumentError as exc:
+                reasons.append(f"{fs:g} Hz, {hms:g} ms: {exc}")
         else:
             raise InvalidArgumentError(
-                f"--predictor: {name} cannot run on any of these traces and horizons ({reason})"
+                f"--predictor: {name} cannot run on any of these traces and horizons ({reasons[0]})"
             )
 
 
