@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib
 import re
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -40,6 +41,8 @@ class AgentSpec:
     kwargs: dict[str, Any] = field(default_factory=dict)
     #: "classical", "rl" or "reference" (random, none)
     kind: str = "classical"
+    #: the module that registered it (a built-in agent module, or a plugin)
+    origin: str = ""
 
     def make(self) -> Agent:
         agent = self.factory(**self.kwargs)
@@ -65,8 +68,9 @@ def register_agent(
 
     ``name`` is a row of the leaderboard and part of file names: letters, digits and
     ``_ . + -``, starting with a letter or digit. A name already registered on ``env_id`` by
-    other code (a built-in agent, another plugin) is refused, whichever was imported first;
-    the same module registering it again (a re-import) replaces its own entry.
+    another module (a built-in agent module, another plugin) is refused, whichever was
+    imported first, even with the same factory class; the module that registered it,
+    registering it again (a re-import), replaces its own entry.
     """
     _check_env(env_id, "env_id")
     if not isinstance(name, str) or not _NAME.fullmatch(name):
@@ -74,17 +78,21 @@ def register_agent(
             f"name: {name!r} is not an agent name; use letters, digits and _ . + - (starting "
             "with a letter or digit): it names a leaderboard row and its files"
         )
-    if not _loading and not _origin(factory).startswith("medrob_gym.baselines."):
+    # who registers, not what: a plugin may register a built-in class (RandomAgent) under a
+    # name of its own, and must not take a built-in name by doing so
+    caller = str(sys._getframe(1).f_globals.get("__name__", "?"))
+    if not _loading and not caller.startswith("medrob_gym.baselines."):
         # a plugin's name is checked against the built-in agents, loaded first (not while a
         # built-in module registers its own: the others may import it half-initialised)
         _load_all()
     old = _REGISTRY[env_id].get(name)
-    if old is not None and _origin(old.factory) != _origin(factory):
+    if old is not None and old.origin != caller:
         raise InvalidArgumentError(
             f"name: agent {name!r} is already registered on {env_id} ({old.description!r}, "
-            f"from {_origin(old.factory)}); register yours under another name"
+            f"by {old.origin}, {_origin(old.factory)}); register yours under another name"
         )
-    _REGISTRY[env_id][name] = AgentSpec(env_id, name, factory, description, dict(kwargs), kind)
+    spec = AgentSpec(env_id, name, factory, description, dict(kwargs), kind, caller)
+    _REGISTRY[env_id][name] = spec
 
 
 #: the agent names register_agent takes

@@ -225,3 +225,45 @@ def test_make_agent_of_another_env_says_where_it_is_registered() -> None:
         make_agent("MedRob/Tracking-v1", "ziegler-nichols")
     with pytest.raises(InvalidArgumentError, match=r"no agent 'nope' for MedRob/Tracking-v1; "):
         make_agent("MedRob/Tracking-v1", "nope")
+
+
+def test_a_plugin_cannot_take_a_built_in_name_with_a_built_in_class() -> None:
+    # the registry judged by the factory's module: a plugin registering the baseline's own
+    # class under its name silently replaced the baseline (same "origin")
+    from medrob_gym.baselines import registry
+
+    builtin = registry.agents_for("MedRob/Tracking-v1")["mulin"]
+    with pytest.raises(
+        InvalidArgumentError,
+        match=r"'mulin' is already registered on MedRob/Tracking-v1 \('.*', by "
+        r"medrob_gym\.baselines\.tracking, ",
+    ):
+        registry.register_agent(
+            "MedRob/Tracking-v1", "mulin", builtin.factory, "mine", **builtin.kwargs
+        )
+    assert registry.agents_for("MedRob/Tracking-v1")["mulin"] is builtin
+
+
+def test_a_plugin_registering_a_built_in_class_first_is_refused_not_the_baseline() -> None:
+    # registered before the built-ins loaded, RandomAgent (a medrob_gym.baselines class) made
+    # the plugin look built-in: the baselines were not loaded first, the plugin's entry won
+    # and the error blamed the baseline's own registration
+    import subprocess
+    import sys
+
+    code = (
+        "from medrob_gym.baselines.registry import register_agent, agents_for\n"
+        "from medrob_gym.baselines.agent import RandomAgent\n"
+        "from medrob_gym.errors import InvalidArgumentError\n"
+        "try:\n"
+        "    register_agent('MedRob/Tracking-v1', 'mulin', RandomAgent, 'dup')\n"
+        "except InvalidArgumentError as exc:\n"
+        "    print('refused:', exc)\n"
+        "print(agents_for('MedRob/Tracking-v1')['mulin'].factory.__name__)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
+    ).stdout
+    assert "refused: name: agent 'mulin' is already registered on MedRob/Tracking-v1" in out
+    assert "by medrob_gym.baselines.tracking" in out
+    assert out.strip().splitlines()[-1] != "RandomAgent"

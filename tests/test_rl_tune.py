@@ -195,3 +195,30 @@ def test_a_bad_seed_is_a_one_line_error_before_the_study_folder(
         with pytest.raises(InvalidArgumentError, match="seed: must be"):
             tune(_args(tmp_path, seed=seed))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ppo.yml"]
+
+
+def test_a_metric_the_env_lacks_stops_the_study_without_optuna_s_traceback(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    # raised from the objective, optuna logged "Trial 0 failed ... because of the following
+    # error" with a whole traceback before the command's one line, and went on to trial 1
+    import optuna
+
+    from medrob_gym.errors import InvalidArgumentError
+
+    optuna.logging.enable_propagation()  # its records reach caplog
+    try:
+        with (
+            caplog.at_level("WARNING"),
+            pytest.raises(
+                InvalidArgumentError, match=r"^metric: .* has no episode metric 'itea' \(it has: "
+            ),
+        ):
+            tune(_args(tmp_path, trials=3, metric="itea", eval_episodes=1))
+    finally:
+        optuna.logging.disable_propagation()
+    assert not [r for r in caplog.records if "failed" in r.getMessage()], caplog.text
+    study = optuna.load_study(
+        study_name=None, storage=f"sqlite:///{tmp_path / 'study' / 'study.db'}"
+    )
+    assert len(study.trials) == 1  # stopped after the first trial, not three

@@ -276,7 +276,14 @@ def tune(args: TuneArgs) -> TuneResult:
         trial.set_user_attr("block", block)
         trial.set_user_attr("metrics", result.evaluation.metrics)
         trial.set_user_attr("mean_return", result.evaluation.mean_return)
-        value = _objective_of(args, result.evaluation)
+        try:
+            value = _objective_of(args, result.evaluation)
+        except InvalidArgumentError as exc:  # a --metric the env lacks: the same every trial
+            # stop the study here and raise after it, as one line (raised from the objective,
+            # optuna logged "Trial 0 failed" and a traceback before the command's message)
+            refused.append(exc)
+            trial.study.stop()
+            raise optuna.TrialPruned(str(exc)) from None
         if not math.isfinite(value):
             raise optuna.TrialPruned(f"objective {value} is not finite")
         return value
@@ -285,6 +292,7 @@ def tune(args: TuneArgs) -> TuneResult:
         write_summary(study_, folder, args)
 
     done = _complete(study)
+    refused: list[InvalidArgumentError] = []
     if done < args.trials:
         study.optimize(
             objective,
@@ -297,6 +305,8 @@ def tune(args: TuneArgs) -> TuneResult:
             show_progress_bar=args.progress_bar,
             catch=(ConfigError,),
         )
+    if refused:
+        raise refused[0]
     summary = write_summary(study, folder, args)
     best = summary["best"]
     return TuneResult(
