@@ -79,14 +79,20 @@ def as_finite_array(
     return arr
 
 
-def check_positive(value: Any, name: str, *, allow_zero: bool = False) -> float:
-    """Return ``value`` as a float, checking that it is finite and > 0 (or >= 0)."""
-    if isinstance(value, bool | np.bool_):  # float(True) is 1.0: never meant as a number
+def _as_float(value: Any, name: str) -> float:
+    """``value`` as a float; InvalidArgumentError for a bool (``float(True)`` is 1.0, never
+    meant as a number) or anything ``float`` refuses."""
+    if isinstance(value, bool | np.bool_):
         raise InvalidArgumentError(f"{name}: expected a number, got {value!r}")
     try:
-        x = float(value)
+        return float(value)
     except (TypeError, ValueError) as exc:
         raise InvalidArgumentError(f"{name}: expected a number, got {value!r}") from exc
+
+
+def check_positive(value: Any, name: str, *, allow_zero: bool = False) -> float:
+    """Return ``value`` as a float, checking that it is finite and > 0 (or >= 0)."""
+    x = _as_float(value, name)
     if not np.isfinite(x) or (x < 0 if allow_zero else x <= 0):
         bound = ">= 0" if allow_zero else "> 0"
         raise InvalidArgumentError(f"{name}: must be finite and {bound}, got {value!r}")
@@ -94,19 +100,23 @@ def check_positive(value: Any, name: str, *, allow_zero: bool = False) -> float:
 
 
 def check_in_range(
-    value: Any, name: str, low: float, high: float, *, inclusive: bool = True
+    value: Any,
+    name: str,
+    low: float,
+    high: float,
+    *,
+    inclusive: bool = True,
+    low_open: bool = False,
 ) -> float:
-    """Return ``value`` as a float, checking ``low <= value <= high`` (or strict)."""
-    if isinstance(value, bool | np.bool_):  # float(True) is 1.0: never meant as a number
-        raise InvalidArgumentError(f"{name}: expected a number, got {value!r}")
-    try:
-        x = float(value)
-    except (TypeError, ValueError) as exc:
-        raise InvalidArgumentError(f"{name}: expected a number, got {value!r}") from exc
-    ok = (low <= x <= high) if inclusive else (low < x < high)
-    if not np.isfinite(x) or not ok:
-        br = ("[", "]") if inclusive else ("(", ")")
-        raise InvalidArgumentError(f"{name}: must be in {br[0]}{low}, {high}{br[1]}, got {value!r}")
+    """Return ``value`` as a float, checking ``low <= value <= high`` (``inclusive=False``:
+    ``low < value < high``; ``low_open``: ``low < value <= high``)."""
+    x = _as_float(value, name)
+    above = x > low if low_open or not inclusive else x >= low
+    below = x <= high if inclusive else x < high
+    if not np.isfinite(x) or not (above and below):
+        left = "(" if low_open or not inclusive else "["
+        right = "]" if inclusive else ")"
+        raise InvalidArgumentError(f"{name}: must be in {left}{low}, {high}{right}, got {value!r}")
     return x
 
 

@@ -202,15 +202,7 @@ def _same(a: Any, b: Any) -> bool:
 
 def check_half_open(value: Any, name: str, low: float, high: float) -> float:
     """Return ``value`` as a float, checking ``low < value <= high``."""
-    try:
-        x = check_in_range(value, name, low, high)
-    except InvalidArgumentError as exc:
-        if "expected a number" in str(exc):
-            raise
-        x = float("nan")
-    if not x > low:  # one message for both ends (a value above high said "[low, high]")
-        raise InvalidArgumentError(f"{name}: must be in ({low}, {high}], got {value!r}")
-    return x
+    return check_in_range(value, name, low, high, low_open=True)
 
 
 def check_sequence(values: Any, name: str) -> tuple[Any, ...]:

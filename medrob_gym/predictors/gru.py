@@ -63,12 +63,12 @@ from __future__ import annotations
 
 import io
 import json
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from scipy.special import expit
@@ -107,6 +107,8 @@ SCALE_FLOOR_MM = 1e-9
 BLEND_MEMORY_S: dict[float, float | None] = {10.0: 100.0}
 #: the version of the weights file layout
 FORMAT_VERSION = 1
+
+_T = TypeVar("_T")
 
 _ARRAYS = ("W_ih", "W_hh", "b_ih", "b_hh", "W_out", "b_out")
 
@@ -283,15 +285,24 @@ class GRUWeights:
         return out
 
 
+def _at_rate(table: Mapping[float, _T], rate_hz: float) -> _T | None:
+    """The entry of ``table`` (by sample rate, Hz) whose rate is within
+    :data:`RATE_TOLERANCE` of ``rate_hz``; None if there is none."""
+    for shipped, value in table.items():
+        if abs(rate_hz - shipped) <= RATE_TOLERANCE * shipped:
+            return value
+    return None
+
+
 def shipped_weights_path(sample_rate_hz: float) -> Any:
     """The shipped weights file (an ``importlib.resources`` traversable) for a sample rate.
 
     Raises InvalidArgumentError if no shipped file is within :data:`RATE_TOLERANCE` of it.
     """
     rate = float(sample_rate_hz)
-    for shipped, name in SHIPPED_WEIGHTS.items():
-        if abs(rate - shipped) <= RATE_TOLERANCE * shipped:
-            return resources.files("medrob_gym.predictors").joinpath("weights", name)
+    name = _at_rate(SHIPPED_WEIGHTS, rate)
+    if name is not None:
+        return resources.files("medrob_gym.predictors").joinpath("weights", name)
     have = ", ".join(f"{r:g} Hz" for r in SHIPPED_WEIGHTS)
     raise InvalidArgumentError(
         f"sample_rate_hz: gru has pretrained weights for {have} (±{RATE_TOLERANCE:.0%}), not "
@@ -413,11 +424,7 @@ class GRUPredictor(Predictor):
     def blend_memory(self) -> float | None:
         """The blend's time constant (s) these hyperparameters select (``None``: no blend)."""
         if self.blend_memory_s == "auto":
-            rate = float(self.sample_rate_hz)
-            for shipped, memory_s in BLEND_MEMORY_S.items():
-                if abs(rate - shipped) <= RATE_TOLERANCE * shipped:
-                    return memory_s
-            return None
+            return _at_rate(BLEND_MEMORY_S, float(self.sample_rate_hz))
         return None if self.blend_memory_s is None else float(self.blend_memory_s)
 
     def _check_params(self) -> None:
