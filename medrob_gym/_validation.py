@@ -233,5 +233,5 @@ def check_number(value: Any, name: str) -> Any:
     """``value`` if it is a real number (not a string, a bool or None), as the envs' keyword
     arguments require; InvalidArgumentError otherwise."""
     if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
-        raise InvalidArgumentError(f"{name}: expected a number, got {value!r:.60}")
+        raise InvalidArgumentError(f"{name}: expected a number, got {brief(value, 60)}")
     return value

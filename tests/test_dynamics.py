@@ -447,3 +447,46 @@ def test_docs_examples_and_doctests_run():
     assert len(blocks) >= 2
     for block in blocks:
         exec(compile(block, str(doc), "exec"), {})
+
+
+@pytest.mark.parametrize(
+    ("pattern", "target"),
+    [
+        (r"### `PlanarArm\((.*?)\)`", "PlanarArm"),
+        (r"### `PID\((.*?)\)`", "PID"),
+        (r"`to_mjcf\((timestep=.*?)\)` \(the", "PlanarArm.to_mjcf"),
+    ],
+)
+def test_models_doc_signatures_match_the_code(pattern: str, target: str) -> None:
+    """docs/models.md's signatures name every argument, in order, with the code's defaults and
+    its keyword-only marker (a new argument, a moved ``*`` or a changed default fails here)."""
+    import ast
+    import inspect
+    import re
+    from pathlib import Path
+
+    from medrob_gym.models import control, dynamics
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "models.md").read_text("utf-8")
+    match = re.search(pattern, doc, re.S)
+    assert match, pattern
+    documented = ast.parse(f"def f({' '.join(match.group(1).split())}): pass").body[0].args
+    owner, _, method = target.partition(".")
+    obj = getattr(dynamics, owner, None) or getattr(control, owner)
+    params = list(inspect.signature(getattr(obj, method) if method else obj).parameters.values())
+    params = [p for p in params if p.name != "self"]
+    doc_pos = [a.arg for a in documented.args]
+    doc_kw = [a.arg for a in documented.kwonlyargs]
+    code_pos = [p.name for p in params if p.kind is not p.KEYWORD_ONLY]
+    code_kw = [p.name for p in params if p.kind is p.KEYWORD_ONLY]
+    assert (doc_pos, doc_kw) == (code_pos, code_kw)
+    doc_defaults = dict(
+        zip(doc_pos[len(doc_pos) - len(documented.defaults) :], documented.defaults, strict=True)
+    )
+    doc_defaults |= {
+        a.arg: d for a, d in zip(documented.kwonlyargs, documented.kw_defaults, strict=True) if d
+    }
+    code_defaults = {p.name: p.default for p in params if p.default is not p.empty}
+    assert set(doc_defaults) == set(code_defaults)
+    for name, node in doc_defaults.items():
+        assert ast.literal_eval(node) == code_defaults[name], name

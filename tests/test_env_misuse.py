@@ -165,6 +165,35 @@ def test_a_refused_reset_changes_nothing_and_empty_options_are_none(env_id: str)
     assert _same(_rollout(a, 25), _rollout(b, 25))
 
 
+@pytest.mark.parametrize("env_id", [*IDS, "MedRob/PIDTuning-v0"])
+def test_a_refused_first_reset_leaves_the_env_usable(env_id: str) -> None:
+    """The README's gymnasium 1.4 note: after a refused *first* reset, the env itself (without
+    gymnasium's PassiveEnvChecker) runs exactly as a fresh one; with the checker, the only
+    failure is the checker's own ``TypeError`` inside gymnasium (no error of the env's)."""
+    kwargs = SHORT.get(env_id, {})
+    steps = 1 if env_id.startswith("MedRob/PIDTuning") else 6  # PIDTuning: one-step episodes
+    a = gym.make(env_id, disable_env_checker=True, **kwargs)
+    b = gym.make(env_id, disable_env_checker=True, **kwargs)
+    with pytest.raises(InvalidArgumentError, match=r"unknown reset option"):
+        a.reset(seed=1, options={"bogus": 1})
+    a.reset(seed=5)
+    b.reset(seed=5)
+    assert _same(_rollout(a, steps), _rollout(b, steps))
+    checked = gym.make(env_id, **kwargs)
+    with pytest.raises(InvalidArgumentError):
+        checked.reset(seed=1, options={"bogus": 1})
+    checked.reset(seed=5)
+    try:
+        _rollout(checked, 1)
+    except TypeError as exc:  # gymnasium 1.4: its data-reuse check unpacks its missing first obs
+        tb = exc.__traceback__
+        while tb is not None and tb.tb_next is not None:
+            tb = tb.tb_next
+        assert tb is not None and tb.tb_frame.f_code.co_filename.endswith(
+            "passive_env_checker.py"
+        ), exc
+
+
 def test_check_reset_options_helper() -> None:
     assert check_reset_options(None, "X") == {}
     assert check_reset_options({}, "X") == {}

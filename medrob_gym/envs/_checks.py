@@ -25,14 +25,13 @@ strings or booleans to numbers.
 
 from __future__ import annotations
 
-import numbers
 from collections.abc import Mapping, Sequence
 from math import isfinite
 from typing import Any
 
 import numpy as np
 
-from medrob_gym._validation import brief, check_flag, check_int
+from medrob_gym._validation import brief, check_flag, check_int, check_number
 from medrob_gym.errors import InvalidArgumentError
 
 __all__ = [
@@ -140,9 +139,7 @@ def check_limit(
 
 def check_real(value: Any, name: str, *, finite: bool = True) -> float:
     """``value`` as a float: a real number (not a string, a bool or None), finite by default."""
-    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
-        raise InvalidArgumentError(f"{name}: expected a number, got {brief(value, 60)}")
-    x = float(value)
+    x = float(check_number(value, name))
     if finite and not isfinite(x):
         raise InvalidArgumentError(f"{name}: must be finite (NaN and ±inf are refused), got {x}")
     return x
