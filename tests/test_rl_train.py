@@ -587,3 +587,61 @@ def test_a_video_that_cannot_be_written_is_refused_before_the_episodes(
     with pytest.raises(InvalidArgumentError, match="pip install imageio"):
         write_video(tmp_path / "ep.mp4", [np.zeros((16, 16, 3), np.uint8)], "Pendulum-v1")
     assert not list(tmp_path.iterdir())
+
+
+def _policy_vector(model: Any) -> torch.Tensor:
+    return torch.cat([p.detach().flatten().clone() for p in model.policy.parameters()])
+
+
+def test_a_run_that_cannot_learn_says_so(tmp_path: Path) -> None:
+    # bugs caught: a one-rollout run with a lin_ schedule (its only update at rate 0) and a
+    # --resume already at --timesteps both said "trained N steps" and changed no weight
+    hp = {"n_steps": 32, "n_envs": 2, "batch_size": 32, "n_epochs": 1, **SHORT}
+    lin = quick_args(
+        tmp_path / "lin", "ppo", "Pendulum-v1", timesteps=64, eval_freq=64, checkpoint_freq=64,
+        hyperparams={**hp, "learning_rate": "lin_1.0e-3"},
+    )  # fmt: skip
+    before = _policy_vector(build_model(lin))
+    result = train(lin)
+    assert result.note is not None and result.note.startswith(
+        "note: this run learned nothing: its only update, after the rollout of n_envs × "
+        "n_steps = 2 × 32 = 64 steps, comes at the end of the learning-rate schedule"
+    )
+    assert torch.equal(_policy_vector(result.model), before)  # the note is true: nothing moved
+    result = train(dataclasses.replace(lin, resume=True))  # resumed to the same total
+    assert result.note == (
+        "note: nothing to train: the run is at 64 steps and --timesteps is the total (64); "
+        "pass a larger --timesteps to train more"
+    )
+    # resumed by one rollout: again only the last update, at rate 0
+    result = train(dataclasses.replace(lin, resume=True, timesteps=128))
+    assert result.note is not None and "learned nothing" in result.note
+    assert torch.equal(_policy_vector(result.model), before)
+    # by two rollouts: the first update at 1 - 192/256 of the rate; a constant rate learns
+    # from one
+    result = train(dataclasses.replace(lin, resume=True, timesteps=256))
+    assert result.note is None and not torch.equal(_policy_vector(result.model), before)
+    const = dataclasses.replace(
+        lin, out=tmp_path / "const", hyperparams={**hp, "learning_rate": 1.0e-3}
+    )
+    assert train(const).note is None
+
+
+def test_idle_note_counts_learning_starts_and_the_schedule(tmp_path: Path) -> None:
+    # the rule behind the note: the first update's progress is 1 - (start + rollout) / total
+    from medrob_gym.rl.train import _idle_note
+
+    def model(algo: str, **hp: Any) -> Any:
+        return build_model(quick_args(tmp_path, algo, "Pendulum-v1", hyperparams=hp))
+
+    ppo = model("ppo", n_steps=32, n_envs=2, batch_size=32, learning_rate="lin_1.0e-3")
+    assert "learned nothing" in (_idle_note(ppo, 64) or "")
+    assert "learned nothing" in (_idle_note(ppo, 50) or "")  # one rollout past 50: still one
+    assert _idle_note(ppo, 65) is None  # two rollouts: the first at progress 63/65
+    sac = model("sac", learning_starts=100, buffer_size=500, batch_size=16)
+    assert "no update" in (_idle_note(sac, 100) or "") and "learning_starts = 100" in (
+        _idle_note(sac, 100) or ""
+    )
+    assert _idle_note(sac, 101) is None  # updates once num_timesteps > learning_starts
+    sac = model("sac", learning_starts=1, buffer_size=500, batch_size=16)
+    assert "no update" in (_idle_note(sac, 1) or "")  # 1 step is not > learning_starts = 1

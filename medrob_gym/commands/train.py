@@ -27,7 +27,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--timesteps",
         type=int,
         metavar="N",
-        help="total env steps (default: the config's n_timesteps)",
+        help="total env steps of the run, also with --resume (default: the config's n_timesteps)",
     )
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default: 0)")
     parser.add_argument(
@@ -132,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
         )
     )
     print(f"trained {result.timesteps} steps; agent: {result.agent_path}")
-    if result.note is not None:  # more steps than asked for: whole rollouts
+    if result.note is not None:  # whole rollouts, nothing left to train, no update
         print(result.note)
     print(f"evaluation: {result.evaluation.summary()}")
     print(f"TensorBoard: tensorboard --logdir {result.run_dir / 'tb'}")

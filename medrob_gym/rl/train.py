@@ -192,7 +192,8 @@ class TrainResult:
     model: BaseAlgorithm
     #: the env steps asked for (``Args.timesteps`` or the config's ``n_timesteps``)
     requested_timesteps: int | None = None
-    #: why more steps than asked for were trained (whole rollouts), or None
+    #: what the run did not do as asked, one line each, or None: more steps than asked for
+    #: (whole rollouts), nothing to train on ``--resume``, a run that changed no weight
     note: str | None = None
 
 
@@ -716,27 +717,66 @@ def _remove_failed_run(folder: Path, created: list[Path]) -> None:
             break
 
 
+def _collect_size(model: BaseAlgorithm) -> tuple[int | None, str]:
+    """The env steps ``model`` collects between two updates (None: whole episodes) and how
+    that size comes about, for the notes."""
+    n_envs = model.n_envs
+    if isinstance(model, OnPolicyAlgorithm):
+        total = n_envs * model.n_steps
+        return total, f"n_envs × n_steps = {n_envs} × {model.n_steps} = {total} steps"
+    freq = getattr(model, "train_freq", None)
+    if freq is not None and freq.unit == TrainFrequencyUnit.STEP:
+        total = n_envs * freq.frequency
+        return total, f"n_envs × train_freq = {n_envs} × {freq.frequency} = {total} steps"
+    if freq is not None:
+        return None, f"{freq.frequency} episode(s) in each of the n_envs = {n_envs} envs"
+    return n_envs, f"a step of each of the n_envs = {n_envs} envs"
+
+
 def _rollout_note(model: BaseAlgorithm, requested: int) -> str | None:
     """Why a run trained more than ``requested`` steps (SB3 collects whole rollouts), or None."""
     trained = int(model.num_timesteps)
     if trained <= requested:
         return None
-    n_envs = model.n_envs
-    if isinstance(model, OnPolicyAlgorithm):
-        size = f"n_envs × n_steps = {n_envs} × {model.n_steps} = {n_envs * model.n_steps} steps"
-    else:
-        freq = getattr(model, "train_freq", None)
-        if freq is not None and freq.unit == TrainFrequencyUnit.STEP:
-            total = n_envs * freq.frequency
-            size = f"n_envs × train_freq = {n_envs} × {freq.frequency} = {total} steps"
-        elif freq is not None:
-            size = f"{freq.frequency} episode(s) in each of the n_envs = {n_envs} envs"
-        else:
-            size = f"a step of each of the n_envs = {n_envs} envs"
     return (
         f"note: trained {trained} steps, not the {requested} asked for: {type(model).__name__} "
-        f"collects whole rollouts of {size} (ask for a multiple of it)"
+        f"collects whole rollouts of {_collect_size(model)[1]} (ask for a multiple of it)"
     )
+
+
+def _idle_note(model: BaseAlgorithm, total: int) -> str | None:
+    """Why ``model.learn`` up to ``total`` steps (from ``model.num_timesteps``) would change no
+    weight, or None.
+
+    Stable-baselines3 sets the learning rate before each update from the steps done *after*
+    the rollout (``1 - steps / total``), so with a schedule that ends at 0 (``lin_<x>``) the
+    update of the last rollout uses a rate of 0; a run whose first update is its last one
+    learns nothing. Off-policy agents do not update before ``learning_starts`` steps.
+    """
+    size, how = _collect_size(model)
+    start = int(model.num_timesteps)
+    if size is None or total <= start:
+        return None
+    last = start + -(-(total - start) // size) * size  # SB3 stops after the rollout past total
+    first = start + size
+    learning_starts = getattr(model, "learning_starts", None)
+    if learning_starts is not None and first <= learning_starts:  # off-policy: updates after it
+        first = start + ((learning_starts - start) // size + 1) * size
+    if first > last:
+        return (
+            f"note: this run made no update: {type(model).__name__} learns only after "
+            f"learning_starts = {learning_starts} steps, and it ends at {last}; ask for more "
+            "--timesteps"
+        )
+    rate = float(model.lr_schedule(1.0 - first / total))
+    if rate == 0.0:
+        return (
+            f"note: this run learned nothing: its only update, after the rollout of {how}, "
+            "comes at the end of the learning-rate schedule, which is 0 there "
+            "(stable-baselines3 sets the rate from the steps done before each update); ask for "
+            "more --timesteps (several rollouts), or a constant learning_rate"
+        )
+    return None
 
 
 def _train_in_folder(
@@ -778,8 +818,13 @@ def _train_in_folder(
 
     # -- learn
     remaining = timesteps - model.num_timesteps
-    note = None
-    if remaining > 0:
+    notes = [_idle_note(model, timesteps)]
+    if remaining <= 0:  # --resume of a run that has its --timesteps already
+        notes.append(
+            f"note: nothing to train: the run is at {model.num_timesteps} steps and --timesteps "
+            f"is the total ({timesteps}); pass a larger --timesteps to train more"
+        )
+    else:
         model.learn(
             remaining,
             callback=CallbackList([eval_cb, checkpoint]),
@@ -787,7 +832,8 @@ def _train_in_folder(
             reset_num_timesteps=not args.resume,
             progress_bar=args.progress_bar,
         )
-        note = _rollout_note(model, timesteps)
+        notes.append(_rollout_note(model, timesteps))
+    note = "\n".join(n for n in notes if n is not None) or None
     checkpoint.init_callback(model)
     checkpoint.save()
 
