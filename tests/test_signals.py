@@ -145,6 +145,26 @@ def test_pair_hysteresis_separates_inhale_and_exhale() -> None:
     assert loop_gap(2.0) > 1.0
 
 
+@pytest.mark.parametrize("h", [1.0, 2.0])
+def test_pair_hysteresis_sign_and_size(h: float) -> None:
+    # bugs caught: the loop's direction (a sign of slope or of the hysteresis term) and its
+    # size (a factor 2 or the normalisation of slope): the surrogate minus its hysteresis-free
+    # value is hysteresis_mm * slope, +h at the fastest exhale (y rising: the target moves to
+    # -b on inhale) and -h at the fastest inhale
+    cm = CorrelationModel(
+        phase_shift_s=0.0, hysteresis_mm=h, gain_drift_per_min=0.0, offset_drift_mm_per_min=0.0
+    )
+    internal, external = internal_external_pair(
+        40.0, 50.0, seed=2, breathing=REGULAR, correlation=cm
+    )
+    y, s = internal.position_mm[:, 0], external.position_mm[:, 0]
+    extra = s - cm.external_gain * (REGULAR.baseline_mm - y) / REGULAR.axis_gains[0]
+    exhale = np.gradient(y) > 0
+    fast = np.abs(np.gradient(y)) > 0.5 * np.abs(np.gradient(y)).max()
+    assert np.all(extra[fast & exhale] > 0) and np.all(extra[fast & ~exhale] < 0)
+    assert extra.max() == pytest.approx(h, rel=1e-3) and extra.min() == pytest.approx(-h, rel=1e-3)
+
+
 def test_pair_relation_drifts() -> None:
     cm = CorrelationModel(gain_drift_per_min=0.2, hysteresis_mm=0.0, phase_shift_s=0.0)
     internal, external = internal_external_pair(
@@ -155,6 +175,29 @@ def test_pair_relation_drifts() -> None:
     gain_first = np.polyfit(y[first], s[first], 1)[0]
     gain_last = np.polyfit(y[last], s[last], 1)[0]
     assert abs(gain_last) > 1.5 * abs(gain_first)
+
+
+@pytest.mark.parametrize(("gain_drift", "offset_drift"), [(0.2, 2.0), (-0.05, -0.5), (0.0, 0.0)])
+def test_pair_relation_is_the_documented_drifting_gain_and_offset(
+    gain_drift: float, offset_drift: float
+) -> None:
+    # bugs caught: the drifts' per-minute scale (t/30 or t/6 for t/60), a sign, the offset drift
+    # dropped or applied to the target; without hysteresis and phase shift the surrogate is
+    # exactly s(t) = g0 (1 + gain_drift t/60) (baseline - y(t)) / axis_gain + offset_drift t/60
+    cm = CorrelationModel(
+        gain_drift_per_min=gain_drift,
+        offset_drift_mm_per_min=offset_drift,
+        hysteresis_mm=0.0,
+        phase_shift_s=0.0,
+    )
+    internal, external = internal_external_pair(
+        600.0, 10.0, seed=0, breathing=REGULAR, correlation=cm
+    )
+    t, y, s = internal.t_s, internal.position_mm[:, 0], external.position_mm[:, 0]
+    assert REGULAR.axis_lags_s[0] == 0.0 and REGULAR.drift_mm_per_min == 0.0
+    gain = cm.external_gain * (1.0 + gain_drift * t / 60.0)
+    expected = gain * (REGULAR.baseline_mm - y) / REGULAR.axis_gains[0] + offset_drift * t / 60.0
+    np.testing.assert_allclose(s, expected, rtol=0, atol=1e-12)
 
 
 def _trace(t: np.ndarray, p: np.ndarray) -> Trace:

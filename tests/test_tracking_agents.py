@@ -27,14 +27,29 @@ def test_every_predictor_is_registered_on_tracking() -> None:
     assert specs["none"].kind == "reference"
 
 
+#: relative RMS of each predictor agent on test_predictor_agents_run_and_none_is_the_reference's
+#: episode (Tracking, 20 s, 200 ms latency, seed 3), measured 25 Dec 2026
+MEASURED_RELATIVE_RMS = {
+    "none": 1.0,
+    "mulin": 0.2603,
+    "lms": 1.0479,
+    "nlms": 0.4194,
+    "rls": 0.3839,
+    "ridge": 0.6428,
+    "kalman": 0.4687,
+    "fast-lane": 0.2839,
+    "gru": 0.4627,
+}
+
+
 @pytest.mark.parametrize("name", [n for n in PREDICTORS if n != "svr"])
 def test_predictor_agents_run_and_none_is_the_reference(name: str) -> None:
     env = gym.make(TRACKING, episode_s=20.0, latency_ms=200.0, max_speed_mm_s=None)
     m = run_episode(env, make_agent(TRACKING, name), seed=3)
-    # every predictor is at most 10 % worse than holding the newest measurement (lms is ~1.05
-    # by design, the others 0.26-0.64 here); a predictor with a 1 mm bias or a sign error is
-    # 1.5-3x worse than none on this 2.5 mm-RMSE episode
-    assert m["relative_rms"] < 1.1
+    # each predictor's own bound, ~15 % above its relative RMS on this episode (measured 25 Dec
+    # 2026); a predictor with a 1 mm bias or a sign error is 1.5-3x worse than none on this
+    # 2.5 mm-RMSE episode, a wrong Q or a lag off by one sample costs more than 15 % here
+    assert m["relative_rms"] < MEASURED_RELATIVE_RMS[name] * 1.15
     if name == "none":
         assert m["relative_rms"] == pytest.approx(1.0, abs=1e-12)
     again = run_episode(env, make_agent(TRACKING, name), seed=3)

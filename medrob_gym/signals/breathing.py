@@ -99,7 +99,8 @@ class BreathingPattern:
         return s
 
     def slope(self, t_s: NDArray[Any]) -> FloatArray:
-        """d shape / d theta normalised to [-1, 1]: > 0 while inhaling (for hysteresis)."""
+        """-d shape / d theta normalised to [-1, 1] (for hysteresis): > 0 while exhaling (the
+        shape falling), < 0 while inhaling; ±1 (times the depth a(t)) at the fastest breath."""
         th = self.phase(t_s)
         c, s = np.cos(th), np.sin(th)
         m = self.n

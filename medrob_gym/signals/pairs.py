@@ -42,7 +42,9 @@ class CorrelationModel:
 
     Attributes:
         phase_shift_s: time by which the internal target lags the surrogate (s; < 0: leads).
-        hysteresis_mm: size of the inhale/exhale path difference of the surrogate (mm).
+        hysteresis_mm: the surrogate's shift (mm) at the fastest exhale (+) and inhale (-)
+            (``hysteresis_mm * pattern.slope``): at a mid position its inhale and exhale
+            paths differ by up to twice this.
         external_gain: surrogate amplitude / internal SI amplitude at the start.
         gain_drift_per_min: relative change of that gain per minute.
         offset_drift_mm_per_min: drift of the surrogate's offset relative to the target.
