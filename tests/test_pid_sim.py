@@ -14,6 +14,7 @@ from medrob_gym.models.dynamics import PlanarArm, pendulum_acceleration
 from medrob_gym.pid import (
     DEFAULT_RANGES,
     GRAVITY_MPS2,
+    CostWeights,
     JointParams,
     Response,
     StepScenario,
@@ -328,6 +329,132 @@ def test_itae_weights_the_load_segment_from_the_load_step() -> None:
     assert response_metrics(resp2, sc)["itae"][0] == pytest.approx(
         c * dt**2 * kd * (kd - 1) / 2, rel=1e-12
     )
+
+
+def _metrics_of(theta: np.ndarray, sc: StepScenario) -> dict[str, np.ndarray]:
+    """Metrics of a constructed angle trace (no torque, no saturation)."""
+    n = len(theta)
+    resp = Response(
+        sc.time_s(),
+        theta[None],
+        np.zeros((1, n)),
+        sc.reference_rad(),
+        np.zeros(1),
+        np.zeros(1, bool),
+    )
+    return response_metrics(resp, sc)
+
+
+def test_disturbance_peak_is_the_largest_error_after_the_load_step_only() -> None:
+    # catches: the disturbance-peak loop run over the whole response (range(0, n) instead of
+    # range(kd, n)), which would count the setpoint-step error as a load-disturbance peak
+    sc = StepScenario(setpoint_rad=0.5, duration_s=2.0, disturbance_time_s=1.0)
+    n, kd, c = sc.n_steps, sc.disturbance_step, 0.03
+    k = np.arange(n)
+    # a big (0.4 rad) error during the step segment, exactly r before the load, then r - c
+    theta = np.where(k < kd // 2, 0.1, 0.5)
+    theta = np.where(k >= kd, 0.5 - c, theta)
+    m = _metrics_of(theta, sc)
+    assert m["disturbance_peak_rad"][0] == pytest.approx(c, rel=1e-12)
+    # a transient peak after the load step is found, wherever it is in the load segment
+    theta2 = theta.copy()
+    theta2[kd + 200] = 0.5 - 0.2
+    assert _metrics_of(theta2, sc)["disturbance_peak_rad"][0] == pytest.approx(0.2, rel=1e-12)
+    # a response exactly on the setpoint after the load has no disturbance peak at all
+    theta3 = np.where(k >= kd, 0.5, theta)
+    assert _metrics_of(theta3, sc)["disturbance_peak_rad"][0] == 0.0
+
+
+def test_steady_state_error_is_the_mean_error_over_the_last_tenth() -> None:
+    # catches: the tail mean divided by the whole length n instead of the tail length
+    # (e_sum / n gives a tenth of the true error)
+    sc = StepScenario(setpoint_rad=0.5, duration_s=2.0, disturbance_time_s=1.0)
+    n, kd, c = sc.n_steps, sc.disturbance_step, 0.004
+    k = np.arange(n)
+    theta = np.where(k >= kd, 0.5 - c, 0.5)
+    assert _metrics_of(theta, sc)["steady_state_error_rad"][0] == pytest.approx(c, rel=1e-12)
+    # the sign of the error does not matter (|mean e|)
+    theta_up = np.where(k >= kd, 0.5 + c, 0.5)
+    assert _metrics_of(theta_up, sc)["steady_state_error_rad"][0] == pytest.approx(c, rel=1e-12)
+    # an error only before the last 10 % does not count
+    tail = n // 10
+    theta_early = np.where((k >= kd) & (k < n - tail), 0.5 - c, 0.5)
+    assert _metrics_of(theta_early, sc)["steady_state_error_rad"][0] == pytest.approx(
+        0.0, abs=1e-15
+    )
+    # the mean error, not the mean |error|: a symmetric ±c ripple in the tail has none
+    theta_ripple = np.where(k >= n - tail, 0.5 + c * (-1.0) ** k, 0.5)
+    assert _metrics_of(theta_ripple, sc)["steady_state_error_rad"][0] == pytest.approx(
+        0.0, abs=1e-15
+    )
+
+
+def test_a_mirrored_response_to_a_negative_setpoint_has_the_same_metrics() -> None:
+    # catches: the step-segment progress taken as θ instead of sgn(r)·θ, which mishandles a
+    # negative setpoint (no overshoot, 10 %/90 % never reached)
+    pos = StepScenario(setpoint_rad=0.5, duration_s=2.0, disturbance_time_s=1.0)
+    neg = StepScenario(setpoint_rad=-0.5, duration_s=2.0, disturbance_time_s=1.0)
+    t = pos.time_s()
+    # an underdamped step with a load dip and a small offset after the load step
+    theta = 0.5 * (1 - np.exp(-t / 0.08) * np.cos(t / 0.05))
+    theta = theta - np.where(t >= 1.0, 0.02 * np.exp(-(t - 1.0) / 0.1) + 0.001, 0.0)
+    mp = _metrics_of(theta, pos)
+    mn = _metrics_of(-theta, neg)
+    assert mp["overshoot_pct"][0] > 10.0 and 0.0 < mp["rise_time_s"][0] < 0.1  # exercised
+    assert 0.0 < mp["settling_time_s"][0] < 1.0 and mp["disturbance_peak_rad"][0] > 0.01
+    for name in mp:
+        np.testing.assert_allclose(mn[name], mp[name], rtol=1e-12, atol=0.0, err_msg=name)
+
+
+def _cost(itae: float, os_pct: float, sat: float, /, **weights: float) -> float:
+    """The cost of one stable response with these metrics, under CostWeights(**weights)."""
+    m = {
+        "itae": np.array([itae]),
+        "overshoot_pct": np.array([os_pct]),
+        "saturation_fraction": np.array([sat]),
+        "unstable": np.zeros(1),
+    }
+    return float(response_cost(m, StepScenario(), CostWeights(**weights))[0])
+
+
+def test_cost_matches_the_documented_formula_at_closed_form_points() -> None:
+    # cost = log10(max(ITAE, 1e-6) / 1e-3) + w_os min(OS %, 100)/100 + w_sat sat (docs/pid.md)
+    # catches: the overshoot divided by 10 instead of 100, and the saturation term subtracted
+    assert _cost(1e-2, 20.0, 0.25) == pytest.approx(1.45, abs=1e-12)
+    # each term alone
+    assert _cost(1e-3, 0.0, 0.0) == pytest.approx(0.0, abs=1e-12)
+    assert _cost(1e-1, 0.0, 0.0) == pytest.approx(2.0, abs=1e-12)
+    assert _cost(1e-3, 30.0, 0.0) == pytest.approx(0.3, abs=1e-12)
+    assert _cost(1e-3, 0.0, 0.4) == pytest.approx(0.4, abs=1e-12)
+    # overshoot counts at most 100 %
+    assert _cost(1e-3, 250.0, 0.0) == pytest.approx(1.0, abs=1e-12)
+    # the ITAE floor: any ITAE below 1e-6 costs log10(1e-6 / 1e-3) = -3 (and so does 0)
+    assert _cost(1e-9, 0.0, 0.0) == pytest.approx(-3.0, abs=1e-12)
+    assert _cost(0.0, 0.0, 0.0) == pytest.approx(-3.0, abs=1e-12)
+    assert _cost(1e-9, 10.0, 0.5) == pytest.approx(-3.0 + 0.1 + 0.5, abs=1e-12)
+
+
+def test_cost_weights_scale_their_own_term_only() -> None:
+    # catches: a weight applied to the wrong term, or the overshoot / saturation scale or sign
+    assert _cost(1e-2, 20.0, 0.25, overshoot=3.0) == pytest.approx(1 + 0.6 + 0.25, abs=1e-12)
+    assert _cost(1e-2, 20.0, 0.25, saturation=4.0) == pytest.approx(1 + 0.2 + 1.0, abs=1e-12)
+    assert _cost(1e-2, 20.0, 0.25, overshoot=0.0, saturation=0.0) == pytest.approx(1.0, abs=1e-12)
+    assert _cost(1e-2, 0.0, 0.0, itae_ref=1e-4) == pytest.approx(2.0, abs=1e-12)
+    assert _cost(1e-7, 0.0, 0.0, itae_floor=1e-5) == pytest.approx(-2.0, abs=1e-12)
+    # unstable costs the maximum: log10(ITAE_cap / 1e-3) + w_os + w_sat (5.05 by default)
+    sc = StepScenario()
+    cap = 0.5 * (1.5**2 + 1.5**2) / 2
+    assert unstable_cost(sc) == pytest.approx(np.log10(cap / 1e-3) + 2.0, abs=1e-12)
+    assert unstable_cost(sc) == pytest.approx(5.05, abs=5e-3)
+    w = CostWeights(overshoot=2.0, saturation=3.0)
+    assert unstable_cost(sc, w) == pytest.approx(np.log10(cap / 1e-3) + 5.0, abs=1e-12)
+    m = {
+        "itae": np.array([1e-2]),
+        "overshoot_pct": np.array([20.0]),
+        "saturation_fraction": np.array([0.25]),
+        "unstable": np.ones(1),
+    }
+    assert response_cost(m, sc, w)[0] == unstable_cost(sc, w)
 
 
 # ------------------------------------------------------------------------- experiments

@@ -24,7 +24,7 @@ metric                definition
 
 The **cost** (lower is better; the env's reward is its improvement)::
 
-    cost = log10(max(ITAE, itae_floor) / itae_ref) + w_os · overshoot_pct / 100
+    cost = log10(max(ITAE, itae_floor) / itae_ref) + w_os · min(overshoot_pct, 100) / 100
            + w_sat · saturation_fraction
 
 with ``itae_ref = 1e-3 rad·s²``, ``itae_floor = 1e-6 rad·s²``, ``w_os = 1``, ``w_sat = 1``;
