@@ -130,3 +130,68 @@ def test_render_and_bad_arguments() -> None:
         CorrelationEnv(xray_memory=10, initial_xrays=4)
     with pytest.raises(InvalidArgumentError, match="xray_interval_s"):
         CorrelationEnv(xray_interval_s=0.0)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "spread"),
+    [
+        # unlimited speed, 3 axes, actions within 2 units (40 mm) per axis of holding the
+        # X-ray: the 50 mm clip is active on some steps, inactive on others
+        ({"axes": 3, "max_speed_mm_s": None}, 2.0),
+        # the default speed limit and a 5 mm clip
+        ({"max_error_mm": 5.0}, 0.05),
+    ],
+    ids=["unlimited-3d", "speed-limit-small-clip"],
+)
+def test_reward_is_minus_the_clipped_beam_error_on_every_step(
+    kwargs: dict[str, Any], spread: float
+) -> None:
+    """The documented reward ``-min(|y[k] - b[k]|, max_error_mm)`` and info on every step,
+    against a beam simulated here from the actions (``command = reference + action *
+    scale_mm``, unclipped; at most ``max_speed_mm_s / rate`` per axis and step)."""
+    env = gym.make("MedRob/Correlation-v0", episode_s=10.0, **kwargs)
+    u = env.unwrapped
+    max_error = kwargs.get("max_error_mm", 50.0)
+    speed = kwargs.get("max_speed_mm_s", 200.0)
+    limit = np.inf if speed is None else speed / u.sample_rate_hz
+    rng = np.random.default_rng(0)
+    _, info = env.reset(seed=2)
+    beam = u.reference_mm.copy()  # the beam starts at the reference
+    distances: list[float] = []
+    nopred: list[float] = []
+    truncated = False
+    while not truncated:
+        newest_xray = info["xray_mm"].copy()
+        # around the newest X-ray (a sensible estimate) plus noise, often outside the box
+        noise = rng.uniform(-spread, spread, u.params.axes)
+        action = (u.prediction_to_action(newest_xray) + noise).astype(np.float32)
+        command = u.reference_mm + action.astype(np.float64) * u.scale_mm
+        beam = np.clip(command, beam - limit, beam + limit)
+        obs, reward, _, truncated, info = env.step(action)
+        distance = float(np.linalg.norm(info["target_mm"] - beam))
+        # bugs caught: a wrong error (not Euclidean, not in mm, the beam not the commanded /
+        # speed-limited position, actions clipped to the box although documented as not)
+        assert info["abs_error_mm"] == pytest.approx(distance, rel=1e-9, abs=1e-9)
+        # bugs caught: a reward scaled (e.g. x scale_mm), clipped at another value (e.g.
+        # 0.5 * max_error_mm) or of the wrong sign
+        assert reward == pytest.approx(-min(info["abs_error_mm"], max_error), rel=1e-12)
+        assert -max_error <= reward <= 0.0
+        # the observation's beam entry is b[k] (action units) for the next decision
+        np.testing.assert_allclose(
+            u.reference_mm + obs[-u.params.axes :] * u.scale_mm, beam, rtol=1e-5, atol=1e-4
+        )
+        # bug caught: a no-prediction baseline other than holding the newest X-ray
+        assert info["no_prediction_error_mm"] == pytest.approx(
+            np.linalg.norm(info["target_mm"] - newest_xray), rel=1e-9, abs=1e-12
+        )
+        distances.append(info["abs_error_mm"])
+        nopred.append(info["no_prediction_error_mm"])
+    # every regime was exercised: below half the clip, between half and the clip (where a
+    # clip at 0.5 * max_error_mm differs), clipped
+    counts = np.histogram(np.array(distances) / max_error, [0.0, 0.5, 1.0, np.inf])[0]
+    assert np.all(counts >= 10), counts
+    # bugs caught: metrics not the RMS of the step errors / of the hold-the-X-ray errors
+    m = u.episode_metrics()
+    rmse = np.sqrt(np.mean(np.square(distances)))
+    assert m["rmse_mm"] == pytest.approx(rmse, rel=1e-9)
+    assert m["relative_rms"] == pytest.approx(rmse / np.sqrt(np.mean(np.square(nopred))), rel=1e-9)

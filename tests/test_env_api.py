@@ -96,17 +96,54 @@ def test_same_seed_same_episode_different_seed_differs(env_id: str) -> None:
     assert not _same(a, c)
 
 
+def _reward_bounds(env_id: str, u: Any, before: dict[str, Any]) -> tuple[float, float]:
+    """The reward range each env's docstring ("Rewards") states, for its current arguments;
+    ``before`` is the info of the previous reset or step."""
+    if env_id.startswith(("MedRob/Tracking", "MedRob/Correlation")):
+        # -min(|y - b|, max_error_mm): [-max_error_mm, 0]
+        return -u.params.max_error_mm, 0.0
+    if env_id.startswith("MedRob/Teleop"):
+        # three terms, each in [-weight * bound, 0]: the errors clipped at max_error_mm, the
+        # clipped action's |a|^2 at most its size
+        low = (u.tracking_weight + u.tremor_weight) * u.max_error_mm
+        low += u.ctrl_cost_weight * u.action_space.shape[0]
+        return -low, 0.0
+    assert env_id == "MedRob/PIDTuning-v0", env_id
+    # the improvement of the best cost so far, in [0, best_before - cost_min] within
+    # [0, cost_max - cost_min] (an unstable trial: -unstable_penalty, checked by the caller)
+    assert u.cost_min <= before["best_cost"] <= u.cost_max
+    return 0.0, before["best_cost"] - u.cost_min
+
+
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_spaces_and_bounded_finite_rewards(env_id: str) -> None:
+    """Observations in their space; rewards finite and within each env's documented range.
+
+    Bugs caught: a reward scaled (e.g. Tracking's or Correlation's error x ``scale_mm``, out of
+    ``[-max_error_mm, 0]`` beyond 2.5 mm of error), of the wrong sign, or clipped at another
+    bound than ``max_error_mm`` from below (Teleop's terms), a PID reward that is not an
+    improvement of the best cost.
+    """
     env = gym.make(env_id)
-    obs, _ = env.reset(seed=0)
+    u = env.unwrapped
+    obs, info = env.reset(seed=0)
+    env.action_space.seed(0)
     assert env.observation_space.contains(obs)
+    rewards = []
     for _ in range(20):
-        obs, reward, terminated, truncated, _ = env.step(env.action_space.sample())
+        before = info
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
         assert env.observation_space.contains(obs)
         assert np.isfinite(reward)
+        if env_id == "MedRob/PIDTuning-v0" and info["unstable"]:
+            assert reward == -u.unstable_penalty and terminated
+        else:
+            low, high = _reward_bounds(env_id, u, before)
+            assert low <= reward <= high, (reward, low, high)
+        rewards.append(reward)
         if terminated or truncated:
-            env.reset()
+            obs, info = env.reset()
+    assert len(set(rewards)) > 1  # not one constant reward (a random policy differs)
     env.close()
 
 

@@ -176,13 +176,31 @@ def test_episode_metrics_definition() -> None:
     env.reset(seed=0)
     u = env.unwrapped
     assert np.isnan(u.episode_metrics()["rmse_mm"])
-    errors = []
+    errors, hold, lag, tip_error = [], [], [], []
     for _ in range(1000):
         _, _, _, _, info = env.step(np.zeros(2, np.float32))
         errors.append(info["tracking_error_mm"])
+        hold.append(np.linalg.norm(info["master_mm"] - info["intended_mm"]))
+        lag.append(info["lag_error_mm"])
+        tip_error.append(info["tip_mm"] - info["intended_mm"])
     m = u.episode_metrics()
-    assert m["rmse_mm"] == pytest.approx(np.sqrt(np.mean(np.square(errors))))
+    rmse = np.sqrt(np.mean(np.square(errors)))
+    assert m["rmse_mm"] == pytest.approx(rmse)
     assert m["steps"] == 1000
+    # each leaderboard metric is its documented definition over the episode's info records
+    # (docstring and docs/teleop.md). Bug caught: relative_rms against another reference
+    # than holding the newest master sample |m - s I| (e.g. the undelayed measured master,
+    # 1.04 -> 15.2), or over other steps
+    assert m["relative_rms"] == pytest.approx(rmse / np.sqrt(np.mean(np.square(hold))))
+    # passthrough is the hold one period late, through the replicator's response: about 1
+    assert 0.9 < m["relative_rms"] < 1.3
+    # bug caught: max_error_mm not the largest step error (e.g. the RMSE, or one axis)
+    assert m["max_error_mm"] == pytest.approx(max(errors))
+    # bug caught: lag_rmse_mm not the RMS of info["lag_error_mm"] (the delay part)
+    assert m["lag_rmse_mm"] == pytest.approx(np.sqrt(np.mean(np.square(lag))))
+    assert m["lag_rmse_mm"] > 0.1  # 100 ms of delay: a real lag error
+    # bug caught: the tip's band RMS of another error than tip - s I on the same steps
+    assert m["tip_band_rms_mm"] == pytest.approx(band_rms(np.array(tip_error), 200.0, (6.0, 16.0)))
     ks = np.arange(u._warmup + 1, u._warmup + 1001)
     raw = band_rms(u._measured[ks] - u._intended[ks], 200.0, (6.0, 16.0))
     assert m["master_band_rms_mm"] == pytest.approx(raw)
