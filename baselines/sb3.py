@@ -210,6 +210,8 @@ def load_agent(path: str | Path, *, device: str = "cpu") -> tuple[Any, dict[str,
     The metadata is the one stored inside the zip (the sidecar is only a readable copy).
     """
     file = Path(path)
+    if not file.exists():
+        raise InvalidArgumentError(f"agent: {file} does not exist (no such file)")
     if file.suffix != ".zip" or not file.is_file():
         raise InvalidArgumentError(f"agent: {file} is not an agent .zip file")
     if not zipfile.is_zipfile(file):

@@ -79,9 +79,43 @@ def test_unknown_key_is_rejected_naming_file_env_and_key(tmp_path: Path) -> None
 
 
 def test_key_of_another_algorithm_is_rejected_with_a_hint(tmp_path: Path) -> None:
-    path = write(tmp_path, "default:\n  n_timesteps: 100\n  buffer_size: 1000\n")
+    # n_epochs: a PPO key, so the file is no other algorithm's: the key's own hint
+    path = write(tmp_path, "default:\n  n_timesteps: 100\n  n_epochs: 5\n  buffer_size: 1000\n")
     with pytest.raises(ConfigError, match=r"'buffer_size'.*sac/td3 key"):
         load_config("ppo", "X-v0", path)
+    path = write(tmp_path, "default:\n  n_timesteps: 100\n  buffer_size: 1000\n")
+    with pytest.raises(
+        ConfigError, match=r"cfg.yml looks like a SAC or TD3 config \(key buffer_size is SAC's"
+    ):
+        load_config("ppo", "X-v0", path)
+
+
+@pytest.mark.parametrize(
+    ("algo", "name", "message"),
+    [
+        (
+            "sac",
+            "ppo.yml",
+            "looks like a PPO config (keys gae_lambda, n_epochs, clip_range are PPO's); "
+            "pass --algo ppo or a SAC config",
+        ),
+        (
+            "ppo",
+            "ppo_lstm.yml",
+            "looks like a RecurrentPPO config (policy MlpLstmPolicy is RecurrentPPO's); "
+            "pass --algo ppo_lstm or a PPO config",
+        ),
+        ("a2c", "ppo.yml", "looks like a PPO config (keys batch_size, n_epochs, clip_range are"),
+        ("ppo", "sac.yml", "looks like a SAC config (keys buffer_size, learning_starts, tau, "),
+    ],
+)
+def test_another_algorithms_file_is_named_so(algo: str, name: str, message: str) -> None:
+    """Caught: ``--algo sac --config ppo.yml`` blamed "CartPole-v1: unknown key 'gae_lambda'",
+    as if the file had a typo, instead of the --algo/--config mismatch."""
+    path = CONFIG_DIR / name
+    with pytest.raises(ConfigError) as exc:
+        load_config(algo, "CartPole-v1", path)
+    assert str(exc.value).startswith(f"{path} {message}")
 
 
 @pytest.mark.parametrize(
@@ -110,7 +144,7 @@ def test_policy_argument_at_the_top_level_points_to_policy_kwargs(
         ("n_steps: 1.5", r"'n_steps' must be int"),
         ("n_steps: true", r"'n_steps' must be int"),
         ("gamma: high", r"'gamma' must be float"),
-        ("learning_rate: 1e-4", r"write it with a dot"),
+        ("learning_rate: 1e-4", r"write it with a dot \(learning_rate: 1\.0e-4\)$"),
         ("learning_rate: exp_0.1", r"'learning_rate' must be float \| 'lin_<float>'"),
         ("normalize_advantage: 1", r"'normalize_advantage' must be bool"),
         ("policy: MyPolicy", r"'policy' must be"),
@@ -127,10 +161,72 @@ def test_wrong_type_is_rejected(tmp_path: Path, line: str, pattern: str) -> None
     assert "MedRob/Tracking-v0" in str(exc.value) and str(path) in str(exc.value)
 
 
+@pytest.mark.parametrize(
+    ("line", "hint"),
+    [
+        ('n_steps: "64"', "; the quotes make it a string: remove them (n_steps: 64)"),
+        ("n_steps: '64'", "; the quotes make it a string: remove them (n_steps: 64)"),
+        ('gamma: "0.9"', "; the quotes make it a string: remove them (gamma: 0.9)"),
+        ("gamma: 9e-1", "; YAML reads '9e-1' as a string: write it with a dot (gamma: 9.0e-1)"),
+        ('gamma: "9e-1"', "; YAML reads '9e-1' as a string: write it with a dot (gamma: 9.0e-1)"),
+        (
+            "n_timesteps: 1e6",
+            "; YAML reads '1e6' as a string: write it with a dot (n_timesteps: 1.0e+6)",
+        ),
+        ("learning_rate: lin_-1.0e-3", ""),  # out of range: no hint about strings
+        ('gamma: "2.0"', ""),  # out of range unquoted too
+    ],
+)
+def test_a_number_read_as_a_string_gets_the_right_fix(tmp_path: Path, line: str, hint: str) -> None:
+    """Caught: ``n_steps: "64"`` was told to "write it with a dot, e.g. 1.0e-4" (only right for
+    1e-4, which YAML reads as a string); the suggested line must load."""
+    steps = "" if line.startswith("n_timesteps") else "\n  n_timesteps: 100"
+    with pytest.raises(ConfigError) as exc:
+        load_config("ppo", "X-v0", write(tmp_path, f"default:{steps}\n  {line}\n"))
+    message = str(exc.value)
+    assert message.endswith(f"(str){hint}") or (hint == "" and "(str) (" in message)
+    if hint:
+        fixed = hint.rsplit("(", 1)[1].removesuffix(")")
+        load_config("ppo", "X-v0", write(tmp_path, f"default:{steps}\n  {fixed}\n"))
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (
+            "default: [unclosed\n",
+            ":2:1: expected ',' or ']', but got '<stream end>', while parsing a flow sequence "
+            "started at 1:10 (YAML syntax)",
+        ),
+        (
+            "default:\n  n_timesteps: 1\n  gamma: a: b\n",
+            ":3:11: mapping values are not allowed here (YAML syntax)",
+        ),
+        (
+            "default:\n  n_timesteps: 1\n policy: MlpPolicy\n",
+            ":3:2: expected <block end>, but found '<block mapping start>' (YAML syntax)",
+        ),
+        (
+            "default:\n  n_timesteps: 1\n  policy: \x07\n",
+            ":3:11: unacceptable character #x0007: special characters are not allowed "
+            "(YAML syntax)",
+        ),
+    ],
+)
+def test_a_yaml_syntax_error_is_one_line_with_its_place(
+    tmp_path: Path, text: str, message: str
+) -> None:
+    """Caught: PyYAML's multi-line message (with '<unicode string>' for the file's name)."""
+    path = write(tmp_path, text)
+    with pytest.raises(ConfigError) as exc:
+        load_config("ppo", "X-v0", path)
+    assert str(exc.value) == f"{path}{message}"
+
+
 def test_file_level_errors(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="cannot read"):
         load_config("ppo", "X-v0", tmp_path / "missing.yml")
-    with pytest.raises(ConfigError, match="not valid YAML"):
+    with pytest.raises(ConfigError, match=r"cfg.yml:2:1: .* \(YAML syntax\)$"):
         load_config("ppo", "X-v0", write(tmp_path, "default: [unclosed\n"))
     # safe_load: no Python object tags
     with pytest.raises(ConfigError, match="not valid YAML"):
@@ -239,6 +335,38 @@ def test_command_line_overrides_are_checked() -> None:
         parse_override(cfg, {"n_steps": "many"})
     with pytest.raises(ConfigError, match="unknown key 'bogus'"):
         parse_override(cfg, {"bogus": "1"})
+
+
+def test_a_hyperparams_mapping_replaces_the_blocks_and_notes_what_it_dropped() -> None:
+    """Caught: ``--hyperparams 'env_kwargs={latency_ms: 200}'`` silently dropped the Tracking-v1
+    block's ``dataset: extmarker`` (the run trained on synthetic breathing). It still replaces
+    the mapping (as rl_zoo3 does), but says which keys went, for the caller to print."""
+    cfg = load_config("ppo", "MedRob/Tracking-v1", CONFIG_DIR / "ppo.yml")
+    assert cfg.notes == ()
+    new = parse_override(
+        cfg,
+        {"env_kwargs": "{latency_ms: 200}", "policy_kwargs": "{net_arch: [8]}", "n_steps": "8"},
+    )
+    assert new.env_kwargs == {"latency_ms": 200}
+    assert new.algo_kwargs["policy_kwargs"] == {"net_arch": [8]}
+    assert new.notes == (
+        "note: --hyperparams env_kwargs replaces the block's env_kwargs: dropped dataset: "
+        "extmarker, split: train (repeat the keys to keep them: "
+        "env_kwargs={dataset: extmarker, split: train, latency_ms: 200})",
+        "note: --hyperparams policy_kwargs replaces the block's policy_kwargs: dropped "
+        "log_std_init: -1.5 (repeat the keys to keep them: "
+        "policy_kwargs={net_arch: [8], log_std_init: -1.5})",
+    )
+    # the suggested value keeps them, and says nothing
+    kept = parse_override(
+        cfg, {"env_kwargs": "{dataset: extmarker, split: train, latency_ms: 200}"}
+    )
+    assert kept.env_kwargs == {"dataset": "extmarker", "split": "train", "latency_ms": 200}
+    assert kept.notes == ()
+    # a key the block does not have, a scalar, or a mapping made a bool: nothing dropped
+    pendulum = load_config("ppo", "Pendulum-v1")
+    assert parse_override(pendulum, {"env_kwargs": "{a: 1}", "gamma": "0.5"}).notes == ()
+    assert parse_override(cfg, {"normalize": "false"}).notes == ()
 
 
 def test_shipped_files_are_plain_yaml_mappings() -> None:

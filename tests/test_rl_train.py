@@ -259,7 +259,7 @@ def test_command_line_errors_are_one_line(
     assert main([*argv, "--out", str(tmp_path)]) == 2
     assert "'n_steps' must be int" in capsys.readouterr().err
     assert main(["evaluate", "--agent", str(tmp_path / "none.zip")]) == 2
-    assert "not an agent .zip" in capsys.readouterr().err
+    assert "none.zip does not exist" in capsys.readouterr().err
     assert main(["evaluate", "--agent", "ppo-Tracking-v9"]) == 2
     err = capsys.readouterr().err
     assert (
@@ -645,3 +645,76 @@ def test_idle_note_counts_learning_starts_and_the_schedule(tmp_path: Path) -> No
     assert _idle_note(sac, 101) is None  # updates once num_timesteps > learning_starts
     sac = model("sac", learning_starts=1, buffer_size=500, batch_size=16)
     assert "no update" in (_idle_note(sac, 1) or "")  # 1 step is not > learning_starts = 1
+
+
+def test_resume_refuses_settings_other_than_the_checkpoints(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # bugs caught: --resume with new --hyperparams trained on with the checkpoint's learning
+    # rate while agent.json showed the new one; a resumed 4-env run continued on the config's
+    # n_envs without a word; SAC resumed with another --n-envs crashed in the replay buffer
+    hp = {**tiny("sac"), "policy_kwargs": {"net_arch": [16]}}
+    first = train(quick_args(tmp_path, "sac", "Pendulum-v1", timesteps=96, hyperparams=hp))
+    stored = read_checkpoints(first.run_dir / "checkpoints")[-1]["settings"]
+    assert stored["n_envs"] == 1 and stored["algo_kwargs"]["batch_size"] == 32
+    before = sorted(p.name for p in (first.run_dir / "checkpoints").iterdir())
+    argv = ["train", "--algo", "sac", "--env", "Pendulum-v1", "--out", str(tmp_path)]
+    argv += ["--timesteps", "192", "--resume", "--no-progress", "--eval-episodes", "2"]
+    argv += ["--hyperparams", *(f"{k}={v}" for k, v in hp.items() if k != "policy_kwargs")]
+    argv += ["policy_kwargs={net_arch: [16]}"]
+    assert main([*argv, "learning_rate=1.0e-5"]) == 2
+    err = _one_line_error(capsys)
+    assert "resume: the run in " in err and "learning_rate: 0.001 -> 1e-05" in err, err
+    assert "resume it with its own (the same --n-envs" in err
+    assert main([*argv, "--n-envs", "2"]) == 2
+    assert "n_envs: 1 -> 2" in _one_line_error(capsys)
+    assert sorted(p.name for p in (first.run_dir / "checkpoints").iterdir()) == before
+    assert main(argv) == 0  # its own settings: resumed
+    assert read_checkpoints(first.run_dir / "checkpoints")[-1]["timesteps"] == 192
+
+
+def test_resume_from_a_damaged_checkpoint_list(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # bugs caught: a JSONDecodeError / FileNotFoundError traceback (exit 1) for a latest.json
+    # that is not JSON or names a deleted checkpoint
+    args = quick_args(tmp_path, "ppo", "Pendulum-v1", timesteps=128, checkpoint_freq=64)
+    first = train(args)
+    ckpt = first.run_dir / "checkpoints"
+    assert [h["timesteps"] for h in read_checkpoints(ckpt)] == [64, 128]
+    (ckpt / "step_128.zip").unlink()  # the newest is gone: resumed from the one before
+    resumed = train(dataclasses.replace(args, timesteps=192, resume=True))
+    out = capsys.readouterr().out
+    assert (
+        "note: the newest checkpoint (128 steps) is missing step_128.zip; resuming from the" in out
+    )
+    assert "resuming from " in out and "step_64.zip at 64 steps" in out
+    assert resumed.timesteps == 192
+    for text, why in [("{not json", "JSONDecodeError"), ('{"other": 1}', "no key 'checkpoints'")]:
+        (ckpt / "latest.json").write_text(text)
+        argv = ["train", "--algo", "ppo", "--env", "Pendulum-v1", "--out", str(tmp_path)]
+        hp = [f"{k}={v}" for k, v in tiny("ppo").items() if k != "env_kwargs"]
+        argv += ["--resume", "--timesteps", "256", "--hyperparams", *hp]
+        assert main([*argv, "env_kwargs={max_episode_steps: 48}"]) == 2
+        err = _one_line_error(capsys)
+        assert f"{ckpt / 'latest.json'}: not medrob train's list of checkpoints ({why}" in err
+        assert f"remove the run folder {first.run_dir} to start the run again" in err
+    (ckpt / "latest.json").write_text('{"checkpoints": [{"timesteps": 64, "model": "gone.zip"}]}')
+    with pytest.raises(InvalidArgumentError, match=r"are missing \(e.g. gone.zip\)"):
+        train(dataclasses.replace(args, timesteps=256, resume=True))
+
+
+def test_a_replaced_mapping_is_noted_before_the_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # bug caught: --hyperparams 'env_kwargs={...}' silently dropped the block's other env_kwargs
+    # (Tracking-v1's dataset: extmarker: the agent trained on synthetic breathing)
+    args = quick_args(tmp_path, "ppo", "MedRob/Tracking-v1", timesteps=64)
+    args = dataclasses.replace(
+        args, hyperparams={**tiny("ppo"), "env_kwargs": "{max_episode_steps: 48}"}
+    )
+    result = train(args)
+    out = capsys.readouterr().out
+    assert out.startswith("note: --hyperparams env_kwargs replaces the block's env_kwargs: dropped")
+    assert "dataset: extmarker" in out.splitlines()[0]
+    assert "dataset" not in result.metadata["env_kwargs"]  # what the note said

@@ -104,6 +104,11 @@ def test_a_study_trains_on_train_scores_by_its_metric_and_writes_the_best_block(
         assert t["value"] == pytest.approx(meta["evaluation"]["metrics"]["itae"], rel=1e-12)
         assert meta["evaluation"]["episodes"] == 2
         assert meta["config"]["learning_rate"] == t["params"]["learning_rate"]
+        # bug caught: the sampled batch_size reported where the trained one was capped at
+        # n_steps * n_envs (the summaries and the best: line said 256, best.yml 128)
+        assert meta["config"]["batch_size"] == t["params"]["batch_size"] <= t["params"]["n_steps"]
+    # (the test needs a capped trial: n_envs 1, and seed 0's trials draw some batch > n_steps)
+    assert any(t["sampled"]["batch_size"] != t["params"]["batch_size"] for t in trials)
     # minimised: the best is the smaller itae (a sign slip would pick the larger)
     values = [t["value"] for t in trials]
     assert result.best_value == min(values) and summary["best"]["value"] == min(values)
@@ -111,10 +116,16 @@ def test_a_study_trains_on_train_scores_by_its_metric_and_writes_the_best_block(
     cfg = load_config("ppo", ENV, tmp_path / "study" / "best.yml")  # the checked format reads it
     assert cfg.raw["learning_rate"] == best["params"]["learning_rate"]
     assert cfg.raw["n_steps"] == best["params"]["n_steps"]
+    assert cfg.raw["batch_size"] == best["params"]["batch_size"]
+    assert result.best_params == best["params"] == summary["best"]["params"]
     assert cfg.env_kwargs["split"] == "train"
     md = (tmp_path / "study" / "summary.md").read_text()
     worst = trials[values.index(max(values))]
     assert md.index(f"| {best['number']} |") < md.index(f"| {worst['number']} |")
+    head = md.split("\n| trial | value | wall s | ")[1].split(" |\n")[0].split(" | ")
+    for t in trials:  # the table's cells are the trained values too
+        row = next(line for line in md.splitlines() if line.startswith(f"| {t['number']} |"))
+        assert row.split(" | ")[3 + head.index("batch_size")] == str(t["params"]["batch_size"])
     assert "Parameter importances (fANOVA over 3 trials)" in md
 
 
@@ -138,29 +149,12 @@ def test_a_study_with_other_settings_is_refused_and_an_unknown_metric_named(
     tune(_args(tmp_path, trials=1))
     with pytest.raises(InvalidArgumentError, match=r"other settings \(timesteps: 32 -> 64\)"):
         tune(_args(tmp_path, trials=1, timesteps=64))
-    cfg = str(_config(tmp_path))
-    argv = [
-        "tune",
-        "--algo",
-        "ppo",
-        "--env",
-        ENV,
-        "--config",
-        cfg,
-        "--trials",
-        "1",
-        "--timesteps",
-        "32",
-        "--eval-episodes",
-        "1",
-        "--no-progress",
-    ]
-    assert main([*argv, "--metric", "itea", "--out", str(tmp_path / "b")]) == 2
+    assert main(_argv(tmp_path, "b", "--metric", "itea")) == 2
     err = capsys.readouterr().err
     assert "no episode metric 'itea'" in err and "itae" in err and "Traceback" not in err
-    assert main([*argv, "--trials", "0", "--out", str(tmp_path / "c")]) == 2
+    assert main(_argv(tmp_path, "c", "--trials", "0")) == 2
     assert "--trials: must be >= 1" in capsys.readouterr().err
-    assert main([*argv, "--metric", "itae", "--out", str(tmp_path / "d")]) == 0
+    assert main(_argv(tmp_path, "d", "--metric", "itae")) == 0
     assert "best: " in capsys.readouterr().out
 
 
@@ -197,15 +191,60 @@ def test_a_bad_seed_is_a_one_line_error_before_the_study_folder(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ppo.yml"]
 
 
-def test_a_metric_the_env_lacks_stops_the_study_without_optuna_s_traceback(
-    tmp_path: Path, caplog: pytest.LogCaptureFixture
+def _argv(tmp_path: Path, out: str, *extra: str) -> list[str]:
+    cfg = str(_config(tmp_path))
+    return [
+        "tune",
+        "--algo",
+        "ppo",
+        "--env",
+        ENV,
+        "--config",
+        cfg,
+        "--trials",
+        "1",
+        "--timesteps",
+        "32",
+        "--eval-episodes",
+        "1",
+        "--no-progress",
+        "--out",
+        str(tmp_path / out),
+        *extra,
+    ]
+
+
+def test_a_metric_the_env_lacks_is_refused_before_training_and_before_the_study_folder(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    # bug caught: the error came after a whole trial had trained, and study.db kept the wrong
+    # metric, so the corrected command was refused ("holds a study with other settings")
+    import medrob_gym.rl.train as train_module
+
+    def no_training(args: object) -> None:
+        raise AssertionError("trained")
+
+    monkeypatch.setattr(train_module, "train", no_training)
+    assert main(_argv(tmp_path, "b", "--metric", "rmse_mm")) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("medrob tune: error: metric: MedRob/PIDTuning-v0 has no episode ")
+    assert "'rmse_mm' (it has: " in err and "itae" in err and err.count("\n") == 1, err
+    with pytest.raises(InvalidArgumentError, match=r"no episode metric 'itea' \(it has: .*itae"):
+        tune(_args(tmp_path, metric="itea"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ppo.yml"]  # no study folder
+
+
+def test_a_metric_missing_from_an_episode_stops_the_study_without_optuna_s_traceback(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # (an env whose reset reports a metric its episodes lack: the check after the trial)
     # raised from the objective, optuna logged "Trial 0 failed ... because of the following
     # error" with a whole traceback before the command's one line, and went on to trial 1
     import optuna
 
-    from medrob_gym.errors import InvalidArgumentError
+    import medrob_gym.rl.tune as tune_module
 
+    monkeypatch.setattr(tune_module, "env_metric_names", lambda cfg: ["itea"])
     optuna.logging.enable_propagation()  # its records reach caplog
     try:
         with (
@@ -222,3 +261,63 @@ def test_a_metric_the_env_lacks_stops_the_study_without_optuna_s_traceback(
         study_name=None, storage=f"sqlite:///{tmp_path / 'study' / 'study.db'}"
     )
     assert len(study.trials) == 1  # stopped after the first trial, not three
+
+
+def test_ctrl_c_is_one_line_and_the_same_command_resumes_the_study(
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    caplog: pytest.LogCaptureFixture,
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # bug caught: optuna's "Trial 0 failed with parameters ... KeyboardInterrupt()" warning and
+    # ~40 lines of traceback before "medrob tune: interrupted"
+    import optuna
+
+    import medrob_gym.rl.train as train_module
+
+    real_train = train_module.train
+
+    def interrupted(args: train_module.Args) -> object:
+        # a run interrupted after its checkpoint (e.g. in the final evaluation) keeps files
+        ckpt = Path(args.out) / "ppo-PIDTuning-v0-s0" / "checkpoints"
+        ckpt.mkdir(parents=True)
+        (ckpt / "ckpt_32_steps.zip").write_bytes(b"")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(train_module, "train", interrupted)
+    argv = _argv(tmp_path, "study", "--metric", "itae", "--trials", "2")
+    optuna.logging.enable_propagation()  # its records reach caplog
+    try:
+        with caplog.at_level("WARNING"):
+            assert main(argv) == 130
+    finally:
+        optuna.logging.disable_propagation()
+    assert capsys.readouterr().err == "medrob tune: interrupted\n"
+    assert not caplog.records, caplog.text
+    folder = tmp_path / "study"
+    assert not (folder / "trial-000").exists()  # the interrupted trial's partial run
+    summary = json.loads((folder / "summary.json").read_text())
+    assert [(t["state"], t["interrupted"]) for t in summary["trials"]] == [("PRUNED", True)]
+    assert "trial 0 (interrupted)" in (folder / "summary.md").read_text()
+
+    monkeypatch.setattr(train_module, "train", real_train)
+    assert main(argv) == 0  # the same command: the interrupted trial does not count
+    assert "2 complete trials in" in capsys.readouterr().out
+    summary = json.loads((folder / "summary.json").read_text())
+    assert [t["state"] for t in summary["trials"]] == ["PRUNED", "COMPLETE", "COMPLETE"]
+    assert sorted(p.name for p in folder.glob("trial-*")) == ["trial-001", "trial-002"]
+
+
+def test_a_block_mapping_the_sampler_replaces_is_noted_once_per_study(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # bug caught: every trial printed train()'s "--hyperparams policy_kwargs replaces ..." note
+    # (the user passed no --hyperparams), with a different "repeat the keys" hint per draw
+    path = tmp_path / "with-policy-kwargs.yml"  # _args rewrites _config's file
+    path.write_text(_config(tmp_path).read_text() + "  policy_kwargs: {log_std_init: -1.0}\n")
+    tune(_args(tmp_path, config=path, trials=2))
+    notes = [line for line in capsys.readouterr().out.splitlines() if line.startswith("note:")]
+    assert notes == [
+        "note: a trial's sampled policy_kwargs replaces the block's policy_kwargs: dropped "
+        "log_std_init: -1.0 (the sampled mapping replaces the block's, as in rl-zoo3)"
+    ]

@@ -75,12 +75,16 @@ def run(args: argparse.Namespace) -> int:
                 f"--rescore: uses the stored env, episodes and seed; drop {', '.join(given)}"
             )
         check_output_paths({"--agent": args.agent})  # rewritten with the new score
+        if not agent.exists():
+            raise InvalidArgumentError(_missing_agent(agent))
         result, meta = rescore_agent(args.agent)
         old = meta["evaluation_history"][-1]["mean_return"]
         print(f"{meta.get('name', meta['algo'])} on {result.env_id}: {result.summary()}")
         print(f"stored the new score in {args.agent} (was {old:.4f})")
         return 0
 
+    if not agent.exists():
+        raise InvalidArgumentError(_missing_agent(agent))
     if args.episodes is not None and args.episodes < 1:
         raise InvalidArgumentError(f"--episodes: must be >= 1, got {args.episodes}")
     if args.seed is not None:  # episode i is seeded seed + i (checked again with the stored
@@ -127,3 +131,18 @@ def run(args: argparse.Namespace) -> int:
         f"stored score {stored['mean_return']:.4f}: {'reproduces' if ok else 'DOES NOT reproduce'}"
     )
     return 0 if ok else 1
+
+
+def _missing_agent(path: Path) -> str:
+    """The error for an ``--agent`` path that does not exist: a shipped agent is named without
+    a folder or ``.zip`` (``ppo-Tracking-v1``), so list those (and the one ``path`` may mean)."""
+    from medrob_gym._validation import did_you_mean
+    from medrob_gym.baselines.rl import shipped_agents
+
+    names = [p.stem for p, _ in shipped_agents()]
+    hint = did_you_mean(path.stem, names) if path.suffix in ("", ".zip") else ""
+    return (
+        f"--agent: {path} does not exist{hint}; give the path of an agent .zip (from `medrob "
+        f"train`: runs/<run>/agent.zip), or name a shipped agent, without a folder or .zip: "
+        f"{', '.join(names)}"
+    )

@@ -49,17 +49,21 @@ new stable-baselines3 release is accepted as is), except :data:`NOT_IN_FILE` (``
 it is loaded (not only the one used), and so is every ``--hyperparams`` value; each of these is a
 :class:`~medrob_gym.errors.ConfigError` naming the file, the env id and the key:
 
-- an unknown key, or a key of another algorithm;
+- an unknown key, or a key of another algorithm (a file that another algorithm of ours takes
+  as a whole, e.g. ``configs/ppo.yml`` given to ``--algo sac``, is called that algorithm's
+  config: "configs/ppo.yml looks like a PPO config (...); pass --algo ppo or a SAC config");
 - a key twice in a block, or an env block twice in the file (YAML would keep the last silently);
 - a value of the wrong type or out of range: ``gamma`` outside [0, 1] (or NaN), ``batch_size``
   0, a non-positive learning rate, a ``net_arch`` that is not a list of layer sizes, an
   unknown ``policy_kwargs``/buffer argument (checked against the policy's signature), an
   ``env_wrapper`` that is not a ``gymnasium.Wrapper`` subclass or does not take the given
   arguments; an argument without a rule of its own is checked against its default's type;
-- a file that is not UTF-8, not YAML, or not a mapping.
+- a file that is not UTF-8, not YAML (one line: ``FILE:LINE:COL: problem (YAML syntax)``), or
+  not a mapping.
 
 Floats must be written with a dot, ``1.0e-4``: YAML reads ``1e-4`` as a string (the error message
-says so). Checking a file imports stable-baselines3 (and torch).
+says so, and says to remove the quotes of a quoted number, ``n_steps: "64"``). Checking a file
+imports stable-baselines3 (and torch).
 """
 
 from __future__ import annotations
@@ -70,7 +74,7 @@ import importlib
 import inspect
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -732,6 +736,10 @@ class AlgoConfig:
     noise_std: float | None = None
     #: stable-baselines3 constructor arguments (strings such as ``lin_3.0e-4`` still as written)
     algo_kwargs: dict[str, Any] = field(default_factory=dict)
+    #: what the user may not expect, one line each, for the caller to print (``medrob train``
+    #: prints them before it trains): a ``--hyperparams`` mapping (``env_kwargs``,
+    #: ``policy_kwargs``, ...) that dropped keys of the block's, see :func:`parse_override`
+    notes: tuple[str, ...] = ()
 
 
 def config_path(algo: str, path: str | Path | None = None) -> Path:
@@ -787,9 +795,7 @@ def _check_block(algo: str, path: Path, section: str, block: Any) -> dict[str, A
             out[key] = types[key].conv(value)
         except _WrongType as exc:
             detail = f" ({exc})" if str(exc) else ""
-            hint = ""
-            if isinstance(value, str) and _looks_like_float(value):
-                hint = f"; YAML reads {value!r} as a string: write it with a dot, e.g. 1.0e-4"
+            hint = _string_number_hint(key, value, types[key])
             raise ConfigError(
                 f"{where}: key {key!r} must be {types[key].name}, got {value!r} "
                 f"({type(value).__name__}){detail}{hint}"
@@ -798,12 +804,32 @@ def _check_block(algo: str, path: Path, section: str, block: Any) -> dict[str, A
     return out
 
 
-def _looks_like_float(s: str) -> bool:
+def _string_number_hint(key: str, value: Any, t: _Type) -> str:
+    """The fix for a number that YAML read as a string, if that is why ``value`` was refused
+    ("" otherwise: a string the key refuses as a number too, e.g. ``lin_-1.0e-3``).
+
+    Unquoted, YAML 1.1 reads ``64`` and ``1.0e-4`` as numbers: such a string was quoted. It
+    reads ``1e-4`` (no dot) as a string, quoted or not: the fix is the dot.
+    """
+    if not isinstance(value, str):
+        return ""
     try:
-        float(s.removeprefix("lin_"))
-    except ValueError:
-        return False
-    return True
+        number = float(value)
+        t.conv(int(number) if number.is_integer() and "." not in value else number)
+    except (ValueError, OverflowError, _WrongType):
+        return ""
+    unquoted = _yaml_value(value) if value.strip() else None
+    if isinstance(unquoted, int | float) and not isinstance(unquoted, bool):
+        return f"; the quotes make it a string: remove them ({key}: {value.strip()})"
+    mantissa, _, exponent = value.strip().lower().partition("e")
+    if "." not in mantissa:
+        mantissa += ".0"
+    if exponent and exponent[0] not in "+-":
+        exponent = "+" + exponent  # YAML 1.1 reads 1.0e5 as a string too
+    dotted = f"{mantissa}e{exponent}" if exponent else mantissa
+    if not isinstance(_yaml_value(dotted), float):  # e.g. -.5e-3: YAML wants a digit first
+        dotted = repr(number)
+    return f"; YAML reads {value!r} as a string: write it with a dot ({key}: {dotted})"
 
 
 def read_config_file(algo: str, path: str | Path | None = None) -> dict[str, dict[str, Any]]:
@@ -873,13 +899,90 @@ def _read_yaml(file: Path) -> dict[Any, Any]:
             f"{file}: {at}{exc.problem}: remove one (YAML would silently keep the last)"
         ) from None
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{file}: not valid YAML: {exc}") from exc
+        raise ConfigError(_yaml_error(file, text, exc)) from None
     if not isinstance(data, dict) or not data:
         raise ConfigError(f"{file}: expected a mapping 'env id -> hyperparameters' (and 'default')")
     return data
 
 
+def _yaml_error(file: Path, text: str, exc: yaml.YAMLError) -> str:
+    """PyYAML's multi-line message as one line: ``FILE:LINE:COL: problem (YAML syntax)``."""
+    if isinstance(exc, yaml.reader.ReaderError):  # a control character: no mark, a position
+        line = text[: exc.position].count("\n") + 1
+        col = exc.position - (text.rfind("\n", 0, exc.position) + 1) + 1
+        return (
+            f"{file}:{line}:{col}: unacceptable character #x{exc.character:04x}: {exc.reason} "
+            "(YAML syntax)"
+        )
+    if not isinstance(exc, yaml.MarkedYAMLError) or exc.problem_mark is None:
+        return f"{file}: not valid YAML: {str(exc).splitlines()[0]}"  # pragma: no cover
+    mark = exc.problem_mark
+    problem = exc.problem or exc.context or "not valid YAML"
+    if isinstance(exc, yaml.constructor.ConstructorError):  # e.g. !!python/object
+        return (
+            f"{file}:{mark.line + 1}:{mark.column + 1}: not valid YAML here: {problem} "
+            "(a config file holds plain data only: no tags such as !!python/...)"
+        )
+    opened = exc.context_mark
+    unclosed = exc.context is not None and ("flow" in exc.context or "quoted" in exc.context)
+    if exc.problem and unclosed and opened is not None and opened.line != mark.line:
+        # an unclosed bracket or quote: where it was opened is where to look
+        problem += f", {exc.context} started at {opened.line + 1}:{opened.column + 1}"
+    return f"{file}:{mark.line + 1}:{mark.column + 1}: {problem} (YAML syntax)"
+
+
+def _other_algo_file(algo: str, file: Path, data: dict[Any, Any]) -> ConfigError | None:
+    """A ConfigError if ``file`` is another algorithm's config: some of its keys (or policy
+    names) are not ``algo``'s, and another algorithm takes every key and policy of every block
+    (``medrob train --algo sac --config configs/ppo.yml``); None otherwise (the per-block
+    errors say what is wrong)."""
+    blocks = [b for b in data.values() if isinstance(b, dict)]
+    keys = [k for b in blocks for k in b if k not in NOT_IN_FILE and k not in ZOO_UNSUPPORTED]
+    policies = [b["policy"] for b in blocks if isinstance(b.get("policy"), str)]
+
+    def foreign(a: str) -> tuple[list[Any], list[str]]:
+        """The keys and the policy names of the file that ``a`` does not take."""
+        types, aliases = _key_types(a), algo_class(a).policy_aliases
+        return (
+            list(dict.fromkeys(k for k in keys if k not in types)),
+            list(dict.fromkeys(p for p in policies if p not in aliases)),
+        )
+
+    own_keys, own_policies = foreign(algo)
+    if not own_keys and not own_policies:
+        return None
+    fits = [a for a in ALGOS if a != algo and foreign(a) == ([], [])]
+    if not fits:
+        return None
+    # ppo and ppo_lstm take the same keys: the file's name (ppo-residual.yml: ppo) decides
+    fits = [a for a in fits if a == file.stem.split("-")[0]] or fits
+    names = [algo_class(a).__name__ for a in fits]
+    owner = " or ".join(f"{n}'s" for n in names)
+    evidence = []
+    if own_keys:
+        shown = ", ".join(map(str, own_keys[:4])) + (", ..." if len(own_keys) > 4 else "")
+        evidence.append(f"key{'s' if len(own_keys) > 1 else ''} {shown} ")
+        evidence[-1] += f"{'are' if len(own_keys) > 1 else 'is'} {owner}"
+    if own_policies:
+        verb = "are" if len(own_policies) > 1 else "is"
+        evidence.append(f"policy {', '.join(own_policies)} {verb} {owner}")
+    options = " or ".join(f"--algo {a}" for a in fits)
+    return ConfigError(
+        f"{file} looks like {_article(names[0])} {' or '.join(names)} config "
+        f"({'; '.join(evidence)}); pass {options} or {_article(algo_class(algo).__name__)} "
+        f"{algo_class(algo).__name__} config"
+    )
+
+
+def _article(name: str) -> str:
+    """``a`` or ``an`` before an algorithm's class name (an A2C, a PPO)."""
+    return "an" if name[:1] in "AEIOU" else "a"
+
+
 def _check_blocks(algo: str, file: Path, data: dict[Any, Any]) -> dict[str, dict[str, Any]]:
+    other = _other_algo_file(algo, file, data)
+    if other is not None:
+        raise other
     return {
         str(section): _check_block(algo, file, str(section), block)
         for section, block in data.items()
@@ -906,6 +1009,10 @@ def parse_override(cfg: AlgoConfig, overrides: Mapping[str, Any]) -> AlgoConfig:
 
     A value given as a string (from the command line, ``n_steps=64``) is read as YAML, so
     ``64`` is an int, ``1.0e-4`` a float and ``[64, 64]`` a list.
+
+    A mapping replaces the block's mapping as a whole, as in rl_zoo3 (``env_kwargs={latency_ms:
+    200}`` drops the block's ``dataset``); each key so dropped is told in the result's
+    :attr:`~AlgoConfig.notes` (one line per overridden key), for the caller to print.
     """
     parsed: dict[str, Any] = {}
     for key, value in overrides.items():
@@ -922,7 +1029,41 @@ def parse_override(cfg: AlgoConfig, overrides: Mapping[str, Any]) -> AlgoConfig:
             ) from None
     raw = {**cfg.raw, **parsed}
     block = _check_block(cfg.algo, Path(cfg.path), f"{cfg.section} (with --hyperparams)", raw)
-    return _build(cfg.algo, cfg.env_id, Path(cfg.path), cfg.section, raw, block)
+    new = _build(cfg.algo, cfg.env_id, Path(cfg.path), cfg.section, raw, block)
+    notes = [_dropped_note(cfg, key, block[key]) for key in parsed if key in cfg.raw]
+    return replace(new, notes=(*cfg.notes, *(n for n in notes if n is not None)))
+
+
+def _dropped_note(cfg: AlgoConfig, key: str, value: Any) -> str | None:
+    """The note for ``--hyperparams key=value`` when ``value`` (converted) is a mapping that
+    lacks keys of the block's own mapping (None if nothing is dropped)."""
+    old = _key_types(cfg.algo)[key].conv(cfg.raw[key])  # checked when the file was loaded
+    if not (isinstance(old, dict) and isinstance(value, dict)):
+        return None  # normalize: true, policy_kwargs: null, ...: plainly a whole new value
+    dropped = {k: v for k, v in old.items() if k not in value}
+    if not dropped:
+        return None
+    shown = ", ".join(f"{k}: {_flow(v)}" for k, v in dropped.items())
+    merged = {**old, **value}
+    # an activation class is written in a zoo-style string, not in a mapping: no example then
+    example = "" if "nn." in repr(merged) else f": {key}={_flow(merged)}"
+    return (
+        f"note: --hyperparams {key} replaces the block's {key}: dropped {shown} "
+        f"(repeat the keys to keep them{example})"
+    )
+
+
+def _flow(value: Any) -> str:
+    """``value`` as one line of YAML (``{dataset: extmarker, latency_ms: 200}``); an activation
+    class by its zoo name (``nn.Tanh``)."""
+    if isinstance(value, type):
+        return f"nn.{value.__name__}"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k}: {_flow(v)}" for k, v in value.items()) + "}"
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_flow(v) for v in value) + "]"
+    text: str = yaml.safe_dump(value, default_flow_style=True, width=math.inf)
+    return text.removesuffix("\n").removesuffix("\n...")
 
 
 def _build(

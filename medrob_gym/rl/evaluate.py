@@ -33,7 +33,7 @@ import gymnasium as gym
 import numpy as np
 
 import medrob_gym  # (importing it registers the MedRob/* ids)
-from medrob_gym._validation import check_int
+from medrob_gym._validation import check_int, did_you_mean
 from medrob_gym.baselines.sb3 import (
     ObsNormalizer,
     SB3Policy,
@@ -53,6 +53,7 @@ __all__ = [
     "check_env_id",
     "check_seed",
     "check_video_path",
+    "env_id_hint",
     "evaluate_policy_fn",
     "load_agent",
     "metadata_path",
@@ -94,11 +95,30 @@ class EvalResult:
         return ", ".join(parts)
 
 
+def env_id_hint(env_id: str) -> str:
+    """``" (did you mean 'MedRob/Tracking-v1'?)"`` for an id that is not registered: the one
+    registered id whose name without its namespace is ``env_id`` (a short id such as
+    ``Tracking-v1``), else the closest of ours (a typo); ``""`` when none fits.
+
+    Only a hint for the error: train and tune take the full id (it names the run folder and
+    is stored in the agent file), so a short id is not accepted in its place.
+    """
+    if not isinstance(env_id, str) or env_id in gym.registry:
+        return ""
+    short = [k for k in gym.registry if "/" in k and k.split("/", 1)[1] == env_id]
+    if len(short) == 1:
+        return f" (did you mean {short[0]!r}?)"
+    return did_you_mean(env_id, medrob_gym.ENV_IDS)
+
+
 def check_env_id(env_id: str, name: str = "env") -> str:
-    """``env_id``, checking that it is a registered gymnasium id (else a one-line error)."""
+    """``env_id``, checking that it is a registered gymnasium id (else a one-line error, with
+    the full id a short one stands for: :func:`env_id_hint`)."""
     if env_id not in gym.registry:
         ours = ", ".join(medrob_gym.ENV_IDS)
-        raise InvalidArgumentError(f"{name}: unknown environment id {env_id!r} (ours: {ours})")
+        raise InvalidArgumentError(
+            f"{name}: unknown environment id {env_id!r}{env_id_hint(env_id)}; ours: {ours}"
+        )
     return env_id
 
 

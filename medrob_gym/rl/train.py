@@ -31,6 +31,7 @@ random streams restart.)
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import datetime as dt
 import importlib
@@ -276,8 +277,11 @@ def _schedule(value: Any) -> Any:
 
 
 def model_kwargs(cfg: AlgoConfig, venv: VecEnv) -> dict[str, Any]:
-    """``cfg.algo_kwargs`` as stable-baselines3 wants them (schedules, tuples, noise)."""
-    kwargs = dict(cfg.algo_kwargs)
+    """``cfg.algo_kwargs`` as stable-baselines3 wants them (schedules, tuples, noise).
+
+    A deep copy: stable-baselines3 writes into ``policy_kwargs`` (SAC and TD3 add
+    ``use_sde``), which must not change the config (nor the settings of its checkpoints)."""
+    kwargs = copy.deepcopy(dict(cfg.algo_kwargs))
     for key in ("learning_rate", "clip_range", "clip_range_vf"):
         if key in kwargs:
             kwargs[key] = _schedule(kwargs[key])
@@ -394,11 +398,20 @@ class AtomicCheckpoint(BaseCallback):
     previous checkpoint as "latest", never a corrupt one. Only the newest ``keep`` are kept.
     """
 
-    def __init__(self, save_freq: int, folder: Path, *, keep: int = 2) -> None:
+    def __init__(
+        self,
+        save_freq: int,
+        folder: Path,
+        *,
+        keep: int = 2,
+        settings: dict[str, Any] | None = None,
+    ) -> None:
         super().__init__()
         self.save_freq = max(int(save_freq), 1)
         self.folder = Path(folder)
         self.keep = keep
+        #: what the model was built with (:func:`run_settings`), stored with every checkpoint
+        self.settings = settings
 
     def _on_step(self) -> bool:
         if self.n_calls % self.save_freq == 0:
@@ -409,6 +422,8 @@ class AtomicCheckpoint(BaseCallback):
         assert self.model is not None
         steps = self.model.num_timesteps
         entry: dict[str, Any] = {"timesteps": steps, "model": f"step_{steps}.zip"}
+        if self.settings is not None:
+            entry["settings"] = self.settings
         with atomic_path(self.folder / entry["model"], suffix=".zip") as tmp:
             self.model.save(tmp)
         if hasattr(self.model, "replay_buffer") and self.model.replay_buffer is not None:
@@ -431,11 +446,27 @@ class AtomicCheckpoint(BaseCallback):
 
 
 def read_checkpoints(folder: Path) -> list[dict[str, Any]]:
-    """The checkpoints listed in ``folder/latest.json``, oldest first ([] if none)."""
+    """The checkpoints listed in ``folder/latest.json``, oldest first ([] if none).
+
+    A file that is not such a list (edited by hand, or not written by ``medrob train``) raises
+    a one-line InvalidArgumentError (it is written atomically, so a killed run never leaves
+    half of it)."""
     path = Path(folder) / "latest.json"
     if not path.is_file():
         return []
-    return list(json.loads(path.read_text(encoding="utf-8"))["checkpoints"])
+    try:
+        history = json.loads(path.read_text(encoding="utf-8"))["checkpoints"]
+        if not all(
+            isinstance(h["timesteps"], int) and isinstance(h["model"], str) for h in history
+        ):
+            raise TypeError("an entry without an integer 'timesteps' and a 'model' file name")
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as exc:
+        why = f"{type(exc).__name__}: {exc}" if not isinstance(exc, KeyError) else f"no key {exc}"
+        raise InvalidArgumentError(
+            f"{path}: not medrob train's list of checkpoints ({' '.join(why.split())}); restore "
+            f"it, or remove the run folder {Path(folder).parent} to start the run again"
+        ) from None
+    return list(history)
 
 
 class SeededEval(EvalCallback):
@@ -523,17 +554,12 @@ def library_versions() -> dict[str, str]:
 
 
 def _build_or_resume(
-    args: Args, cfg: AlgoConfig, venv: VecEnv, folder: Path
+    args: Args, cfg: AlgoConfig, venv: VecEnv, folder: Path, last: dict[str, Any] | None
 ) -> tuple[BaseAlgorithm, VecEnv]:
+    """A new model, or (``last``: the checkpoint to resume) the checkpoint's."""
     ckpt_dir = folder / "checkpoints"
     algo_cls = algo_class(args.algo)
-    if args.resume:
-        history = read_checkpoints(ckpt_dir)
-        if not history:
-            raise InvalidArgumentError(
-                f"resume: no checkpoint in {ckpt_dir} (start without --resume first)"
-            )
-        last = history[-1]
+    if last is not None:
         if "vecnormalize" in last:
             venv = VecNormalize.load(str(ckpt_dir / last["vecnormalize"]), venv)
         venv = _maybe_stack(cfg, venv)
@@ -543,6 +569,81 @@ def _build_or_resume(
         print(f"resuming from {ckpt_dir / last['model']} at {model.num_timesteps} steps")
         return model, venv
     return _new_model(args, cfg, venv, verbose=args.verbose, tensorboard_log=str(folder / "tb"))
+
+
+def _checkpoint_files(entry: dict[str, Any]) -> list[str]:
+    return [entry[k] for k in ("model", "replay_buffer", "vecnormalize") if k in entry]
+
+
+def resumable_checkpoint(ckpt_dir: Path) -> dict[str, Any]:
+    """The newest checkpoint listed in ``ckpt_dir/latest.json`` whose files are all there (a
+    note when that is not the newest one); InvalidArgumentError if there is none."""
+    history = read_checkpoints(ckpt_dir)
+    if not history:
+        raise InvalidArgumentError(
+            f"resume: no checkpoint in {ckpt_dir} (start without --resume first)"
+        )
+    for entry in reversed(history):
+        missing = [f for f in _checkpoint_files(entry) if not (ckpt_dir / f).is_file()]
+        if not missing:
+            break
+    else:
+        raise InvalidArgumentError(
+            f"resume: the files of the checkpoints listed in {ckpt_dir / 'latest.json'} are "
+            f"missing (e.g. {missing[0]}); the run cannot be resumed: remove {ckpt_dir.parent} "
+            "and start it again"
+        )
+    if entry is not history[-1]:
+        gone = [f for f in _checkpoint_files(history[-1]) if not (ckpt_dir / f).is_file()]
+        print(
+            f"note: the newest checkpoint ({history[-1]['timesteps']} steps) is missing "
+            f"{', '.join(gone)}; resuming from the one at {entry['timesteps']} steps"
+        )
+    return entry
+
+
+def run_settings(cfg: AlgoConfig, n_envs: int, native: bool) -> dict[str, Any]:
+    """What a run's model and envs are built from, as JSON (stored with each checkpoint):
+    ``--resume`` refuses a command whose settings differ (the loaded model would keep the
+    checkpoint's, while the new agent's metadata would show the command's)."""
+    settings = {
+        "policy": cfg.policy,
+        "algo_kwargs": cfg.algo_kwargs,
+        "env_kwargs": cfg.env_kwargs,
+        "env_wrapper": cfg.env_wrapper,
+        "normalize": cfg.normalize,
+        "frame_stack": cfg.frame_stack,
+        "noise": [cfg.noise_type, cfg.noise_std],
+        "n_envs": n_envs,
+        "vec_env": "native" if native else "dummy",
+    }
+    return dict(json.loads(json.dumps(settings, sort_keys=True, default=str)))
+
+
+def check_resume_settings(entry: dict[str, Any], settings: dict[str, Any], run: Path) -> None:
+    """InvalidArgumentError when checkpoint ``entry`` (of the run folder ``run``) was made with
+    other :func:`run_settings` than ``settings`` (checkpoints of older versions store none: not
+    checked)."""
+    stored = entry.get("settings")
+    if not isinstance(stored, dict) or stored == settings:
+        return
+    diffs = []
+    for key in sorted(set(stored) | set(settings)):
+        old, new = stored.get(key), settings.get(key)
+        if old == new:
+            continue
+        if isinstance(old, dict) and isinstance(new, dict):
+            for k in sorted(set(old) | set(new)):
+                if old.get(k) != new.get(k):
+                    diffs.append(f"{k}: {old.get(k, '(unset)')!r} -> {new.get(k, '(unset)')!r}")
+        else:
+            diffs.append(f"{key}: {old!r} -> {new!r}")
+    shown = "; ".join(diffs[:4]) + ("; ..." if len(diffs) > 4 else "")
+    raise InvalidArgumentError(
+        f"resume: the run in {run} was made with other settings than this command's ({shown}); "
+        "resume it with its own (the same --n-envs, --vec-env, --config and --hyperparams), or "
+        "start a new run (another --out or --seed)"
+    )
 
 
 def _new_model(
@@ -611,9 +712,14 @@ def build_model(args: Args) -> BaseAlgorithm:
 
 
 def train(args: Args) -> TrainResult:
-    """Train, evaluate and save one agent as ``args`` says; return where it went."""
+    """Train, evaluate and save one agent as ``args`` says; return where it went.
+
+    Prints the config's notes first (a ``--hyperparams`` mapping that replaced the block's,
+    naming the keys dropped), while the run can still be stopped."""
     # -- config and run folder: everything that can be checked is, before the folder is made
     cfg = resolve_config(args)
+    for note in cfg.notes:
+        print(note)
     timesteps = cfg.n_timesteps if args.timesteps is None else args.timesteps
     timesteps = check_int(timesteps, "timesteps", minimum=1)
     n_envs = _n_envs(args, cfg)
@@ -624,6 +730,10 @@ def train(args: Args) -> TrainResult:
     check_residual(args.env_id, cfg.env_wrapper)  # a bad residual base or scale
     folder = run_dir(args, cfg)
     _check_run_folder(folder, args.resume)  # another run's files; --resume without checkpoint
+    resume_from = None
+    if args.resume:  # the checkpoint's model keeps its settings: a changed one is refused
+        resume_from = resumable_checkpoint(folder / "checkpoints")
+        check_resume_settings(resume_from, run_settings(cfg, n_envs, native), folder)
     if args.export is not None and Path(args.export).exists() and not Path(args.export).is_dir():
         raise InvalidArgumentError(f"export: {args.export} is a file; give a folder")
     eval_seed = args.seed + PERIODIC_EVAL_OFFSET  # periodic evaluations: not the final's seeds
@@ -638,7 +748,9 @@ def train(args: Args) -> TrainResult:
         eval_venv.close()
         raise
     try:
-        return _train_in_folder(args, cfg, folder, timesteps, n_envs, native, eval_venv)
+        return _train_in_folder(
+            args, cfg, folder, timesteps, n_envs, native, eval_venv, resume_from
+        )
     except BaseException:
         # a fresh run that failed (or was interrupted) before its first checkpoint cannot be
         # resumed: remove what it wrote, so that the same command can simply be run again
@@ -787,6 +899,7 @@ def _train_in_folder(
     n_envs: int,
     native: bool,
     eval_venv: VecEnv,
+    resume_from: dict[str, Any] | None = None,
 ) -> TrainResult:
     """The run, once :func:`train` has checked its arguments and made its folder."""
     name = agent_name(args.algo, cfg.env_wrapper)  # ppo, or ppo-residual
@@ -795,7 +908,7 @@ def _train_in_folder(
 
     # -- environments (training; the periodic evaluation's is made by train())
     venv = make_envs(cfg, n_envs, args.seed, folder / "monitor", native=native)
-    model, venv = _build_or_resume(args, cfg, venv, folder)
+    model, venv = _build_or_resume(args, cfg, venv, folder, resume_from)
     vecnorm = unwrap_vec_normalize(venv)
     if vecnorm is not None:
         eval_venv = VecNormalize(eval_venv, training=False, norm_reward=False)
@@ -814,7 +927,11 @@ def _train_in_folder(
     )
     if args.resume:
         restore_curve(eval_cb, folder / "eval" / "evaluations.npz")
-    checkpoint = AtomicCheckpoint(max(args.checkpoint_freq // n_envs, 1), folder / "checkpoints")
+    checkpoint = AtomicCheckpoint(
+        max(args.checkpoint_freq // n_envs, 1),
+        folder / "checkpoints",
+        settings=run_settings(cfg, n_envs, native),
+    )
 
     # -- learn
     remaining = timesteps - model.num_timesteps

@@ -11,14 +11,22 @@ block can be committed to ``configs/`` and scored by the leaderboard on ``split=
 The objective is the mean episode return (maximised) or, with ``metric``, the mean of one
 ``episode_metrics()`` key (minimised, e.g. ``itae`` for PIDTuning, ``rmse_mm`` for Tracking).
 
+A ``metric`` is checked against the env's ``episode_metrics()`` keys before anything is
+trained or written. Ctrl-C (KeyboardInterrupt) ends the running trial quietly: it is recorded
+as pruned (``interrupted`` in the summary), its ``trial-<n>/`` folder is removed, and
+KeyboardInterrupt is raised once the study is stopped; the same command resumes the study
+and runs the missing trials as new ones. A trial's reported parameters are the trained ones:
+PPO's sampled ``batch_size`` is capped at the rollout's size ``n_steps * n_envs``, and the
+summaries show the capped value (``sampled`` in summary.json keeps optuna's draw).
+
 A study lives in one folder::
 
     study.db          optuna's SQLite storage: resumable, and a second ``medrob tune`` on the
                       same folder adds a parallel worker (a killed trial stays "RUNNING" in
                       the table and is not counted; the resumed study samples a new one)
     trial-<n>/        the training run of trial n (agent, metadata, learning curve)
-    summary.json      every trial (state, value, params, wall time), the best trial and the
-    summary.md        parameter importances, rewritten atomically after each trial
+    summary.json      every trial (state, value, params as trained, wall time), the best trial
+    summary.md        and the parameter importances, rewritten atomically after each trial
     best.yml          the best trial's config block, ready to paste into configs/<algo>.yml
 
 Optuna's TPE sampler is seeded with ``seed`` plus the number of trials the study already has
@@ -28,9 +36,12 @@ with ``seed``; a fresh study run by one worker proposes the same sequence of tri
 
 from __future__ import annotations
 
+import contextlib
 import datetime as dt
+import io
 import json
 import math
+import shutil
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -43,7 +54,15 @@ from medrob_gym._validation import check_choice, check_int
 from medrob_gym.errors import ConfigError, InvalidArgumentError
 from medrob_gym.io import atomic_write_json, atomic_write_text
 
-__all__ = ["SPACES", "TuneArgs", "TuneResult", "sample_params", "tune"]
+__all__ = [
+    "SPACES",
+    "TuneArgs",
+    "TuneResult",
+    "env_metric_names",
+    "sample_params",
+    "trained_params",
+    "tune",
+]
 
 #: the optuna study's name inside ``study.db``
 STUDY_NAME = "medrob-tune"
@@ -167,11 +186,37 @@ def _objective_of(args: TuneArgs, evaluation: Any) -> float:
     if args.metric is None:
         return float(evaluation.mean_return)
     if args.metric not in evaluation.metrics:
-        known = ", ".join(sorted(evaluation.metrics)) or "none"
-        raise InvalidArgumentError(
-            f"metric: {args.env_id} has no episode metric {args.metric!r} (it has: {known})"
-        )
+        raise _unknown_metric(args, evaluation.metrics)
     return float(evaluation.metrics[args.metric])
+
+
+def _unknown_metric(args: TuneArgs, names: Any) -> InvalidArgumentError:
+    known = ", ".join(sorted(names)) or "none"
+    return InvalidArgumentError(
+        f"metric: {args.env_id} has no episode metric {args.metric!r} (it has: {known})"
+    )
+
+
+def env_metric_names(cfg: Any) -> list[str]:
+    """The ``episode_metrics()`` keys of the env a study's trials train on (``cfg``: their
+    resolved config), read from the env just after a reset: every medrob env reports all its
+    keys (NaN) before its first step. Empty for an env without ``episode_metrics``."""
+    from medrob_gym.rl.evaluate import EVAL_SEED, make_eval_env
+
+    env = make_eval_env(cfg.env_id, cfg.env_kwargs, cfg.env_wrapper)
+    try:
+        env.reset(seed=EVAL_SEED)
+        episode_metrics = getattr(env.unwrapped, "episode_metrics", None)
+        return sorted(episode_metrics()) if callable(episode_metrics) else []
+    finally:
+        env.close()
+
+
+def trained_params(sampled: dict[str, Any], block: dict[str, Any]) -> dict[str, Any]:
+    """A trial's parameters as trained: optuna's ``sampled`` values, with those the search
+    space changed (PPO's batch_size capped at ``n_steps * n_envs``) taken from the trained
+    config ``block``. Names such as ``net_arch`` (``policy_kwargs`` in the block) stay."""
+    return {k: block.get(k, v) for k, v in sampled.items()}
 
 
 def _storage(folder: Path) -> str:
@@ -214,6 +259,11 @@ def tune(args: TuneArgs) -> TuneResult:
     # every trial trains with it (TPE's seed, seed + the trials already run, is far smaller
     # than the periodic evaluations' seed + 500000): a bad one before study.db is made
     check_train_seed(args.seed, n_envs)
+    # a --metric the env lacks: refused before any training, and before study.db records it
+    if args.metric is not None:
+        names = env_metric_names(base)
+        if args.metric not in names:
+            raise _unknown_metric(args, names)
     folder = Path(args.out)
     try:
         folder.mkdir(parents=True, exist_ok=True)
@@ -249,38 +299,66 @@ def tune(args: TuneArgs) -> TuneResult:
             "options, or give another --out"
         )
 
+    shown: set[str] = set()  # the lines the trials' train() printed (notes), shown once
+
     def objective(trial: optuna.Trial) -> float:
+        try:
+            return run_trial(trial)
+        except KeyboardInterrupt:
+            # Ctrl-C: raised from the objective, optuna logs "Trial n failed ... because of the
+            # following error: KeyboardInterrupt()" and a traceback before the command's one
+            # line. End the trial quietly instead: pruned (not complete, so a resumed study
+            # runs a new trial in its place), without its partial run folder (trial numbers
+            # are never reused); tune() raises KeyboardInterrupt once optimize() has returned
+            interrupted.append(trial.number)
+            trial.set_user_attr("interrupted", True)
+            trial.study.stop()
+            shutil.rmtree(folder / f"trial-{trial.number:03d}", ignore_errors=True)
+            raise optuna.TrialPruned("interrupted") from None
+
+    def run_trial(trial: optuna.Trial) -> float:
         params = sample_params(args.algo, trial, n_envs)
         start = time.perf_counter()
-        result = train(
-            Args(
-                algo=args.algo,
-                env_id=args.env_id,
-                timesteps=args.timesteps,
-                seed=args.seed,
-                n_envs=args.n_envs,
-                vec_env=args.vec_env,
-                config=args.config,
-                hyperparams=params,
-                out=folder / f"trial-{trial.number:03d}",
-                eval_freq=args.timesteps,  # one periodic evaluation: the final one scores
-                eval_episodes=args.eval_episodes,
-                checkpoint_freq=args.timesteps,
-                progress_bar=False,
+        out = io.StringIO()
+        with contextlib.redirect_stdout(out):  # its config notes: once per study, not per trial
+            result = train(
+                Args(
+                    algo=args.algo,
+                    env_id=args.env_id,
+                    timesteps=args.timesteps,
+                    seed=args.seed,
+                    n_envs=args.n_envs,
+                    vec_env=args.vec_env,
+                    config=args.config,
+                    hyperparams=params,
+                    out=folder / f"trial-{trial.number:03d}",
+                    eval_freq=args.timesteps,  # one periodic evaluation: the final one scores
+                    eval_episodes=args.eval_episodes,
+                    checkpoint_freq=args.timesteps,
+                    progress_bar=False,
+                )
             )
-        )
+        for line in out.getvalue().splitlines():
+            key = line.split(" (repeat the keys", 1)[0]  # the same note for another draw
+            if key not in shown:
+                shown.add(key)
+                if key.startswith("note: --hyperparams "):  # the sampler's mapping, not the user's
+                    key = key.replace("--hyperparams", "a trial's sampled", 1)
+                    line = f"{key} (the sampled mapping replaces the block's, as in rl-zoo3)"
+                print(line)
         trial.set_user_attr("wall_s", round(time.perf_counter() - start, 1))
         block = dict(result.metadata["config"])
         if result.metadata["env_kwargs"]:  # as trained: with the split train() injected
             block["env_kwargs"] = result.metadata["env_kwargs"]
         trial.set_user_attr("block", block)
+        trial.set_user_attr("params", trained_params(trial.params, block))
         trial.set_user_attr("metrics", result.evaluation.metrics)
         trial.set_user_attr("mean_return", result.evaluation.mean_return)
         try:
             value = _objective_of(args, result.evaluation)
-        except InvalidArgumentError as exc:  # a --metric the env lacks: the same every trial
-            # stop the study here and raise after it, as one line (raised from the objective,
-            # optuna logged "Trial 0 failed" and a traceback before the command's message)
+        except InvalidArgumentError as exc:  # a metric an episode lacked (checked before, on
+            # a reset env): stop the study here and raise after it, as one line (raised from
+            # the objective, optuna logged "Trial 0 failed" and a traceback before it)
             refused.append(exc)
             trial.study.stop()
             raise optuna.TrialPruned(str(exc)) from None
@@ -293,6 +371,7 @@ def tune(args: TuneArgs) -> TuneResult:
 
     done = _complete(study)
     refused: list[InvalidArgumentError] = []
+    interrupted: list[int] = []
     if done < args.trials:
         study.optimize(
             objective,
@@ -305,6 +384,8 @@ def tune(args: TuneArgs) -> TuneResult:
             show_progress_bar=args.progress_bar,
             catch=(ConfigError,),
         )
+    if interrupted:
+        raise KeyboardInterrupt
     if refused:
         raise refused[0]
     summary = write_summary(study, folder, args)
@@ -350,8 +431,10 @@ def write_summary(study: Any, folder: Path, args: TuneArgs) -> dict[str, Any]:
             {
                 "number": t.number,
                 "state": t.state.name,
+                "interrupted": bool(t.user_attrs.get("interrupted", False)),
                 "value": t.value,
-                "params": t.params,
+                "params": _params(t),
+                "sampled": t.params,
                 "wall_s": t.user_attrs.get("wall_s"),
                 "mean_return": t.user_attrs.get("mean_return"),
                 "metrics": t.user_attrs.get("metrics"),
@@ -366,7 +449,7 @@ def write_summary(study: Any, folder: Path, args: TuneArgs) -> dict[str, Any]:
         best = {
             "number": b.number,
             "value": b.value,
-            "params": b.params,
+            "params": _params(b),
             "block": b.user_attrs.get("block"),
         }
     summary = {
@@ -391,6 +474,12 @@ def write_summary(study: Any, folder: Path, args: TuneArgs) -> dict[str, Any]:
         )
         atomic_write_text(folder / "best.yml", text)
     return summary
+
+
+def _params(trial: Any) -> dict[str, Any]:
+    """The parameters ``trial`` trained with (a study written before they were recorded: the
+    sampled ones)."""
+    return dict(trial.user_attrs.get("params", trial.params))
 
 
 def summary_markdown(summary: dict[str, Any]) -> str:
@@ -422,7 +511,11 @@ def summary_markdown(summary: dict[str, Any]) -> str:
     if others:
         lines.append(
             "Not complete: "
-            + ", ".join(f"trial {t['number']} ({t['state'].lower()})" for t in others)
+            + ", ".join(
+                f"trial {t['number']} "
+                f"({'interrupted' if t.get('interrupted') else t['state'].lower()})"
+                for t in others
+            )
         )
         lines.append("")
     if summary["importances"]:
