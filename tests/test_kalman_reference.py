@@ -23,6 +23,9 @@ import numpy as np
 import pytest
 from filterpy.kalman import KalmanFilter
 
+import medrob_gym.predictors.kalman as kalman_module
+from medrob_gym.errors import InvalidArgumentError
+from medrob_gym.predictors import make_predictor
 from medrob_gym.predictors.kalman import KalmanPredictor, gain_sequence
 from medrob_gym.signals import synthetic_trace
 from medrob_gym.typing import FloatArray
@@ -167,3 +170,86 @@ def test_harmonic_predicts_its_noise_free_sinusoid_exactly() -> None:
     p = KalmanPredictor(4, 10.0, model="harmonic", q=1.0, frequency_hz=0.2)
     out = p.predict_trace(y)
     np.testing.assert_allclose(out[450:-4], y[454:], rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_gain_sequence_computed_afresh_is_filterpys_gains_until_converged(
+    model: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # The gains are cached per model, so every other test may only see a cached sequence (all
+    # of them under mutmut, whose runs fork from a process that has filled the cache): here
+    # the cache starts empty. Reference: filterpy's KalmanFilter on the literal matrices, run
+    # predict()/update(0) until the gain changes by < 1e-12 (the documented stop), each K
+    # kept. Catches: the recursion fed no measurement (update(None) leaves K at 0) or a
+    # 2-vector, the wrong column of K, the change measured as |K + K_prev| (it never stops),
+    # the loop left with `return` (None), the cache test inverted, and the result not stored.
+    monkeypatch.setattr(kalman_module, "_GAIN_CACHE", {})
+    monkeypatch.setattr(kalman_module, "_MAX_GAIN_STEPS", 1000)  # a run-away loop ends fast
+    rate, q, r, p0 = 10.0, 300.0, 0.05, 100.0
+    F, H, Q, R = documented_model(model, 1.0 / rate, q, r)
+    ref_kf = KalmanFilter(dim_x=F.shape[0], dim_z=1)
+    ref_kf.F, ref_kf.H, ref_kf.Q, ref_kf.R = F, H, Q, R
+    ref_kf.P = p0 * np.eye(F.shape[0])
+    want = []
+    while True:
+        ref_kf.predict()
+        ref_kf.update(np.array([0.0]))
+        want.append(ref_kf.K[:, 0].copy())
+        if len(want) > 1 and np.max(np.abs(want[-1] - want[-2])) < 1e-12:
+            break
+        assert len(want) < 1000
+    kf = KalmanPredictor(1, rate, model=model, q=q, r=r, p0=p0).build_filter()
+    gains = gain_sequence(kf)
+    assert isinstance(gains, np.ndarray) and gains.dtype == np.float64
+    assert gains.shape == (len(want), F.shape[0])
+    np.testing.assert_allclose(gains, want, rtol=1e-12, atol=1e-15)
+    # cached: a second filter of the same model gets the very same array
+    again = KalmanPredictor(1, rate, model=model, q=q, r=r, p0=p0).build_filter()
+    assert gain_sequence(again) is gains
+
+
+def test_the_frozen_gain_is_the_last_of_the_sequence() -> None:
+    # Once the gain has converged the filter runs on the steady-state gain, the sequence's last
+    # row (documented). Catches gains[-2] (a gain one step before convergence, < 1e-12 away:
+    # no prediction tolerance sees it, the gain itself does).
+    p = KalmanPredictor(1, 10.0, model="cv")
+    gains = gain_sequence(p.build_filter())
+    y = np.zeros((len(gains) + 3, 1))
+    for n, v in enumerate(y):
+        p.update(v)
+        np.testing.assert_array_equal(p.K_, gains[min(n, len(gains) - 1)])
+    assert p.gain_frozen_
+    assert not np.array_equal(gains[-1], gains[-2])  # the check can tell them apart
+
+
+def test_defaults_are_the_documented_ones() -> None:
+    # docs/predictors.md (model "cv", q 300, r 0.05 mm², frequency_hz 0.25) and the signature
+    # (p0 100, one sample ahead at 26 Hz). Catches a changed default (q 301, r 1.05, p0 101,
+    # ...), which would move every score recorded with the defaults.
+    assert KalmanPredictor().get_params() == {
+        "horizon": 1,
+        "sample_rate_hz": 26.0,
+        "model": "cv",
+        "q": 300.0,
+        "r": 0.05,
+        "frequency_hz": 0.25,
+        "p0": 100.0,
+    }
+
+
+@pytest.mark.parametrize(
+    ("params", "message"),
+    [
+        ({"model": "ukf"}, "model: must be one of 'cv', 'ca', 'harmonic'; got 'ukf'"),
+        ({"q": 0.0}, "q: must be finite and > 0, got 0.0"),
+        ({"r": -1.0}, "r: must be finite and > 0, got -1.0"),
+        ({"frequency_hz": 0.0}, "frequency_hz: must be finite and > 0, got 0.0"),
+        ({"p0": 0.0}, "p0: must be finite and > 0, got 0.0"),
+    ],
+)
+def test_bad_hyperparameters_are_refused_by_name(params: dict[str, object], message: str) -> None:
+    # Every check names its own argument. Catches a check given another name (None, "Q",
+    # "XXqXX", ...): the user would not see which argument to fix.
+    with pytest.raises(InvalidArgumentError) as info:
+        make_predictor("kalman", 2, 10.0, **params)
+    assert str(info.value) == message

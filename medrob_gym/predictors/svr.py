@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 from sklearn.svm import SVR
 
 from medrob_gym._validation import check_flag, check_int, check_positive
+from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.predictors.base import Predictor, _History
 from medrob_gym.typing import FloatArray
 
@@ -40,7 +41,8 @@ class SVRPredictor(Predictor):
         retrain_every: Retrain at least every this many samples.
         error_factor: Retrain early when the error since the last fit grows beyond this factor (see
             above).
-        min_train: Pairs needed before the first fit.
+        min_train: Pairs needed before the first fit (at most the window's pairs, ``window_s`` ×
+            the sample rate).
         C, epsilon, gamma: :class:`sklearn.svm.SVR` hyperparameters (on the scaled data; ``gamma``
             as in sklearn).
         cross_axis: Give each axis's SVR the increments of all axes (the axes of a marker share the
@@ -88,6 +90,16 @@ class SVRPredictor(Predictor):
         check_int(self.retrain_every, "retrain_every", minimum=1)
         check_positive(self.error_factor, "error_factor")
         check_int(self.min_train, "min_train", minimum=2)
+        # the history keeps the window's pairs (and one more): a larger min_train never fits
+        window = max(round(float(self.window_s) * float(self.sample_rate_hz)), 2)
+        if self.min_train > window:
+            fs = float(self.sample_rate_hz)
+            raise InvalidArgumentError(
+                f"min_train: {self.min_train} pairs, but the training window holds {window} "
+                f"(window_s={float(self.window_s):g} s at {fs:g} Hz), so the model would never "
+                f"be fitted; use min_train <= {window} or window_s >= "
+                f"{self.min_train / fs:g} s"
+            )
         check_positive(self.C, "C")
         check_positive(self.epsilon, "epsilon", allow_zero=True)
         if not isinstance(self.gamma, str):
