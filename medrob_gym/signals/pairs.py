@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from medrob_gym._validation import check_choice, check_positive
+from medrob_gym._validation import as_finite_array, check_choice, check_positive
 from medrob_gym.signals.breathing import BreathingModel, BreathingPattern
 from medrob_gym.signals.trace import Trace
 from medrob_gym.typing import FloatArray
@@ -61,6 +61,9 @@ class CorrelationModel:
     def __post_init__(self) -> None:
         check_positive(self.hysteresis_mm, "hysteresis_mm", allow_zero=True)
         check_positive(self.external_gain, "external_gain")
+        # (AP, SI, LR), as BreathingModel's axis_gains; a tuple keeps the model hashable
+        gains = as_finite_array(self.external_axis_gains, "external_axis_gains", shape=(3,))
+        object.__setattr__(self, "external_axis_gains", tuple(gains.tolist()))
 
     @classmethod
     def draw(cls, rng: np.random.Generator) -> CorrelationModel:
@@ -110,6 +113,8 @@ def internal_external_pair(
     cm = correlation or CorrelationModel()
     rate = check_positive(sample_rate_hz, "sample_rate_hz")
     duration = check_positive(duration_s, "duration_s")
+    check_choice(internal_axes, "internal_axes", (1, 3))
+    check_choice(external_axes, "external_axes", (1, 3))
     t = np.arange(int(np.floor(duration * rate + 1e-9)) + 1) / rate
     pat = bm.pattern(duration, rng, margin_s=1.0 + abs(cm.phase_shift_s))
     internal = Trace("internal", t, bm.positions(pat, t, internal_axes), rate, "synthetic")
