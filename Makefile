@@ -82,6 +82,7 @@ MUTATION_TESTS.signals.trace        := test_signals.py test_grid_phase.py test_m
 MUTATION_TESTS.teleop.channel       := test_teleop_channel.py test_mutation_teleop_channel.py
 MUTATION_TESTS.envs._tracking_core  := test_tracking_env.py test_tracking_causal.py test_mutation_tracking_core.py
 MUTATION_TESTS.leaderboard.gate     := test_leaderboard_gate.py test_mutation_gate.py
+MUTATION_TESTS.leaderboard.stats    := test_leaderboard_stats.py
 MUTANTS ?= medrob_gym.$(MODULE).*
 MUTATION_TESTS ?= $(MUTATION_TESTS.$(MODULE))
 mutation: $(STAMP)
