@@ -7,9 +7,12 @@ import numpy as np
 from medrob_gym.signals import load_dataset
 from medrob_gym.signals.splits import (
     EXTMARKER_SESSIONS,
+    SPLIT_ENTROPY,
     SPLITS,
+    episode_rng,
     recording_of,
     split_rng,
+    split_seed_sequence,
     split_traces,
 )
 
@@ -33,6 +36,118 @@ def test_seed_streams_of_the_splits_never_share_a_draw() -> None:
     # each episode seed is its own stream, and reproducible
     assert len({tuple(r) for r in train}) == 200
     np.testing.assert_array_equal(split_rng("test", 7).random(4), test[7])
+
+
+# -- the documented definitions, written out (README "Train and test splits", the module doc) ---
+
+_TRAIN_FILES = (
+    "201205101519-LAC-1-T-222-6",
+    "201205101519-UAC-1-T-222-6",
+    "201205101519-UCC-1-T-222-6",
+    "201205101534-LAC-1-NO-130-6",
+    "201205101534-UAC-1-NO-130-6",
+    "201205101534-UCC-1-NO-130-6",
+    "201205101541-LAC-1-N-130-6",
+    "201205101541-UAC-1-N-130-6",
+    "201205101541-UCC-1-N-130-6",
+    "201205111055-LAC-1-N-117-6",
+    "201205111055-LAR-1-N-117-6",
+    "201205111055-UAR-1-N-117-6",
+)
+_TEST_FILES = (
+    "201205101522-LAC-1-N-138-6",
+    "201205101522-UAC-1-N-138-6",
+    "201205101522-UCC-1-N-138-6",
+    "201205101536-LAC-1-LT-142-6",
+    "201205101536-UAC-1-LT-142-6",
+    "201205101536-UCC-1-LT-142-6",
+)
+
+
+def test_the_documented_sessions_and_files_of_each_split() -> None:
+    # catches: a session moved to the other split (a test recording trained on), a session
+    # dropped, the split names swapped or renamed, a reordered split (the table of the README)
+    assert SPLITS == ("train", "test")
+    assert EXTMARKER_SESSIONS == {
+        "train": ("201205101519", "201205101534", "201205101541", "201205111055"),
+        "test": ("201205101522", "201205101536"),
+    }
+    traces = load_dataset("extmarker")
+    assert tuple(t.name for t in split_traces(traces, "train")) == _TRAIN_FILES
+    assert tuple(t.name for t in split_traces(traces, "test")) == _TEST_FILES
+    # "in their order": the input order is kept, not re-sorted
+    backwards = tuple(reversed(traces))
+    assert tuple(t.name for t in split_traces(backwards, "test")) == _TEST_FILES[::-1]
+    # the module doc: one "N" (138 s) and one "LT" (142 s) test session, the longest (222 s)
+    # recording is trained on
+    assert {"-".join(n.split("-")[3:5]) for n in _TEST_FILES} == {"N-138", "LT-142"}
+    assert max(traces, key=lambda t: t.duration_s).name in _TRAIN_FILES
+
+
+def test_split_seed_sequences_are_spawn_keys_0_and_1_of_the_documented_entropy() -> None:
+    # catches: another entropy, the spawn keys swapped or shared (one stream for both splits),
+    # the episode seed not appended to the split's spawn key (module doc: "spawn keys 0 and 1
+    # of the entropy SPLIT_ENTROPY"; gru_pretrain documents split_rng("train", k))
+    assert SPLIT_ENTROPY == 20_260_101
+    for key, split in enumerate(("train", "test")):
+        root = split_seed_sequence(split)
+        assert (root.entropy, root.spawn_key) == (20_260_101, (key,))
+        # numpy's own spawn tree: child `key` of the entropy, then its child `seed`
+        child = np.random.SeedSequence(20_260_101).spawn(2)[key]
+        for seed in (0, 5, 2**40):
+            expected = np.random.default_rng(
+                np.random.SeedSequence(20_260_101, spawn_key=(key, seed))
+            )
+            got = split_rng(split, seed).random(3)
+            np.testing.assert_array_equal(got, expected.random(3))
+        np.testing.assert_array_equal(
+            split_rng(split, 5).random(3), np.random.default_rng(child.spawn(6)[5]).random(3)
+        )
+
+
+def test_episode_rng_of_a_seeded_reset_is_the_split_stream_of_that_seed() -> None:
+    # catches: the reset seed ignored (the episode index drawn from the env's generator even
+    # when seeded), or the env's generator consumed by a seeded split reset
+    g = np.random.default_rng(5)
+    state = g.bit_generator.state
+    assert episode_rng(None, 3, g) is g
+    for split in SPLITS:
+        for seed in (0, 3):
+            np.testing.assert_array_equal(
+                episode_rng(split, seed, g).random(4), split_rng(split, seed).random(4)
+            )
+    assert g.bit_generator.state == state
+
+
+def test_episode_rng_of_an_unseeded_reset_draws_the_index_from_the_env_generator() -> None:
+    # catches: a narrower index range (2 * 62: only 124 distinct unseeded episodes, so long
+    # training runs repeat patients) or another draw (2**63), which would change every
+    # unseeded episode after a seeded reset. Index of default_rng(5).integers(2**62), pinned:
+    np.testing.assert_array_equal(
+        episode_rng("train", None, np.random.default_rng(5)).random(4),
+        split_rng("train", 3712420728229738858).random(4),
+    )
+    g = np.random.default_rng(0)
+    heads = {float(episode_rng("test", None, g).random()) for _ in range(300)}
+    assert len(heads) == 300  # a new episode each unseeded reset
+
+
+def test_a_bad_split_name_is_refused_with_the_argument_named() -> None:
+    import pytest
+
+    from medrob_gym.errors import InvalidArgumentError
+
+    # catches: the error message naming another argument (or None) than `split`
+    msg = r"^split: must be one of 'train', 'test'; got 'validation'$"
+    traces = load_dataset("extmarker")
+    with pytest.raises(InvalidArgumentError, match=msg):
+        split_traces(traces, "validation")
+    with pytest.raises(InvalidArgumentError, match=msg):
+        split_seed_sequence("validation")
+    with pytest.raises(InvalidArgumentError, match=msg):
+        split_rng("validation", 0)
+    with pytest.raises(InvalidArgumentError, match=msg):
+        episode_rng("validation", None, np.random.default_rng(0))
 
 
 # -- the envs' split argument -------------------------------------------------------------------
