@@ -1,13 +1,15 @@
-"""LMS / nLMS / RLS against plain per-sample loops of their docstring formulas (and metrics).
+"""LMS / nLMS / RLS / MULIN against plain per-sample loops of their docstring formulas (and metrics).
 
 The library runs every stream and axis at once with ring buffers, a scaled ``P`` and masked
 updates; the references below are the textbook recursions, one sample and one axis at a time,
 so a wrong sign, index, lag, constant or skipped update changes the predictions (found by a
-mutation run of predictors/lms.py, which the convergence tests alone did not see).
+mutation run of predictors/lms.py, which the convergence tests alone did not see; MULIN's
+tests after a run of predictors/simple.py).
 """
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 import numpy as np
@@ -24,6 +26,7 @@ from medrob_gym.predictors.metrics import (
     rmse,
     score_prediction,
 )
+from medrob_gym.predictors.simple import MulinPredictor, NonePredictor, mulin_coefficients
 
 
 def _signal(n: int = 260, axes: int = 2, seed: int = 0) -> np.ndarray:
@@ -261,3 +264,99 @@ def test_the_constructor_arguments_reach_the_base_class() -> None:
         p = cls(horizon=4, sample_rate_hz=10.0)
         assert (p.horizon, p.sample_rate_hz, p.dt_s) == (4, 10.0, 0.1)
         assert cls().horizon == 1  # the default horizon is one sample
+
+
+# -- predictors.simple (none, MULIN) -----------------------------------------------------------
+def mulin_reference(y: np.ndarray, h: int, order: int, mu: float) -> np.ndarray:
+    """The notes' MULIN, one sample at a time: ``e(n) = y(n) - y(n-h)`` extrapolated one step
+    by backward differences up to order ``order`` (order 1: ``e* = e + [e(n) - e(n-h)]``),
+    ``c = e*``, ``c̄(n) = μ c(n) + (1 - μ) c̄(n-1)`` from ``c̄ = 0``, ``ŷ(n+h) = y(n) + c̄(n)``."""
+    out = np.empty_like(y)
+    c_bar = np.zeros(y.shape[1])
+    for n in range(y.shape[0]):
+        diffs = [_lag(y, n - i * h) - _lag(y, n - (i + 1) * h) for i in range(order + 1)]
+        e_star = np.zeros(y.shape[1])
+        for _ in range(order + 1):  # Newton's backward extrapolation: Σ_i ∇^i e(n)
+            e_star = e_star + diffs[0]
+            diffs = [diffs[m] - diffs[m + 1] for m in range(len(diffs) - 1)]
+        c_bar = mu * e_star + (1.0 - mu) * c_bar
+        out[n] = y[n] + c_bar
+    return out
+
+
+@pytest.mark.parametrize("order", [0, 1, 2, 3])
+@pytest.mark.parametrize(("h", "mu"), [(1, 0.3), (3, 1.0), (2, 0.05)])
+def test_mulin_equals_the_per_sample_recursion(order: int, h: int, mu: float) -> None:
+    # catches a wrong coefficient, lag (j·h), smoothing weight or start in either code path
+    y = _signal()[:120]
+    ref = mulin_reference(y, h, order, mu)
+    p = MulinPredictor(horizon=h, order=order, mu=mu)
+    np.testing.assert_allclose(p.predict_trace(y), ref, rtol=1e-12, atol=1e-9)
+    q = MulinPredictor(horizon=h, order=order, mu=mu)
+    np.testing.assert_allclose([q.update(v) for v in y], ref, rtol=1e-12, atol=1e-9)
+
+
+@pytest.mark.parametrize("n_first", [1, 2, 4, 7, 8, 20])
+def test_mulin_update_continues_a_short_predict_trace(n_first: int) -> None:
+    # catches _run leaving a wrong ring buffer (e.g. Y[1:] pushed, not Y[0:]) when the trace
+    # is shorter than the history ((order + 1)·h + 1 = 7 samples here): update() continues it
+    y = _signal()[:30]
+    p = MulinPredictor(horizon=3, order=1, mu=0.4)
+    head = p.predict_trace(y[:n_first])
+    tail = [p.update(v) for v in y[n_first:]]
+    ref = mulin_reference(y, 3, 1, 0.4)
+    np.testing.assert_allclose(np.concatenate([head, tail]), ref, rtol=1e-12, atol=1e-9)
+
+
+@pytest.mark.parametrize("mu", [0.25, 1.0])
+def test_mulin_order_0_on_a_ramp_closed_form(mu: float) -> None:
+    # y = n, h = 1: c(0) = 0 (the first sample held), c(n ≥ 1) = 1, so c̄(n) = 1 - (1 - μ)^n and
+    # ŷ(n+1) = n + 1 - (1 - μ)^n; catches a smoothing that does not start from c(0) = 0
+    n = np.arange(12.0)
+    expected = n + 1.0 - (1.0 - mu) ** n
+    p = MulinPredictor(horizon=1, order=0, mu=mu)
+    np.testing.assert_allclose(p.predict_trace(n[:, None])[:, 0], expected, rtol=1e-12)
+    q = MulinPredictor(horizon=1, order=0, mu=mu)
+    np.testing.assert_allclose([q.update([v])[0] for v in n], expected, rtol=1e-12)
+
+
+def test_mulin_coefficients_are_floats() -> None:
+    # catches dtype=float dropped (an int array: documented FloatArray; in-place float updates
+    # such as `coef *= mu` would then fail or truncate)
+    for k in range(4):
+        assert mulin_coefficients(k).dtype == np.float64
+
+
+def test_simple_predictors_defaults_and_constructor_arguments() -> None:
+    # catches changed documented defaults (docs/predictors.md: order 1, mu 0.3) and arguments
+    # not passed on to the base class
+    none, mulin = NonePredictor(), MulinPredictor()
+    assert (none.horizon, none.sample_rate_hz) == (1, 26.0)
+    assert (mulin.horizon, mulin.sample_rate_hz, mulin.order, mulin.mu) == (1, 26.0, 1, 0.3)
+    none = NonePredictor(horizon=4, sample_rate_hz=10.0)
+    assert (none.horizon, none.sample_rate_hz, none.dt_s) == (4, 10.0, 0.1)
+    mulin = MulinPredictor(horizon=4, sample_rate_hz=10.0, order=2, mu=0.5)
+    assert (mulin.horizon, mulin.sample_rate_hz, mulin.order, mulin.mu) == (4, 10.0, 2, 0.5)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"order": 1.5}, "order: expected an integer, got 1.5"),
+        ({"order": -1}, "order: must be >= 0, got -1"),
+        ({"order": 4}, "order: must be in [0, 3], got 4"),
+        ({"mu": 0.0}, "mu: must be in (0.0, 1.0], got 0.0"),
+        ({"mu": 1.01}, "mu: must be in (0.0, 1.0], got 1.01"),
+    ],
+)
+def test_bad_mulin_parameters_exact_messages(kwargs: dict[str, Any], message: str) -> None:
+    # catches a wrong parameter name in the message, a dropped `minimum=0`, or a widened mu range
+    with pytest.raises(InvalidArgumentError, match=f"^{re.escape(message)}$"):
+        MulinPredictor(**kwargs).update([1.0])
+
+
+def test_mulin_edges_of_the_parameter_ranges_are_allowed() -> None:
+    # catches mu = 1 (unsmoothed MULIN) or orders 0 / 3 refused
+    for order in (0, 3):
+        p = MulinPredictor(order=order, mu=1.0)
+        assert p.update([2.0])[0] == 2.0  # the first prediction holds the first sample
