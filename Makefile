@@ -77,6 +77,7 @@ MUTATION_TESTS.predictors.lms       := test_predictors.py test_mutation_predicto
 MUTATION_TESTS.predictors.kalman    := test_predictors.py test_kalman_reference.py
 MUTATION_TESTS.predictors.svr       := test_predictors.py test_svr_reference.py
 MUTATION_TESTS.predictors.simple    := test_predictors.py test_mutation_predictors.py
+MUTATION_TESTS.predictors.base      := test_predictors.py test_mutation_predictors.py test_predictor_base.py
 MUTATION_TESTS.signals.pairs        := test_signals.py
 MUTATION_TESTS.signals.splits       := test_splits.py
 MUTATION_TESTS.signals.causal       := test_causal.py test_mutation_signals.py
