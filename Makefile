@@ -71,7 +71,7 @@ endif
 MODULE ?= models.control
 MUTATION_TESTS.models.control       := test_control.py test_mutation_control.py
 MUTATION_TESTS.models.kinematics    := test_kinematics.py test_mutation_kinematics.py
-MUTATION_TESTS.models.dynamics      := test_dynamics.py
+MUTATION_TESTS.models.dynamics      := test_dynamics.py test_mutation_dynamics.py
 MUTATION_TESTS.predictors.metrics   := test_metrics.py test_mutation_predictors.py
 MUTATION_TESTS.predictors.lms       := test_predictors.py test_mutation_predictors.py
 MUTATION_TESTS.predictors.kalman    := test_predictors.py test_kalman_reference.py

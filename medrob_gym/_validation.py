@@ -66,7 +66,8 @@ def as_finite_array(
             want is None or want == got for want, got in zip(shape, arr.shape, strict=False)
         )
         if not ok:
-            want_s = "(" + ", ".join("n" if s is None else str(s) for s in shape) + ")"
+            want_s = "(" + ", ".join("n" if s is None else str(s) for s in shape)
+            want_s += ",)" if len(shape) == 1 else ")"  # as Python writes a 1-tuple: (2,)
             raise InvalidArgumentError(f"{name}: expected shape {want_s}, got {arr.shape}")
     finite = np.isfinite(arr)
     if not np.all(finite):
