@@ -72,3 +72,13 @@ def register_envs() -> None:
     for env_id, kwargs in ENV_SPECS.items():
         if env_id not in gym.registry:
             gym.register(id=env_id, **kwargs)  # type: ignore[arg-type]
+
+
+def registered_id(name: str) -> str | None:
+    """The registered gymnasium id ``name`` stands for: ``name`` itself, or the one registered
+    id whose name without its namespace is ``name`` (``Tracking-v0``: ``MedRob/Tracking-v0``);
+    None when there is none, or several."""
+    if name in gym.registry:
+        return name
+    matches = [k for k in gym.registry if k.split("/", 1)[-1] == name]
+    return matches[0] if len(matches) == 1 else None

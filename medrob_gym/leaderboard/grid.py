@@ -185,14 +185,10 @@ class Cell:
 
 def _registered_id(name: str) -> str | None:
     """The registered gym id ``name`` stands for (``Tracking-v0``: ``MedRob/Tracking-v0``)."""
-    import gymnasium as gym
-
     import medrob_gym  # noqa: F401  (registers the envs)
+    from medrob_gym.envs import registered_id
 
-    if name in gym.registry:
-        return name
-    matches = [k for k in gym.registry if k.split("/", 1)[-1] == name]
-    return matches[0] if len(matches) == 1 else None
+    return registered_id(name)
 
 
 def resolve_env_ids(profile: Profile, envs: Sequence[str] | None) -> list[str]:

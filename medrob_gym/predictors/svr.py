@@ -91,7 +91,7 @@ class SVRPredictor(Predictor):
         check_positive(self.error_factor, "error_factor")
         check_int(self.min_train, "min_train", minimum=2)
         # the history keeps the window's pairs (and one more): a larger min_train never fits
-        window = max(round(float(self.window_s) * float(self.sample_rate_hz)), 2)
+        window = self._window_pairs()
         if self.min_train > window:
             fs = float(self.sample_rate_hz)
             raise InvalidArgumentError(
@@ -105,8 +105,12 @@ class SVRPredictor(Predictor):
         if not isinstance(self.gamma, str):
             check_positive(self.gamma, "gamma")
 
+    def _window_pairs(self) -> int:
+        """The training pairs the window holds: ``window_s`` × the sample rate, at least 2."""
+        return max(round(float(self.window_s) * float(self.sample_rate_hz)), 2)
+
     def _start(self, n_streams: int, n_axes: int) -> None:
-        self.window_ = max(round(float(self.window_s) * float(self.sample_rate_hz)), 2)
+        self.window_ = self._window_pairs()
         size = self.window_ + self.taps + self.horizon + 1
         self.history_ = _History(size, (n_streams, n_axes))
         self.lag_index_ = np.arange(self.taps + 1)

@@ -42,6 +42,7 @@ from medrob_gym.baselines.sb3 import (
     metadata_path,
     read_metadata,
 )
+from medrob_gym.envs import registered_id
 from medrob_gym.errors import InvalidArgumentError
 from medrob_gym.rl.config import import_wrappers
 
@@ -105,9 +106,9 @@ def env_id_hint(env_id: str) -> str:
     """
     if not isinstance(env_id, str) or env_id in gym.registry:
         return ""
-    short = [k for k in gym.registry if "/" in k and k.split("/", 1)[1] == env_id]
-    if len(short) == 1:
-        return f" (did you mean {short[0]!r}?)"
+    full = registered_id(env_id)
+    if full is not None:
+        return f" (did you mean {full!r}?)"
     return did_you_mean(env_id, medrob_gym.ENV_IDS)
 
 

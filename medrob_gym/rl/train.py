@@ -438,9 +438,8 @@ class AtomicCheckpoint(BaseCallback):
         history = read_checkpoints(self.folder)
         history = [h for h in history if h["timesteps"] != steps] + [entry]
         for old in history[: -self.keep]:
-            for key in ("model", "replay_buffer", "vecnormalize"):
-                if key in old:
-                    (self.folder / old[key]).unlink(missing_ok=True)
+            for name in _checkpoint_files(old):
+                (self.folder / name).unlink(missing_ok=True)
         atomic_write_json(self.folder / "latest.json", {"checkpoints": history[-self.keep :]})
         return self.folder / entry["model"]
 
@@ -583,23 +582,22 @@ def resumable_checkpoint(ckpt_dir: Path) -> dict[str, Any]:
         raise InvalidArgumentError(
             f"resume: no checkpoint in {ckpt_dir} (start without --resume first)"
         )
-    for entry in reversed(history):
-        missing = [f for f in _checkpoint_files(entry) if not (ckpt_dir / f).is_file()]
-        if not missing:
-            break
-    else:
+    missing = [
+        [f for f in _checkpoint_files(entry) if not (ckpt_dir / f).is_file()] for entry in history
+    ]
+    whole = [entry for entry, gone in zip(history, missing, strict=True) if not gone]
+    if not whole:
         raise InvalidArgumentError(
             f"resume: the files of the checkpoints listed in {ckpt_dir / 'latest.json'} are "
-            f"missing (e.g. {missing[0]}); the run cannot be resumed: remove {ckpt_dir.parent} "
-            "and start it again"
+            f"missing (e.g. {missing[-1][0]}); the run cannot be resumed: remove "
+            f"{ckpt_dir.parent} and start it again"
         )
-    if entry is not history[-1]:
-        gone = [f for f in _checkpoint_files(history[-1]) if not (ckpt_dir / f).is_file()]
+    if missing[-1]:
         print(
             f"note: the newest checkpoint ({history[-1]['timesteps']} steps) is missing "
-            f"{', '.join(gone)}; resuming from the one at {entry['timesteps']} steps"
+            f"{', '.join(missing[-1])}; resuming from the one at {whole[-1]['timesteps']} steps"
         )
-    return entry
+    return whole[-1]
 
 
 def run_settings(cfg: AlgoConfig, n_envs: int, native: bool) -> dict[str, Any]:
@@ -730,10 +728,11 @@ def train(args: Args) -> TrainResult:
     check_residual(args.env_id, cfg.env_wrapper)  # a bad residual base or scale
     folder = run_dir(args, cfg)
     _check_run_folder(folder, args.resume)  # another run's files; --resume without checkpoint
+    settings = run_settings(cfg, n_envs, native)  # stored with every checkpoint
     resume_from = None
     if args.resume:  # the checkpoint's model keeps its settings: a changed one is refused
         resume_from = resumable_checkpoint(folder / "checkpoints")
-        check_resume_settings(resume_from, run_settings(cfg, n_envs, native), folder)
+        check_resume_settings(resume_from, settings, folder)
     if args.export is not None and Path(args.export).exists() and not Path(args.export).is_dir():
         raise InvalidArgumentError(f"export: {args.export} is a file; give a folder")
     eval_seed = args.seed + PERIODIC_EVAL_OFFSET  # periodic evaluations: not the final's seeds
@@ -749,7 +748,7 @@ def train(args: Args) -> TrainResult:
         raise
     try:
         return _train_in_folder(
-            args, cfg, folder, timesteps, n_envs, native, eval_venv, resume_from
+            args, cfg, folder, timesteps, n_envs, native, eval_venv, settings, resume_from
         )
     except BaseException:
         # a fresh run that failed (or was interrupted) before its first checkpoint cannot be
@@ -899,6 +898,7 @@ def _train_in_folder(
     n_envs: int,
     native: bool,
     eval_venv: VecEnv,
+    settings: dict[str, Any],
     resume_from: dict[str, Any] | None = None,
 ) -> TrainResult:
     """The run, once :func:`train` has checked its arguments and made its folder."""
@@ -930,7 +930,7 @@ def _train_in_folder(
     checkpoint = AtomicCheckpoint(
         max(args.checkpoint_freq // n_envs, 1),
         folder / "checkpoints",
-        settings=run_settings(cfg, n_envs, native),
+        settings=settings,
     )
 
     # -- learn
