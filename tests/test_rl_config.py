@@ -118,6 +118,29 @@ def test_another_algorithms_file_is_named_so(algo: str, name: str, message: str)
     assert str(exc.value).startswith(f"{path} {message}")
 
 
+def test_a_shipped_file_of_another_algorithm_with_shared_keys_is_refused(tmp_path: Path) -> None:
+    """Caught: ``--algo td3 --config configs/sac.yml`` trained TD3 on SAC's tuned blocks
+    without a word (they use only keys TD3 takes too, so the key check above passes)."""
+    for algo, name, owner in [("td3", "sac.yml", "SAC"), ("sac", "td3.yml", "TD3")]:
+        path = CONFIG_DIR / name
+        with pytest.raises(ConfigError) as exc:
+            load_config(algo, "MedRob/Tracking-v0", path)
+        ours = algo_class(algo).__name__
+        assert str(exc.value) == (
+            f"{path}: the shipped {owner} config (its blocks were tuned for {owner}), not a "
+            f"{ours} one; leave out --config for {ours}'s own (configs/{algo}.yml), pass "
+            f"--algo {owner.lower()}, or copy {name} under another name to train {ours} with "
+            "its blocks"
+        )
+    # a copy under another name is the user's own file: read as given, with the same block
+    copy = tmp_path / "mine.yml"
+    copy.write_text((CONFIG_DIR / "sac.yml").read_text())
+    mine = load_config("td3", "MedRob/Tracking-v0", copy)
+    assert mine.raw == load_config("sac", "MedRob/Tracking-v0").raw
+    # each shipped file still loads for its own algorithm (ppo-residual.yml is PPO's)
+    assert load_config("ppo", "MedRob/Teleop-v1", CONFIG_DIR / "ppo-residual.yml").algo == "ppo"
+
+
 @pytest.mark.parametrize(
     ("algo", "key", "policy"),
     [("ppo_lstm", "lstm_hidden_size", "MlpLstmPolicy"), ("sac", "net_arch", "MlpPolicy")],
@@ -349,7 +372,7 @@ def test_a_hyperparams_mapping_replaces_the_blocks_and_notes_what_it_dropped() -
     )
     assert new.env_kwargs == {"latency_ms": 200}
     assert new.algo_kwargs["policy_kwargs"] == {"net_arch": [8]}
-    assert new.notes == (
+    assert tuple(map(str, new.notes)) == (
         "note: --hyperparams env_kwargs replaces the block's env_kwargs: dropped dataset: "
         "extmarker, split: train (repeat the keys to keep them: "
         "env_kwargs={dataset: extmarker, split: train, latency_ms: 200})",
@@ -363,6 +386,16 @@ def test_a_hyperparams_mapping_replaces_the_blocks_and_notes_what_it_dropped() -
     )
     assert kept.env_kwargs == {"dataset": "extmarker", "split": "train", "latency_ms": 200}
     assert kept.notes == ()
+    # the notes as data: what a caller (medrob tune) tells apart and phrases its own way
+    env_note = new.notes[0]
+    assert (env_note.key, env_note.dropped) == (
+        "env_kwargs",
+        {"dataset": "extmarker", "split": "train"},
+    )
+    assert env_note.message(source="X") == (
+        "note: X env_kwargs replaces the block's env_kwargs: dropped dataset: extmarker, "
+        "split: train"
+    )
     # a key the block does not have, a scalar, or a mapping made a bool: nothing dropped
     pendulum = load_config("ppo", "Pendulum-v1")
     assert parse_override(pendulum, {"env_kwargs": "{a: 1}", "gamma": "0.5"}).notes == ()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import warnings
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -718,3 +719,31 @@ def test_a_replaced_mapping_is_noted_before_the_run(
     assert out.startswith("note: --hyperparams env_kwargs replaces the block's env_kwargs: dropped")
     assert "dataset: extmarker" in out.splitlines()[0]
     assert "dataset" not in result.metadata["env_kwargs"]  # what the note said
+
+
+def test_a_batch_size_past_the_rollout_is_told_plainly(capsys: pytest.CaptureFixture[str]) -> None:
+    """Caught: ``--n-envs 4`` against a block with ``batch_size: 1024`` gave only SB3's "after
+    every 0 untruncated mini-batches, there will be a truncated mini-batch of size 128"; PPO
+    then trains each epoch on one mini-batch of the whole rollout."""
+    hyper = {**tiny("ppo"), "batch_size": 1024}  # n_envs 2 x n_steps 32 = 64 steps
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        model = build_model(Args(algo="ppo", env_id="Pendulum-v1", hyperparams=hyper))
+    assert (model.batch_size, model.n_steps * model.n_envs) == (1024, 64)
+    assert capsys.readouterr().out == (
+        "note: batch_size 1024 is larger than the rollout (n_envs × n_steps = 2 × 32 = 64 "
+        "steps): PPO trains each epoch on one mini-batch of 64 steps, not 1024 (pass "
+        "--hyperparams batch_size=64 to say so, or a larger --n-envs or n_steps for "
+        "mini-batches of 1024)\n"
+    )
+    assert not [w for w in caught if "mini-batch" in str(w.message)]  # SB3's, replaced
+    # equal to the rollout: nothing to say; a size that does not divide it: SB3's own warning
+    # (its wording is right there) goes through
+    for batch, warned in [(64, False), (48, True)]:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            build_model(
+                Args(algo="ppo", env_id="Pendulum-v1", hyperparams={**hyper, "batch_size": batch})
+            )
+        assert capsys.readouterr().out == ""
+        assert any("truncated mini-batch of size 16" in str(w.message) for w in caught) is warned

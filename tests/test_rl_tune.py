@@ -277,7 +277,7 @@ def test_ctrl_c_is_one_line_and_the_same_command_resumes_the_study(
 
     real_train = train_module.train
 
-    def interrupted(args: train_module.Args) -> object:
+    def interrupted(args: train_module.Args, **kwargs: object) -> object:
         # a run interrupted after its checkpoint (e.g. in the final evaluation) keeps files
         ckpt = Path(args.out) / "ppo-PIDTuning-v0-s0" / "checkpoints"
         ckpt.mkdir(parents=True)

@@ -711,6 +711,34 @@ def _check_cross(algo: str, where: str, out: dict[str, Any]) -> None:
 
 
 @dataclass(frozen=True)
+class DroppedKeysNote:
+    """A ``--hyperparams`` mapping (``env_kwargs``, ``policy_kwargs``, ...) that replaced the
+    block's own mapping and so dropped some of its keys (as rl_zoo3 does, not merged).
+
+    Kept as data, not as a sentence, so that a caller can tell two notes apart by what they
+    say (``medrob tune`` shows each dropped set once per study) and phrase them its own way;
+    ``str(note)`` is the line ``medrob train`` prints.
+    """
+
+    #: the block's key whose mapping was replaced (``env_kwargs``)
+    key: str
+    #: the block's entries the new mapping lacks (``{"dataset": "extmarker"}``)
+    dropped: dict[str, Any]
+    #: the new mapping with the dropped entries put back: what keeps them
+    merged: dict[str, Any]
+
+    def message(self, source: str = "--hyperparams") -> str:
+        """One line; ``source`` names what gave the new mapping."""
+        shown = ", ".join(f"{k}: {_flow(v)}" for k, v in self.dropped.items())
+        return f"note: {source} {self.key} replaces the block's {self.key}: dropped {shown}"
+
+    def __str__(self) -> str:
+        # an activation class is written in a zoo-style string, not in a mapping: no example
+        example = "" if "nn." in repr(self.merged) else f": {self.key}={_flow(self.merged)}"
+        return f"{self.message()} (repeat the keys to keep them{example})"
+
+
+@dataclass(frozen=True)
 class AlgoConfig:
     """The hyperparameters of one (algorithm, env id) pair, checked and converted."""
 
@@ -736,10 +764,10 @@ class AlgoConfig:
     noise_std: float | None = None
     #: stable-baselines3 constructor arguments (strings such as ``lin_3.0e-4`` still as written)
     algo_kwargs: dict[str, Any] = field(default_factory=dict)
-    #: what the user may not expect, one line each, for the caller to print (``medrob train``
-    #: prints them before it trains): a ``--hyperparams`` mapping (``env_kwargs``,
+    #: what the user may not expect, for the caller to print (``medrob train`` prints each
+    #: ``str(note)`` before it trains): a ``--hyperparams`` mapping (``env_kwargs``,
     #: ``policy_kwargs``, ...) that dropped keys of the block's, see :func:`parse_override`
-    notes: tuple[str, ...] = ()
+    notes: tuple[DroppedKeysNote, ...] = ()
 
 
 def config_path(algo: str, path: str | Path | None = None) -> Path:
@@ -931,6 +959,30 @@ def _yaml_error(file: Path, text: str, exc: yaml.YAMLError) -> str:
     return f"{file}:{mark.line + 1}:{mark.column + 1}: {problem} (YAML syntax)"
 
 
+def _check_shipped_owner(algo: str, file: Path) -> None:
+    """A ConfigError if ``file`` is one of the shipped configs of another algorithm.
+
+    ``_other_algo_file`` goes by the keys, and SAC's shipped blocks use only keys TD3 takes too:
+    ``--algo td3 --config configs/sac.yml`` would train TD3 on hyperparameters tuned for SAC
+    without a word. A shipped file's name says whose it is (``ppo-residual.yml``: PPO's); a
+    user's own file may be named anything and is not checked here.
+    """
+    try:
+        shipped = file.resolve().parent == CONFIG_DIR.resolve()
+    except OSError:  # pragma: no cover - an unreadable path fails in _read_yaml first
+        return
+    owner = file.stem.split("-")[0]
+    if not shipped or owner == algo or owner not in ALGOS:
+        return
+    theirs, ours = algo_class(owner).__name__, algo_class(algo).__name__
+    raise ConfigError(
+        f"{file}: the shipped {theirs} config (its blocks were tuned for {theirs}), not "
+        f"{_article(ours)} {ours} one; leave out --config for {ours}'s own "
+        f"(configs/{algo}.yml), pass --algo {owner}, or copy {file.name} under another name "
+        f"to train {ours} with its blocks"
+    )
+
+
 def _other_algo_file(algo: str, file: Path, data: dict[Any, Any]) -> ConfigError | None:
     """A ConfigError if ``file`` is another algorithm's config: some of its keys (or policy
     names) are not ``algo``'s, and another algorithm takes every key and policy of every block
@@ -983,6 +1035,7 @@ def _check_blocks(algo: str, file: Path, data: dict[Any, Any]) -> dict[str, dict
     other = _other_algo_file(algo, file, data)
     if other is not None:
         raise other
+    _check_shipped_owner(algo, file)
     return {
         str(section): _check_block(algo, file, str(section), block)
         for section, block in data.items()
@@ -1012,7 +1065,8 @@ def parse_override(cfg: AlgoConfig, overrides: Mapping[str, Any]) -> AlgoConfig:
 
     A mapping replaces the block's mapping as a whole, as in rl_zoo3 (``env_kwargs={latency_ms:
     200}`` drops the block's ``dataset``); each key so dropped is told in the result's
-    :attr:`~AlgoConfig.notes` (one line per overridden key), for the caller to print.
+    :attr:`~AlgoConfig.notes` (a :class:`DroppedKeysNote` per overridden key), for the
+    caller to print.
     """
     parsed: dict[str, Any] = {}
     for key, value in overrides.items():
@@ -1034,7 +1088,7 @@ def parse_override(cfg: AlgoConfig, overrides: Mapping[str, Any]) -> AlgoConfig:
     return replace(new, notes=(*cfg.notes, *(n for n in notes if n is not None)))
 
 
-def _dropped_note(cfg: AlgoConfig, key: str, value: Any) -> str | None:
+def _dropped_note(cfg: AlgoConfig, key: str, value: Any) -> DroppedKeysNote | None:
     """The note for ``--hyperparams key=value`` when ``value`` (converted) is a mapping that
     lacks keys of the block's own mapping (None if nothing is dropped)."""
     old = _key_types(cfg.algo)[key].conv(cfg.raw[key])  # checked when the file was loaded
@@ -1043,14 +1097,7 @@ def _dropped_note(cfg: AlgoConfig, key: str, value: Any) -> str | None:
     dropped = {k: v for k, v in old.items() if k not in value}
     if not dropped:
         return None
-    shown = ", ".join(f"{k}: {_flow(v)}" for k, v in dropped.items())
-    merged = {**old, **value}
-    # an activation class is written in a zoo-style string, not in a mapping: no example then
-    example = "" if "nn." in repr(merged) else f": {key}={_flow(merged)}"
-    return (
-        f"note: --hyperparams {key} replaces the block's {key}: dropped {shown} "
-        f"(repeat the keys to keep them{example})"
-    )
+    return DroppedKeysNote(key=key, dropped=dropped, merged={**old, **value})
 
 
 def _flow(value: Any) -> str:

@@ -42,6 +42,7 @@ import platform
 import shlex
 import shutil
 import sys
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -654,7 +655,36 @@ def _new_model(
     venv = _maybe_stack(cfg, venv)
     # a config's `device` key wins over Args.device (passing both would be a TypeError)
     kwargs = {"seed": args.seed, "device": args.device, **model_kwargs(cfg, venv), **extra}
-    return algo_class(args.algo)(cfg.policy, venv, **kwargs), venv
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        model = algo_class(args.algo)(cfg.policy, venv, **kwargs)
+    note = _batch_note(model)
+    if note is not None:
+        print(note)
+    for w in caught:
+        # SB3's warning for a batch_size past the rollout reads "after every 0 untruncated
+        # mini-batches, there will be a truncated mini-batch of size ...": the note says it
+        if note is None or not str(w.message).startswith("You have specified a mini-batch"):
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
+    return model, venv
+
+
+def _batch_note(model: BaseAlgorithm) -> str | None:
+    """What a ``batch_size`` larger than the rollout does (PPO, RecurrentPPO), or None: each
+    epoch then trains on one mini-batch, the whole rollout, so the size asked for is never
+    used (SB3 only warns, in words that do not say so)."""
+    batch = getattr(model, "batch_size", None)
+    if not isinstance(model, OnPolicyAlgorithm) or not isinstance(batch, int):
+        return None
+    size, how = _collect_size(model)
+    if size is None or batch <= size:
+        return None
+    return (
+        f"note: batch_size {batch} is larger than the rollout ({how}): {type(model).__name__} "
+        f"trains each epoch on one mini-batch of {size} steps, not {batch} (pass "
+        f"--hyperparams batch_size={size} to say so, or a larger --n-envs or n_steps for "
+        f"mini-batches of {batch})"
+    )
 
 
 def _maybe_stack(cfg: AlgoConfig, venv: VecEnv) -> VecEnv:
@@ -709,14 +739,16 @@ def build_model(args: Args) -> BaseAlgorithm:
     return model
 
 
-def train(args: Args) -> TrainResult:
+def train(args: Args, *, show_notes: bool = True) -> TrainResult:
     """Train, evaluate and save one agent as ``args`` says; return where it went.
 
     Prints the config's notes first (a ``--hyperparams`` mapping that replaced the block's,
-    naming the keys dropped), while the run can still be stopped."""
+    naming the keys dropped), while the run can still be stopped; ``show_notes=False`` leaves
+    them to the caller (``medrob tune`` shows them once per study, from
+    ``resolve_config(args).notes``)."""
     # -- config and run folder: everything that can be checked is, before the folder is made
     cfg = resolve_config(args)
-    for note in cfg.notes:
+    for note in cfg.notes if show_notes else ():
         print(note)
     timesteps = cfg.n_timesteps if args.timesteps is None else args.timesteps
     timesteps = check_int(timesteps, "timesteps", minimum=1)

@@ -36,9 +36,7 @@ with ``seed``; a fresh study run by one worker proposes the same sequence of tri
 
 from __future__ import annotations
 
-import contextlib
 import datetime as dt
-import io
 import json
 import math
 import shutil
@@ -299,7 +297,10 @@ def tune(args: TuneArgs) -> TuneResult:
             "options, or give another --out"
         )
 
-    shown: set[str] = set()  # the lines the trials' train() printed (notes), shown once
+    # a block's mapping the sampler replaces (policy_kwargs: the block's log_std_init dropped):
+    # told once per study, not per trial, and as the sampler's doing (the user gave no
+    # --hyperparams); each note by what it drops, whatever the draw put in its place
+    shown: set[tuple[str, tuple[str, ...]]] = set()
 
     def objective(trial: optuna.Trial) -> float:
         try:
@@ -318,34 +319,29 @@ def tune(args: TuneArgs) -> TuneResult:
 
     def run_trial(trial: optuna.Trial) -> float:
         params = sample_params(args.algo, trial, n_envs)
+        trial_args = Args(
+            algo=args.algo,
+            env_id=args.env_id,
+            timesteps=args.timesteps,
+            seed=args.seed,
+            n_envs=args.n_envs,
+            vec_env=args.vec_env,
+            config=args.config,
+            hyperparams=params,
+            out=folder / f"trial-{trial.number:03d}",
+            eval_freq=args.timesteps,  # one periodic evaluation: the final one scores
+            eval_episodes=args.eval_episodes,
+            checkpoint_freq=args.timesteps,
+            progress_bar=False,
+        )
+        for note in resolve_config(trial_args).notes:
+            seen = (note.key, tuple(note.dropped))
+            if seen not in shown:
+                shown.add(seen)
+                told = note.message(source="a trial's sampled")
+                print(f"{told} (the sampled mapping replaces the block's, as in rl-zoo3)")
         start = time.perf_counter()
-        out = io.StringIO()
-        with contextlib.redirect_stdout(out):  # its config notes: once per study, not per trial
-            result = train(
-                Args(
-                    algo=args.algo,
-                    env_id=args.env_id,
-                    timesteps=args.timesteps,
-                    seed=args.seed,
-                    n_envs=args.n_envs,
-                    vec_env=args.vec_env,
-                    config=args.config,
-                    hyperparams=params,
-                    out=folder / f"trial-{trial.number:03d}",
-                    eval_freq=args.timesteps,  # one periodic evaluation: the final one scores
-                    eval_episodes=args.eval_episodes,
-                    checkpoint_freq=args.timesteps,
-                    progress_bar=False,
-                )
-            )
-        for line in out.getvalue().splitlines():
-            key = line.split(" (repeat the keys", 1)[0]  # the same note for another draw
-            if key not in shown:
-                shown.add(key)
-                if key.startswith("note: --hyperparams "):  # the sampler's mapping, not the user's
-                    key = key.replace("--hyperparams", "a trial's sampled", 1)
-                    line = f"{key} (the sampled mapping replaces the block's, as in rl-zoo3)"
-                print(line)
+        result = train(trial_args, show_notes=False)
         trial.set_user_attr("wall_s", round(time.perf_counter() - start, 1))
         block = dict(result.metadata["config"])
         if result.metadata["env_kwargs"]:  # as trained: with the split train() injected
