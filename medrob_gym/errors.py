@@ -38,5 +38,16 @@ class InvalidActionError(MedRobError, ValueError):
     """
 
 
-class DataRepairWarning(UserWarning):
+class DataWarning(UserWarning):
+    """A data file was read, but something in it deserves a look; the message names the file.
+    Filter this class to hear (or silence) all of them."""
+
+
+class DataRepairWarning(DataWarning):
     """A data file had glitches that were repaired; the message names the file and the rows."""
+
+
+class DataUnitWarning(DataWarning):
+    """A data file's positions look like another unit than mm (a trace in metres moves a few
+    hundredths of a "mm"); the message names the file and the likely unit. Nothing is
+    changed: convert the file if the guess is right."""

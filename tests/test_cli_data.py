@@ -42,6 +42,22 @@ def test_predict_data_extmarker_is_the_bundled_dataset(
     assert [r["rmse_mm"] for r in by_name["results"]] == [r["rmse_mm"] for r in by_path["results"]]
 
 
+def test_predict_notes_a_trace_that_looks_like_metres(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # bug caught: a recording in metres scored without a word (errors 1000 times too small)
+    f = tmp_path / "in_metres.csv"
+    rows = [f"{0.1 * i:.1f},{0.004 * (i % 40 < 20)}" for i in range(400)]  # 4 mm, in m
+    f.write_text("time,x\n" + "\n".join(rows) + "\n")
+    doc, err = _predict_json(str(f), tmp_path / "m.json", capsys)
+    assert err.splitlines()[0] == (
+        f"medrob predict: note: {f}: every axis moves less than 0.1 mm peak to peak (the most, "
+        "column 'x': 0.004 mm); positions must be in mm: if the file is in metres, multiply "
+        "them by 1000 (read as they are)"
+    )
+    assert [r["trace"] for r in doc["results"]] == ["in_metres"]  # and still scored
+
+
 def test_leaderboard_data_extmarker_runs_only_that_dataset(tmp_path: Path) -> None:
     # bugs caught: the name read as a folder; the other built-in datasets still run; the
     # numbers differ from the shipped expected scores (a different profile or dataset)

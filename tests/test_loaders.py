@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from medrob_gym.errors import DataError, DataRepairWarning
+from medrob_gym.errors import DataError, DataRepairWarning, DataUnitWarning, DataWarning
 from medrob_gym.signals import (
     dataset_path,
     load_dataset,
@@ -207,6 +207,39 @@ def test_plain_csv_sentinel_is_removed_and_reported(tmp_path: Path) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert load_trace(p, warn=False).repairs  # recorded even without the warning
+
+
+def test_a_trace_in_metres_is_noted_not_changed(tmp_path: Path) -> None:
+    """Caught: a user's recording in metres (10 mm of breathing read as 0.01 mm) loaded without
+    a word, and every predictor's error came out 1000 times too small."""
+    t = np.arange(50) * 0.1
+    z_m = 0.005 * np.sin(2 * np.pi * 0.25 * t)  # 10 mm peak to peak, in m
+    f = tmp_path / "rec_m.csv"
+    f.write_text(
+        "time,x,y,z\n" + "".join(f"{a},0.001,{0.2 * b},{b}\n" for a, b in zip(t, z_m, strict=True))
+    )
+    with pytest.warns(DataUnitWarning) as rec:
+        tr = load_trace(f)
+    assert len(rec) == 1 and issubclass(rec[0].category, DataWarning)
+    span = float(np.ptp(z_m))
+    assert str(rec[0].message) == (
+        f"{f}: every axis moves less than 0.1 mm peak to peak (the most, column 'z': "
+        f"{span:.3g} mm); positions must be in mm: if the file is in metres, multiply them by "
+        "1000 (read as they are)"
+    )
+    np.testing.assert_array_equal(tr.position_mm[:, 2], z_m)  # nothing converted
+    assert tr.repairs == ()  # not a repair
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        load_trace(f, warn=False)  # as for repairs: warn=False is quiet
+        # in mm: the same motion ×1000 says nothing; nor does one axis of 0.1 mm exactly
+        f.write_text("time,x\n" + "".join(f"{a},{1000 * b}\n" for a, b in zip(t, z_m, strict=True)))
+        load_trace(f)
+        f.write_text("time,x,y\n0,0,0\n0.1,0.1,0.05\n0.2,0,0\n")
+        load_trace(f)
+    f.write_text("time,x,y\n0,0,0\n0.1,0.0999,0.05\n0.2,0,0\n")
+    with pytest.warns(DataUnitWarning, match="column 'x': 0.0999 mm"):
+        load_trace(f)
 
 
 # --- checks that keep a broken recording from becoming plausible numbers -----------------

@@ -128,14 +128,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def _load(paths: list[str]) -> list[Any]:
-    from medrob_gym.errors import DataRepairWarning
+    from medrob_gym.errors import DataWarning
     from medrob_gym.signals.datasets import load_data
 
     with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", DataRepairWarning)
+        warnings.simplefilter("always", DataWarning)
         traces = load_data(paths)
     for w in caught:
-        if issubclass(w.category, DataRepairWarning):
+        if issubclass(w.category, DataWarning):
             print(f"medrob predict: note: {w.message}", file=sys.stderr)
     return traces
 

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from medrob_gym.errors import DataError, DataRepairWarning, InvalidArgumentError
+from medrob_gym.errors import DataError, DataWarning, InvalidArgumentError
 from medrob_gym.signals.loaders import load_traces
 
 __all__ = [
@@ -287,8 +287,8 @@ def _user_datasets(
                 f"second: {entry}); rename one of them"
             )
         labels.add(label)
-        # the repairs of the files (one DataRepairWarning per file) are told once, here, not
-        # again by every cell's env. A file that cannot be read is left to the env (a
+        # what is wrong with the files (a DataWarning per file: its repairs, a unit that looks
+        # wrong) is told once, here, not again by every cell's env. A file that cannot be read is left to the env (a
         # plugin's env may take other files than traces) and fails its cells as before.
         try:
             load_traces(folder)
@@ -365,7 +365,7 @@ def _trace_names(env_id: str, kwargs: Mapping[str, Any]) -> tuple[str, ...]:
 
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", ".*is out of date", DeprecationWarning)
-        warnings.filterwarnings("ignore", category=DataRepairWarning)  # told by _user_datasets
+        warnings.filterwarnings("ignore", category=DataWarning)  # told by _user_datasets
         env = gym.make(env_id, **kwargs)
     try:
         names: tuple[str, ...] = env.unwrapped.trace_names  # type: ignore[attr-defined]

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from medrob_gym.errors import DataRepairWarning
+from medrob_gym.errors import DataWarning
 from medrob_gym.io import atomic_path
 from medrob_gym.leaderboard.grid import Cell
 from medrob_gym.typing import UInt8Array
@@ -98,7 +98,7 @@ def replay_frames(cell: Cell) -> list[UInt8Array]:
     import_plugins(cell.imports)
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", ".*is out of date", DeprecationWarning)
-        warnings.filterwarnings("ignore", category=DataRepairWarning)  # told once (grid)
+        warnings.filterwarnings("ignore", category=DataWarning)  # told once (grid)
         env = gym.make(cell.env_id, render_mode="rgb_array", **cell.env_kwargs)
     frames: list[UInt8Array] = []
     try:

@@ -24,7 +24,7 @@ from typing import Any
 import gymnasium as gym
 
 from medrob_gym.errors import (
-    DataRepairWarning,
+    DataWarning,
     InvalidActionError,
     InvalidArgumentError,
     MedRobError,
@@ -98,7 +98,7 @@ def run_cell(cell: Cell) -> dict[str, Any]:
         # the leaderboard scores Tracking-v0 too, on purpose: not gymnasium's "v1 exists" notice
         warnings.filterwarnings("ignore", ".*is out of date", DeprecationWarning)
         # a --data folder's repairs were told once when the grid was built (grid._user_datasets)
-        warnings.filterwarnings("ignore", category=DataRepairWarning)
+        warnings.filterwarnings("ignore", category=DataWarning)
         env = _RefusedActions(gym.make(cell.env_id, **cell.env_kwargs), cell)
     try:
         agent = make_agent(cell.env_id, cell.agent)

@@ -36,6 +36,8 @@ thousands of samples.
   no tracker measures there, so it is a unit mistake (µm) or a stray value (a frame number in
   a position column). The bundled files stay within 500 mm.
 * A trace whose position never changes (a lost marker, a stuck recorder) holds no motion.
+* A trace whose every axis moves less than :data:`MIN_MOTION_MM` (0.1 mm) peak to peak is
+  read, with a :class:`~medrob_gym.errors.DataUnitWarning`: it is probably in metres.
 * The nominal sample rate must lie in :data:`SAMPLE_RATE_RANGE_HZ` (1 Hz to 10 kHz): outside,
   the time is in another unit than the file says (milliseconds under a header ``timestamp``
   read as seconds give 0.01 Hz).
@@ -62,7 +64,7 @@ from typing import NamedTuple
 import numpy as np
 
 from medrob_gym._validation import check_positive
-from medrob_gym.errors import DataError, DataRepairWarning
+from medrob_gym.errors import DataError, DataRepairWarning, DataUnitWarning
 from medrob_gym.signals.trace import Trace
 from medrob_gym.typing import FloatArray
 
@@ -70,6 +72,7 @@ __all__ = [
     "MAX_ABS_POSITION_MM",
     "MAX_GAP_PERIODS",
     "MAX_TRACE_BYTES",
+    "MIN_MOTION_MM",
     "SAMPLE_RATE_RANGE_HZ",
     "TRACE_SUFFIXES",
     "load_trace",
@@ -87,6 +90,10 @@ _MS_HEADERS = ("time_ms", "t_ms", "timestamp_ms")
 MAX_TRACE_BYTES = 64 * 2**20
 #: the longest step between two samples, in nominal sample periods (ExtMarker: 1.17)
 MAX_GAP_PERIODS = 5.0
+#: below this peak-to-peak range on every axis (mm) a trace is probably in metres: breathing
+#: moves a marker by millimetres (the bundled files: 2.8-31 mm on their most moving axis), so 10 mm in
+#: metres reads as 0.01 "mm"; a DataUnitWarning, not an error (the data are kept as they are)
+MIN_MOTION_MM = 0.1
 #: the largest |position| on any axis, mm (10 m; the bundled files stay within 500 mm)
 MAX_ABS_POSITION_MM = 10_000.0
 #: the nominal sample rates (Hz) a trace may have: breathing (~0.25 Hz) needs >= 1 Hz, and no
@@ -410,7 +417,24 @@ def load_trace(
     )
     if warn and trace.repairs:
         warnings.warn(DataRepairWarning(f"{p}: " + "; ".join(trace.repairs)), stacklevel=2)
+    unit = _unit_note(parsed)
+    if warn and unit is not None:
+        warnings.warn(DataUnitWarning(f"{p}: {unit}"), stacklevel=2)
     return trace
+
+
+def _unit_note(parsed: _Parsed) -> str | None:
+    """Why the positions look like metres, not mm (every axis moves less than
+    :data:`MIN_MOTION_MM` peak to peak), or None."""
+    span = np.ptp(parsed.position_mm, axis=0)
+    if span.max() >= MIN_MOTION_MM:
+        return None
+    axis = int(np.argmax(span))
+    return (
+        f"every axis moves less than {MIN_MOTION_MM:g} mm peak to peak (the most, column "
+        f"{parsed.columns[axis]!r}: {span[axis]:.3g} mm); positions must be in mm: if the file "
+        "is in metres, multiply them by 1000 (read as they are)"
+    )
 
 
 def _trace_files(items: list[str | Path]) -> list[Path]:
