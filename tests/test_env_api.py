@@ -402,3 +402,20 @@ def test_pid_tuning_terminates_and_is_never_truncated() -> None:
     env.reset(seed=0)
     flags = [env.step(np.zeros(4, np.float32))[2:4] for _ in range(4)]
     assert flags == [(False, False)] * 3 + [(True, False)]
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_render_before_reset_is_the_step_error(env_id: str) -> None:
+    """Caught (a new-user test): ``env.unwrapped.render()`` before ``reset()`` raised a bare
+    IndexError (Teleop), returned None in rgb_array mode (Correlation, PIDTuning) or drew an
+    empty frame (Tracking); now each says what a step before reset says."""
+    env = gym.make(env_id, render_mode="rgb_array", **SHORT.get(env_id, {})).unwrapped
+    name = type(env).__name__
+    with pytest.raises(
+        RuntimeError, match=rf"^{name}\.render\(\) called before reset\(\); call reset\(\)$"
+    ):
+        env.render()
+    env.reset(seed=0)
+    frame = env.render()
+    assert isinstance(frame, np.ndarray) and frame.dtype == np.uint8 and frame.ndim == 3
+    env.close()

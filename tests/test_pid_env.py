@@ -238,3 +238,20 @@ def test_bad_reset_options_are_refused(options: Any, match: str) -> None:
     venv = PIDTuningVectorEnv(num_envs=2, iterations=2)
     with pytest.raises(InvalidArgumentError, match=match):
         venv.reset(seed=0, options=options)
+
+
+def test_a_setpoint_below_one_mrad_is_refused_with_the_reason() -> None:
+    """Caught: ``setpoint_rad=1e-9`` (the docs said "non-zero") failed in gymnasium's Box with
+    "all low values must be less than or equal to high": the cost's log bound fell below the
+    observation's."""
+    with pytest.raises(InvalidArgumentError) as exc:
+        gym.make("MedRob/PIDTuning-v0", setpoint_rad=-1e-9)
+    assert str(exc.value) == (
+        "setpoint_rad: -1e-09 rad is below the smallest step of 0.001 rad (1 mrad), which the "
+        "angle sensor's noise (std up to 5e-4 rad) would hide; use a step of at least 1 mrad"
+    )
+    for ok in (1e-3, -1e-3):  # the limit itself is a valid step
+        obs, _ = gym.make("MedRob/PIDTuning-v0", setpoint_rad=ok, iterations=1).reset(seed=0)
+        assert gym.make("MedRob/PIDTuning-v0").observation_space.contains(obs)
+    with pytest.raises(InvalidArgumentError, match=r"^setpoint_rad: must be finite and non-zero"):
+        gym.make("MedRob/PIDTuning-v0", setpoint_rad=0.0)

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import sys
+from typing import Any
+
 import gymnasium as gym
 import mujoco
 import numpy as np
@@ -286,3 +289,81 @@ def test_channel_jitter_loss_hold_last_and_blocks() -> None:
     assert np.all(np.diff(idx) >= 0)  # hold-last: never goes back to an older packet
     assert age[30:].min() >= 10  # never younger than the fixed delay (10 steps)
     assert np.any(np.diff(idx) == 0) and np.any(np.diff(idx) > 1)  # holds and skips
+
+
+def test_human_rendering_without_a_display_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Caught: with no display, ``render_mode="human"`` aborted the whole Python process at
+    reset (GLFW's C assertion ``monitor != NULL``), with no exception to catch."""
+    if not sys.platform.startswith("linux"):
+        pytest.skip("the display check is Linux's (DISPLAY / WAYLAND_DISPLAY)")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with pytest.raises(InvalidArgumentError) as exc:
+        TeleopEnv(render_mode="human")
+    assert str(exc.value) == (
+        "render_mode: 'human' opens a window, but there is no display (DISPLAY and "
+        "WAYLAND_DISPLAY are unset); use render_mode='rgb_array' (headless with MUJOCO_GL=egl) "
+        "and keep the frames, e.g. with gymnasium.wrappers.RecordVideo"
+    )
+    monkeypatch.setenv("DISPLAY", ":99")  # a display is named: the window is GLFW's to open
+    TeleopEnv(render_mode="human").close()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"default_camera_config": "x"}, "default_camera_config: a dict of mujoco.MjvCamera"),
+        ({"default_camera_config": {"distanse": 1.0}},
+         "default_camera_config['distanse']: not an attribute of mujoco.MjvCamera (did you mean "
+         "'distance'?)"),
+        ({"default_camera_config": {"distance": "far"}},
+         "default_camera_config['distance']: a finite number; got 'far'"),
+        ({"default_camera_config": {"elevation": float("nan")}},
+         "default_camera_config['elevation']: a finite number; got nan"),
+        ({"default_camera_config": {"lookat": [0.0, 0.1]}},
+         "default_camera_config['lookat']: 3 finite numbers (m); got [0.0, 0.1]"),
+        ({"default_camera_config": {"type": 1.5}}, "default_camera_config['type']"),
+        ({"visual_options": {99: True}}, "visual_options: key 99 is not a mujoco.mjtVisFlag (0-30"),
+        ({"visual_options": {"bogus": True}}, "visual_options: key 'bogus' is not a"),
+        ({"visual_options": {3: 1}}, "visual_options[3]: True or False; got 1"),
+        ({"visual_options": [3]}, "visual_options: a dict {mujoco.mjtVisFlag: bool}"),
+        ({"max_geom": 0}, "max_geom: must be >= 1, got 0"),
+    ],
+)  # fmt: skip
+def test_mujoco_options_are_checked_up_front(kwargs: dict[str, Any], message: str) -> None:
+    """Caught: MujocoEnv took them as given and failed only at render(), deep in its renderer
+    ('str' object has no attribute 'items', a NumPy IndexError, a pybind TypeError), or drew
+    an empty scene (``max_geom=0``); with ``render_mode=None`` they were silently kept."""
+    with pytest.raises(InvalidArgumentError) as exc:
+        TeleopEnv(**kwargs)
+    assert str(exc.value).startswith(message), str(exc.value)
+
+
+def test_valid_mujoco_options_reach_the_renderer() -> None:
+    env = TeleopEnv(
+        render_mode="rgb_array",
+        width=64,
+        height=48,
+        default_camera_config={"distance": 5.0, "lookat": [0.0, 0.0, 0.3], "type": 0},
+        visual_options={mujoco.mjtVisFlag.mjVIS_CONTACTPOINT: True, 3: False},
+        max_geom=500,
+    )
+    env.reset(seed=0)
+    assert env.render().shape == (48, 64, 3)
+    viewer = env.mujoco_renderer.viewer
+    assert viewer.cam.distance == 5.0 and list(viewer.cam.lookat) == [0.0, 0.0, 0.3]
+    assert viewer.vopt.flags[mujoco.mjtVisFlag.mjVIS_CONTACTPOINT] == 1
+    env.close()
+
+
+def test_a_too_low_sample_rate_says_what_would_do() -> None:
+    """Caught: "raise it or drop harmonics" named no argument that drops them (and the docs
+    said 50 Hz was allowed; the default tremor needs more than 72 Hz)."""
+    with pytest.raises(InvalidArgumentError) as exc:
+        TeleopEnv(sample_rate_hz=60.0)
+    assert str(exc.value) == (
+        "sample_rate_hz: 60.0 Hz is too low for tremor harmonics up to 36.0 Hz (the band's top "
+        "12.0 Hz times 3); raise it above 72.0 Hz, or pass a MasterParams with fewer harmonics "
+        "or a lower tremor_band_hz"
+    )
+    TeleopEnv(sample_rate_hz=80.0).close()

@@ -27,10 +27,10 @@ def native(env_id: str, n: int = N, **kwargs: Any) -> Any:
     return gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
 
 
-def sync(env_id: str, n: int = N, **kwargs: Any) -> gym.vector.SyncVectorEnv:
-    return gym.vector.SyncVectorEnv(
-        [lambda: gym.make(env_id, **kwargs)] * n, autoreset_mode=AutoresetMode.SAME_STEP
-    )
+def sync(
+    env_id: str, n: int = N, mode: AutoresetMode = AutoresetMode.SAME_STEP, **kwargs: Any
+) -> gym.vector.SyncVectorEnv:
+    return gym.vector.SyncVectorEnv([lambda: gym.make(env_id, **kwargs)] * n, autoreset_mode=mode)
 
 
 #: added to a truncated step's info by rl_zoo3's patch of gymnasium's TimeLimit, once any test
@@ -66,9 +66,12 @@ def assert_close(a: Any, b: Any, where: str) -> None:
     np.testing.assert_allclose(x, y, rtol=tol, atol=tol, err_msg=where)
 
 
-def run_both(env_id: str, steps: int, seed: int, **kwargs: Any) -> int:
+def run_both(
+    env_id: str, steps: int, seed: int, mode: AutoresetMode = AutoresetMode.SAME_STEP, **kwargs: Any
+) -> int:
     """Step both with the same random actions; every result equal. The number of episode ends."""
-    a, b = native(env_id, **kwargs), sync(env_id, **kwargs)
+    a, b = native(env_id, autoreset_mode=mode, **kwargs), sync(env_id, mode=mode, **kwargs)
+    assert a.metadata["autoreset_mode"] == mode
     assert_close(a.reset(seed=seed), b.reset(seed=seed), "reset")
     rng = np.random.default_rng(seed)
     ends = 0
@@ -88,6 +91,15 @@ def test_native_vector_env_equals_sync_vector_env_over_autoresets(env_id: str) -
     generator, the tremor filter state not reset, a reward term with the wrong weight."""
     ends = run_both(env_id, 45, seed=3, max_episode_steps=20)
     assert ends == 2 * N  # all sub-envs ended twice (at steps 20 and 40)
+
+
+@pytest.mark.parametrize("env_id", ["MedRob/Teleop-v0", "MedRob/Teleop-v1"])
+def test_next_step_equals_sync_vector_env_over_autoresets(env_id: str) -> None:
+    """NEXT_STEP (gymnasium's default): the step after an end resets every sub-env (reward 0,
+    no flags, the reset info, the actions ignored). Bugs caught: the reset step also stepping
+    the physics, a reward or flag left from the last step, the new episode drawn otherwise."""
+    ends = run_both(env_id, 45, seed=3, mode=AutoresetMode.NEXT_STEP, max_episode_steps=20)
+    assert ends == 2 * N  # ends at steps 20 and 41 (a reset step in between)
 
 
 def test_sub_envs_that_end_at_different_steps_match_too() -> None:

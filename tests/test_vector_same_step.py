@@ -62,12 +62,14 @@ def _compare(
     seed: int,
     rtol: float = 0.0,
     vector_only: dict[str, Any] | None = None,
+    mode: AutoresetMode = AutoresetMode.SAME_STEP,
 ) -> int:
     """Step both vector envs with the same random actions; return how many episodes ended.
 
     Everything is compared bit for bit, unless ``rtol``: then floats (rewards and the error
     infos, the only floats computed in another order) within ``rtol``. ``vector_only``: more
-    keyword arguments for our vector env only."""
+    keyword arguments for our vector env only. ``mode``: the autoreset mode of gymnasium's
+    SyncVectorEnv (ours is given it in ``vector_only``, or has it by default)."""
     ours = gym.make_vec(
         env_id,
         num_envs=n_envs,
@@ -79,10 +81,10 @@ def _compare(
         env_id,
         num_envs=n_envs,
         vectorization_mode="sync",
-        vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP},
+        vector_kwargs={"autoreset_mode": mode},
         **kwargs,
     )
-    assert ours.unwrapped.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    assert ours.unwrapped.metadata["autoreset_mode"] == mode
     o1, i1 = ours.reset(seed=seed)
     o2, i2 = theirs.reset(seed=seed)
     np.testing.assert_array_equal(o1, o2)
@@ -272,3 +274,97 @@ def test_correlation_vector_split_patients_differ_from_the_unsplit_ones() -> Non
         obs[split] = venv.reset(seed=0)[1]["xray_history_mm"]
     assert not np.isin(obs["train"], obs["test"]).any()
     assert not np.isin(obs["train"], obs[None]).any()
+
+
+_NEXT_STEP = {"autoreset_mode": AutoresetMode.NEXT_STEP}
+#: with seed 5 and _compare's actions, some sub-envs end early (unstable trials) while others go on
+PID_MIXED = {"iterations": 4, "duration_s": 1.0, "disturbance_time_s": 0.5}
+
+
+@pytest.mark.parametrize(
+    ("env_id", "kwargs", "steps"),
+    [
+        ("MedRob/Correlation-v0", {"episode_s": 1.0}, 70),
+        ("MedRob/Correlation-v0", {"episode_s": 1.5, "max_episode_steps": 7}, 40),
+        ("MedRob/PIDTuning-v0", {"iterations": 3}, 12),
+        ("MedRob/PIDTuning-v0", PID_MIXED, 12),
+        # unstable trials end some sub-envs early: resets and trials in one step
+        ("MedRob/PIDTuning-v0", {"iterations": 4, "duration_s": 1.0,
+                                 "disturbance_time_s": 0.5, "max_episode_steps": 3}, 12),
+    ],
+    ids=["correlation", "correlation-limit", "pid", "pid-mixed", "pid-limit"],
+)  # fmt: skip
+def test_next_step_equals_sync_vector_env(env_id: str, kwargs: dict[str, Any], steps: int) -> None:
+    """Caught: Correlation, Teleop and PIDTuning's native vector envs reset in the same step
+    only, so gymnasium's vector observation wrappers (NormalizeObservation, ...) refused them,
+    and ``autoreset_mode=`` was "not an argument of CorrelationEnv". In NEXT_STEP the step
+    after an end resets (reward 0, no flags, the reset info) and runs nothing else for that
+    sub-env; a PID sub-env that ended early is reset while the others run their trials."""
+    ended = _compare(
+        env_id, kwargs, n_envs=3, steps=steps, seed=5, vector_only=_NEXT_STEP,
+        mode=AutoresetMode.NEXT_STEP,
+    )  # fmt: skip
+    assert ended >= 6
+
+
+def test_pid_next_step_resets_and_steps_in_one_step() -> None:
+    """The comparison "pid-mixed" above must include steps that reset one sub-env while
+    another runs a trial (else the index paths of a partial reset were never compared)."""
+    venv = gym.make_vec(
+        "MedRob/PIDTuning-v0", num_envs=3, vectorization_mode="vector_entry_point",
+        autoreset_mode="NextStep", **PID_MIXED,
+    )  # fmt: skip
+    venv.reset(seed=5)
+    rng = np.random.default_rng(5)  # _compare's actions
+    mixed = 0
+    ended = np.zeros(3, dtype=bool)
+    for _ in range(12):
+        act = rng.uniform(-1, 1, venv.action_space.shape).astype(np.float32)
+        _, reward, term, trunc, _ = venv.step(act)
+        if ended.any() and not ended.all():
+            mixed += 1
+            assert np.all(reward[ended] == 0.0) and not np.any(term[ended] | trunc[ended])
+        ended = term | trunc
+    assert mixed >= 1
+
+
+@pytest.mark.parametrize(
+    ("env_id", "kwargs"),
+    [
+        ("MedRob/Correlation-v0", {"episode_s": 1.0}),
+        ("MedRob/PIDTuning-v0", {"iterations": 2, "duration_s": 1.0, "disturbance_time_s": 0.5}),
+        ("MedRob/Teleop-v0", {"max_episode_steps": 8}),
+        ("MedRob/Tracking-v0", {"episode_s": 1.0}),
+    ],
+    ids=["correlation", "pid", "teleop", "tracking"],
+)
+def test_gymnasiums_vector_observation_wrappers_take_the_native_envs(
+    env_id: str, kwargs: dict[str, Any]
+) -> None:
+    """``NormalizeObservation`` (and gymnasium's other vector observation wrappers) need
+    NEXT_STEP; over the native env it gives what it gives over SyncVectorEnv."""
+    from gymnasium.wrappers.vector import NormalizeObservation
+
+    ours = NormalizeObservation(
+        gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point",
+                     autoreset_mode=AutoresetMode.NEXT_STEP, **kwargs)
+    )  # fmt: skip
+    theirs = NormalizeObservation(
+        gym.make_vec(env_id, num_envs=2, vectorization_mode="sync",
+                     vector_kwargs={"autoreset_mode": AutoresetMode.NEXT_STEP}, **kwargs)
+    )  # fmt: skip
+    # (Teleop: the analytic arm equals MuJoCo to ~1e-12 mm, so floats near 0 differ: atol)
+    np.testing.assert_allclose(ours.reset(seed=1)[0], theirs.reset(seed=1)[0], rtol=1e-6, atol=1e-6)
+    rng = np.random.default_rng(1)
+    for _ in range(12):
+        act = rng.uniform(-1, 1, ours.action_space.shape).astype(np.float32)
+        np.testing.assert_allclose(ours.step(act)[0], theirs.step(act)[0], rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("env_id", ["MedRob/Correlation-v0", "MedRob/PIDTuning-v0"])
+@pytest.mark.parametrize("bad", ["SameStep ", AutoresetMode.DISABLED, 1])
+def test_autoreset_mode_is_checked(env_id: str, bad: Any) -> None:
+    with pytest.raises(InvalidArgumentError, match=r"^autoreset_mode: .*NEXT_STEP"):
+        gym.make_vec(
+            env_id, num_envs=2, vectorization_mode="vector_entry_point", autoreset_mode=bad
+        )

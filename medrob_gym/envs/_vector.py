@@ -1,5 +1,5 @@
-"""What the native vector envs share: their argument checks, the seeds of a ``reset`` and the
-refusal of a ``step`` before the first ``reset``."""
+"""What the native vector envs share: their argument checks (``autoreset_mode`` too), the seeds
+of a ``reset`` and the refusal of a ``step`` before the first ``reset``."""
 
 from __future__ import annotations
 
@@ -8,11 +8,35 @@ from typing import Any
 
 import numpy as np
 from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode
 
 from medrob_gym.envs._checks import check_count
 from medrob_gym.errors import InvalidArgumentError
 
-__all__ = ["check_reset_first", "check_vector_args", "episode_limit", "reseed", "sub_env_seeds"]
+__all__ = [
+    "AUTORESET_MODES",
+    "check_autoreset_mode",
+    "check_reset_first",
+    "check_vector_args",
+    "episode_limit",
+    "reseed",
+    "sub_env_seeds",
+]
+
+#: the autoreset modes of gymnasium's vector envs that the native ones follow
+AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
+
+
+def check_autoreset_mode(mode: Any) -> AutoresetMode:
+    """``autoreset_mode`` as an AutoresetMode (NEXT_STEP or SAME_STEP; a string value too)."""
+    values = [m.value for m in AUTORESET_MODES]
+    if isinstance(mode, AutoresetMode) and mode in AUTORESET_MODES:
+        return mode
+    if isinstance(mode, str) and mode in values:
+        return AutoresetMode(mode)
+    raise InvalidArgumentError(
+        f"autoreset_mode: must be AutoresetMode.NEXT_STEP or SAME_STEP (or {values}); got {mode!r}"
+    )
 
 
 def sub_env_seeds(seed: int | Sequence[int | None] | None, num_envs: int) -> list[int | None]:

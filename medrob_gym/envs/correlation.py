@@ -488,8 +488,10 @@ class CorrelationEnv(gym.Env[Float32Array, Float32Array]):
         return ep["obs"][i], rew, False, i >= self._n, info
 
     def render(self) -> NDArray[np.uint8] | None:  # type: ignore[override]
-        if self.render_mode != "rgb_array" or not self._episode:
+        if self.render_mode != "rgb_array":
             return None
+        if not self._episode:  # not a blank frame: the same error as a step before reset
+            raise RuntimeError("CorrelationEnv.render() called before reset(); call reset()")
         if self._figure is None:
             self._figure = SeriesFigure()
         ep, i = self._episode, self._i

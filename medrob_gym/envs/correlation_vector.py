@@ -26,7 +26,13 @@ from numpy.typing import ArrayLike
 
 from medrob_gym.envs._checks import check_action, check_buffer, check_reset_options
 from medrob_gym.envs._tracking_core import reward, transition
-from medrob_gym.envs._vector import check_reset_first, check_vector_args, episode_limit, reseed
+from medrob_gym.envs._vector import (
+    check_autoreset_mode,
+    check_reset_first,
+    check_vector_args,
+    episode_limit,
+    reseed,
+)
 from medrob_gym.envs.correlation import CorrelationEnv, draw_episode
 from medrob_gym.envs.task import offset_action
 from medrob_gym.signals.splits import episode_rng
@@ -44,7 +50,7 @@ _RESET_KEYS = ("xray_history_mm", "xray_history_surrogate_mm", "reference_mm")
 
 
 class CorrelationVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
-    """``num_envs`` Correlation-v0 environments batched with NumPy (autoreset: same step).
+    """``num_envs`` Correlation-v0 environments batched with NumPy (autoreset: same step, or next).
 
     Takes the keyword arguments of :class:`~medrob_gym.envs.correlation.CorrelationEnv`
     (except ``render_mode``; ``split`` included), checked by it, plus ``num_envs``
@@ -54,11 +60,17 @@ class CorrelationVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
 
     Observations ``(num_envs, n)`` and actions ``(num_envs, axes)``; ``info`` holds the single
     env's keys batched, with gymnasium's ``_key`` masks. ``reset(seed=s)`` seeds sub-env ``e``
-    with ``s + e``. Every sub-env's episode has the same length, so all sub-envs end together
-    and are reset in that same step (``AutoresetMode.SAME_STEP``): the step returns the new
-    episodes' first observations, their reset infos, and the ended episodes' last
-    observations and step infos in ``info["final_obs"]`` / ``info["final_info"]``, exactly as
-    ``SyncVectorEnv(..., autoreset_mode=AutoresetMode.SAME_STEP)`` of single envs does.
+    with ``s + e``. Every sub-env's episode has the same length, so all sub-envs end together.
+    ``autoreset_mode`` (gymnasium's :class:`~gymnasium.vector.AutoresetMode`, or its value) says
+    what happens then, as in ``SyncVectorEnv(..., autoreset_mode=...)`` of single envs:
+
+    * ``SAME_STEP`` (the default; what the SB3 adapter expects): they are reset in that same
+      step, which returns the new episodes' first observations and reset infos, and the ended
+      episodes' last observations and step infos in ``info["final_obs"]`` /
+      ``info["final_info"]``;
+    * ``NEXT_STEP`` (gymnasium's default; its vector observation wrappers, such as
+      ``NormalizeObservation``, need it): the step returns the last observations; the next
+      ``step`` ignores its actions and resets them (reward 0, no end flags, the reset infos).
 
     ``step`` takes exactly ``(num_envs, axes)`` finite numbers: another shape or type, or a
     NaN or ±inf anywhere, raises :class:`~medrob_gym.errors.InvalidArgumentError` before
@@ -75,9 +87,11 @@ class CorrelationVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         *,
         render_mode: str | None = None,
         max_episode_steps: int | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.SAME_STEP,
         **kwargs: Any,
     ) -> None:
         self.num_envs = check_vector_args("Correlation", num_envs, MAX_NUM_ENVS, render_mode)
+        self.autoreset_mode = check_autoreset_mode(autoreset_mode)
         # the single env's constructor checks the arguments (its limits, its messages); its
         # config is what episodes are drawn with
         single = CorrelationEnv(**kwargs)
@@ -101,7 +115,11 @@ class CorrelationVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         self.scale_mm = p.scale_mm
         self.xray_delay_steps = cfg.delay_steps
         self.render_mode = None
-        self.metadata = {**self.metadata, "render_fps": max(1, round(self.sample_rate_hz))}
+        self.metadata = {
+            **self.metadata,
+            "render_fps": max(1, round(self.sample_rate_hz)),
+            "autoreset_mode": self.autoreset_mode,
+        }
         self.single_action_space = spaces.Box(-1.0, 1.0, (d,), np.float32)
         self.single_observation_space = spaces.Box(-np.inf, np.inf, (cfg.obs_dim,), np.float32)
         self.action_space = batch_space(self.single_action_space, n_env)
@@ -131,6 +149,7 @@ class CorrelationVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         self._k = -1  # the decision of every sub-env; -1: not reset yet
         self._act_shape = (n_env, d)
         self._rngs = [seeding.np_random(None)[0] for _ in range(n_env)]
+        self._autoreset = False  # NEXT_STEP: the episodes ended, the next step resets them
 
     # -- episodes ---------------------------------------------------------------------------
     def _reset_all(self, seeds: Sequence[int | None]) -> dict[str, Any]:
@@ -169,6 +188,7 @@ class CorrelationVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         check_reset_options(options, "CorrelationVectorEnv")  # before anything changes
         seeds = reseed(self._rngs, seed)
         info = self._reset_all(seeds)
+        self._autoreset = False
         return self._obs[0].copy(), info
 
     def step(  # type: ignore[override]
@@ -178,6 +198,11 @@ class CorrelationVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         k = self._k
         check_reset_first(k >= 0, self)
         p, n_env = self.params, self.num_envs
+        if self._autoreset:  # NEXT_STEP: the step after the episodes' end resets them all
+            self._autoreset = False
+            reset_info = self._reset_all([None] * n_env)
+            flags = np.zeros(n_env, dtype=bool)
+            return self._obs[0].copy(), np.zeros(n_env), flags, flags.copy(), reset_info
         # the command is relative to each fixed reference: "newest" = 0 in action units
         beam, gap, error = transition(
             self._beam, actions, self._zero, self._target_u[k], self._zero, p
@@ -196,6 +221,9 @@ class CorrelationVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         done = k >= self.max_episode_steps
         truncated = np.full(n_env, done)
         if not done:
+            return obs, rew, terminated, truncated, _with_masks(info, n_env)
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            self._autoreset = True
             return obs, rew, terminated, truncated, _with_masks(info, n_env)
         # every sub-env ended: reset them all now (SAME_STEP), as SyncVectorEnv does
         final_obs = np.full(n_env, None, dtype=object)

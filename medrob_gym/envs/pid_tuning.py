@@ -49,6 +49,8 @@ __all__ = ["GainMap", "IdentificationRecords", "PIDTuningEnv", "tuning_reward"]
 _OVERSHOOT_CAP_PCT = 1000.0
 #: the most samples one closed-loop response may have (duration_s / dt_s)
 MAX_RESPONSE_SAMPLES = 1_000_000
+#: the smallest setpoint step (rad): below, the angle sensor's noise (std up to 5e-4 rad) hides it
+MIN_SETPOINT_RAD = 1e-3
 #: the largest gain of a gain range, and of the cost weights (the cost bounds the observation
 #: space, which is float32: larger weights would make it infinite)
 _MAX_GAIN = 1e9
@@ -262,7 +264,7 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
     | feedforward           | True           | 4th action component: gravity feed-forward gain |
     | randomise             | True           | random joint per episode (False: nominal)       |
     | body                  | "earth"        | gravity range: earth, moon, mars                |
-    | setpoint_rad          | 0.5            | setpoint step, rad, non-zero in [−π/2, π/2]     |
+    | setpoint_rad          | 0.5            | setpoint step, rad, ±[1e-3, π/2]                |
     | duration_s            | 3.0            | response length, s, (0, 60]                     |
     | disturbance_time_s    | 1.5            | load step time, s, inside (0, duration_s)       |
     | disturbance_nm        | -1.0           | load torque step, N·m, −1000 … 1000             |
@@ -335,8 +337,15 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
                 f"samples per response, more than the limit of {MAX_RESPONSE_SAMPLES:,}; "
                 "shorten duration_s or raise dt_s"
             )
+        setpoint_rad = check_real(setpoint_rad, "setpoint_rad")
+        if 0 < abs(setpoint_rad) < MIN_SETPOINT_RAD:  # 0 and beyond π/2: StepScenario's errors
+            raise InvalidArgumentError(
+                f"setpoint_rad: {setpoint_rad:g} rad is below the smallest step of "
+                f"{MIN_SETPOINT_RAD:g} rad (1 mrad), which the angle sensor's noise (std up to "
+                "5e-4 rad) would hide; use a step of at least 1 mrad"
+            )
         self.scenario = StepScenario(
-            setpoint_rad=check_real(setpoint_rad, "setpoint_rad"),
+            setpoint_rad=setpoint_rad,
             duration_s=duration_s,
             disturbance_time_s=check_real(disturbance_time_s, "disturbance_time_s"),
             disturbance_nm=check_limit(disturbance_nm, "disturbance_nm", -1000.0, 1000.0),
@@ -642,8 +651,10 @@ class PIDTuningEnv(gym.Env[Float32Array, Float32Array]):
         super().close()
 
     def render(self) -> NDArray[np.uint8] | None:  # type: ignore[override]
-        if self.render_mode != "rgb_array" or self._last_response is None:
+        if self.render_mode != "rgb_array":
             return None
+        if self._last_response is None:  # not a blank frame: as a step before reset
+            raise RuntimeError("PIDTuningEnv.render() called before reset(); call reset()")
         if self._figure is None:
             self._figure = SeriesFigure(ylabel="angle (rad)", size_px=(480, 300))
         resp = self._last_response

@@ -29,7 +29,7 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import ArrayLike
 
 from medrob_gym.envs._checks import check_action, check_count
-from medrob_gym.envs._vector import check_vector_args, reseed
+from medrob_gym.envs._vector import check_autoreset_mode, check_vector_args, reseed
 from medrob_gym.envs.pid_tuning import PIDTuningEnv, tuning_reward
 from medrob_gym.pid.experiments import Identification
 from medrob_gym.pid.plant import JointParams
@@ -55,11 +55,16 @@ class PIDTuningVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
     Observations ``(num_envs, n)``, actions ``(num_envs, 4)`` (``(num_envs, 3)`` without
     feed-forward). ``info`` holds the single env's keys batched in gymnasium's vector-info
     layout (``_key`` masks, nested dicts for ``metrics`` and ``identification``); the reset
-    keys (``identification_records``) appear for the sub-envs that reset. A sub-env whose
-    episode ends is reset in the same step (``AutoresetMode.SAME_STEP``): the step returns its
-    new first observation and reset info, and its last observation and step info in
-    ``info["final_obs"]`` / ``info["final_info"]``, as ``SyncVectorEnv(...,
-    autoreset_mode=AutoresetMode.SAME_STEP)`` does. (``info["identification_records"]`` is an
+    keys (``identification_records``) appear for the sub-envs that reset. What happens to a
+    sub-env whose episode ends follows ``autoreset_mode`` (gymnasium's
+    :class:`~gymnasium.vector.AutoresetMode`, or its value), as ``SyncVectorEnv(...,
+    autoreset_mode=...)`` does: ``SAME_STEP`` (the default; what the SB3 adapter expects)
+    resets it in the same step, which returns its new first observation and reset info, and
+    its last observation and step info in ``info["final_obs"]`` / ``info["final_info"]``;
+    ``NEXT_STEP`` (gymnasium's default; its vector observation wrappers need it) returns the
+    last observation, and the next ``step`` ignores that sub-env's action and resets it
+    (reward 0, no end flags, its reset info) while the others run their trials.
+    (``info["identification_records"]`` is an
     object array of :class:`~medrob_gym.envs.pid_tuning.IdentificationRecords`, one per
     sub-env, ``None`` where it did not reset: the records of joints whose step test ran longer
     are longer, so they are not stacked — in gymnasium's vector envs neither.)
@@ -78,9 +83,12 @@ class PIDTuningVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         *,
         render_mode: str | None = None,
         max_episode_steps: int | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.SAME_STEP,
         **kwargs: Any,
     ) -> None:
         self.num_envs = n_env = check_vector_args("PIDTuning", num_envs, MAX_NUM_ENVS, render_mode)
+        self.autoreset_mode = check_autoreset_mode(autoreset_mode)
+        self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
         #: the settings (checked by the single env's constructor), its spaces, gain map and the
         #: methods every step calls on the batch; never stepped itself
         self.template = t = PIDTuningEnv(**kwargs)
@@ -108,6 +116,8 @@ class PIDTuningVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         self._last_action = np.zeros(self._act_shape)
         self._last_metrics: list[dict[str, float]] = [{} for _ in range(n_env)]
         self._ready = False
+        #: NEXT_STEP: the sub-envs whose episode ended at the last step (the next one resets them)
+        self._autoreset = np.zeros(n_env, dtype=bool)
 
     # -- episodes ---------------------------------------------------------------------------
     def _reset_envs(
@@ -171,6 +181,7 @@ class PIDTuningVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         seeds = reseed(self._rngs, seed)
         infos = self._reset_envs(range(self.num_envs), seeds, options)
         self._ready = True
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
         return self._observations(), batch_infos(infos, self.num_envs)
 
     def step(  # type: ignore[override]
@@ -181,27 +192,47 @@ class PIDTuningVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         if not self._ready:
             raise RuntimeError("PIDTuningVectorEnv.step() called before reset(); call reset()")
         t, n_env = self.template, self.num_envs
-        metrics, _ = t.run_trials(self._batch, actions, self._rngs)
-        cost = np.array([m["cost"] for m in metrics])
-        unstable = np.array([m["unstable"] > 0 for m in metrics])
-        self._trials += 1
-        self._last_action = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
-        self._last_metrics = metrics
-        self._last_cost = cost
-        reward, self._best = tuning_reward(self._best, cost, unstable, t.unstable_penalty)
-        terminated = unstable | (self._trials >= self.iterations)
+        # NEXT_STEP: the sub-envs that ended at the last step are reset now, without a trial
+        pending, self._autoreset = self._autoreset, np.zeros(n_env, dtype=bool)
+        live = np.flatnonzero(~pending)
+        reward = np.zeros(n_env)
+        unstable = np.zeros(n_env, dtype=bool)
+        terminated = np.zeros(n_env, dtype=bool)
         truncated = np.zeros(n_env, dtype=bool)
-        if self.max_episode_steps is not None:
-            truncated = self._trials >= self.max_episode_steps
+        if live.size:
+            everyone = live.size == n_env  # the usual case: the batch of every plant as it is
+            plants = self._batch if everyone else [self._plants[e] for e in live]
+            rngs = self._rngs if everyone else [self._rngs[e] for e in live]
+            metrics, _ = t.run_trials(plants, actions[live], rngs)
+            cost = np.array([m["cost"] for m in metrics])
+            unstable[live] = [m["unstable"] > 0 for m in metrics]
+            self._trials[live] += 1
+            self._last_action[live] = np.clip(actions[live], -1.0, 1.0)
+            for e, m in zip(live.tolist(), metrics, strict=True):
+                self._last_metrics[e] = m
+            self._last_cost[live] = cost
+            reward[live], self._best[live] = tuning_reward(
+                self._best[live], cost, unstable[live], t.unstable_penalty
+            )
+            terminated[live] = unstable[live] | (self._trials[live] >= self.iterations)
+            if self.max_episode_steps is not None:
+                truncated[live] = self._trials[live] >= self.max_episode_steps
+        infos: list[dict[str, Any]] = [{} for _ in range(n_env)]
+        for e in live.tolist():
+            infos[e] = self._info(e)
+            infos[e]["unstable"] = bool(unstable[e])
+        if pending.any():
+            resets = self._reset_envs(
+                np.flatnonzero(pending).tolist(), [None] * int(pending.sum()), None
+            )
+            for e, info in zip(np.flatnonzero(pending).tolist(), resets, strict=True):
+                infos[e] = info
         obs = self._observations()
-        infos: list[dict[str, Any]] = []
-        for e in range(n_env):
-            info = self._info(e)
-            info["unstable"] = bool(unstable[e])
-            infos.append(info)
         done = np.flatnonzero(terminated | truncated)
         final: list[dict[str, Any] | None] = [None] * n_env
-        if done.size:  # SAME_STEP: reset them now, as SyncVectorEnv does
+        if done.size and self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            self._autoreset = terminated | truncated
+        elif done.size:  # SAME_STEP: reset them now, as SyncVectorEnv does
             ended = done.tolist()
             for e in ended:
                 final[e] = {"final_obs": obs[e].copy(), "final_info": infos[e]}

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import copy
 import inspect
+import os
+import sys
 from typing import Any
 
 import mujoco
@@ -12,7 +14,7 @@ from gymnasium import spaces, utils
 from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 from scipy import signal
 
-from medrob_gym._validation import check_choice, check_int, unknown_argument_error
+from medrob_gym._validation import check_choice, check_int, did_you_mean, unknown_argument_error
 from medrob_gym.envs._checks import (
     check_action,
     check_count,
@@ -47,6 +49,8 @@ HOME_MM = (300.0, -150.0)
 _BLOCK = 1024  # master samples generated at a time
 #: keyword arguments passed on to gymnasium's MujocoEnv (rendering only)
 _MUJOCO_KWARGS = ("default_camera_config", "max_geom", "visual_options")
+#: the ``default_camera_config`` keys (attributes of ``mujoco.MjvCamera``) that take an integer
+_CAMERA_INT_KEYS = ("type", "fixedcamid", "trackbodyid", "orthographic")
 #: the scene around the generated arm (assets and world elements): a checker floor under the
 #: arm, a sky gradient, a light from the camera's side, and a mocap marker (a green cross, a
 #: little in front of the arm so that the red tip cannot hide it) at the intended (scaled,
@@ -301,7 +305,9 @@ class TeleopEnv(MujocoEnv, utils.EzPickle, MasterFeed):
 
     ## Episode End
 
-    No termination. Truncation after 2000 steps (10 s) by the TimeLimit of the registration.
+    No termination. Truncation after 2000 steps by the TimeLimit of the registration: 10 s at
+    the default 200 Hz, 2 s at ``sample_rate_hz=1000`` (``gym.make(..., max_episode_steps=N)``
+    for another length).
 
     ## Arguments
 
@@ -320,7 +326,7 @@ class TeleopEnv(MujocoEnv, utils.EzPickle, MasterFeed):
     | `scale`            | `0.2`        | motion scaling replicator / master, (0, 2]           |
     | `links`            | `2`          | 2 or 3 (3: tool link held vertical by the IK)        |
     | `control_mode`     | `"setpoint"` | `"setpoint"` or `"torque"`                           |
-    | `sample_rate_hz`   | `200.0`      | control (= master sample = packet) rate (Hz), 50-2000 |
+    | `sample_rate_hz`   | `200.0`      | control (= master sample = packet) rate (Hz), ≤ 2000 and > 2 × the highest tremor harmonic (72 Hz by default) |
     | `frame_skip`       | `2`          | MuJoCo steps per control step, 1-100                 |
     | `history`          | `10`         | received master samples in the observation, 1-100    |
     | `history_stride`   | `2`          | steps between them, 1-100                            |
@@ -426,6 +432,8 @@ class TeleopEnv(MujocoEnv, utils.EzPickle, MasterFeed):
         )
         # up front, as the other envs (MujocoEnv would accept any mode until render())
         check_render_mode(render_mode, self.metadata["render_modes"])
+        if render_mode == "human":
+            _check_display()
         self.split = None if split is None else check_choice(split, "split", SPLITS)
         self._reset_seed: int | None = None
         # the documented limits (docstring, "Arguments"); the channel and the master check
@@ -459,6 +467,7 @@ class TeleopEnv(MujocoEnv, utils.EzPickle, MasterFeed):
             raise unknown_argument_error(
                 "TeleopEnv or its MujocoEnv", unknown[0], [*known, *_MUJOCO_KWARGS]
             )
+        _check_mujoco_options(kwargs)
         check_instance(master_params, "master_params", MasterParams)
         if master_params is None:
             master_params = MasterParams(
@@ -692,6 +701,8 @@ class TeleopEnv(MujocoEnv, utils.EzPickle, MasterFeed):
         }
 
     def render(self) -> Any:
+        if self._k >= self._received.shape[0]:  # no episode yet (the buffers are empty)
+            raise RuntimeError("TeleopEnv.render() called before reset(); call reset()")
         # the marker at the intended position now; mj_kinematics moves the mocap body (and
         # the arm to its current joint angles) for the frame only: the next mj_step
         # recomputes all positions from qpos first, so rendering never changes the numbers
@@ -761,3 +772,77 @@ class TeleopEnv(MujocoEnv, utils.EzPickle, MasterFeed):
             "max_error_mm": float(e.max()),
             "steps": float(n),
         }
+
+
+def _check_display() -> None:
+    """``render_mode="human"`` opens a GLFW window; without a display GLFW fails an assertion
+    in C and the whole process aborts (no Python exception to catch), so refuse it here."""
+    if sys.platform.startswith("linux") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    ):
+        raise InvalidArgumentError(
+            "render_mode: 'human' opens a window, but there is no display (DISPLAY and "
+            "WAYLAND_DISPLAY are unset); use render_mode='rgb_array' (headless with "
+            "MUJOCO_GL=egl) and keep the frames, e.g. with gymnasium.wrappers.RecordVideo"
+        )
+
+
+def _check_mujoco_options(kwargs: dict[str, Any]) -> None:
+    """The options passed on to gymnasium's ``MujocoEnv``, checked here: it takes them as they
+    come and fails only when it renders, deep in its renderer (``'str' object has no attribute
+    'items'``, a NumPy IndexError, a pybind TypeError), or draws an empty scene (``max_geom``
+    0)."""
+    if kwargs.get("max_geom") is not None:
+        check_count(kwargs["max_geom"], "max_geom", 1, 10**7)
+    camera = kwargs.get("default_camera_config")
+    if camera is not None:
+        if not isinstance(camera, dict):
+            raise InvalidArgumentError(
+                f"default_camera_config: a dict of mujoco.MjvCamera attributes, e.g. "
+                f"{{'distance': 1.5, 'elevation': -20.0}}; got {camera!r}"
+            )
+        names = [a for a in dir(mujoco.MjvCamera()) if not a.startswith("_")]
+        for key, value in camera.items():
+            where = f"default_camera_config[{key!r}]"
+            if key not in names:
+                raise InvalidArgumentError(
+                    f"{where}: not an attribute of mujoco.MjvCamera"
+                    f"{did_you_mean(str(key), names)}; its attributes: {', '.join(names)}"
+                )
+            if key == "lookat":
+                arr = np.asarray(value, dtype=object)
+                if arr.shape != (3,) or not all(_is_real(v) for v in arr):
+                    raise InvalidArgumentError(f"{where}: 3 finite numbers (m); got {value!r}")
+            elif key in _CAMERA_INT_KEYS:
+                check_int(value, where)
+            elif not _is_real(value):
+                raise InvalidArgumentError(f"{where}: a finite number; got {value!r}")
+    flags = kwargs.get("visual_options")
+    if flags is not None:
+        n = int(mujoco.mjtVisFlag.mjNVISFLAG)
+        if not isinstance(flags, dict):
+            raise InvalidArgumentError(
+                "visual_options: a dict {mujoco.mjtVisFlag: bool}, e.g. "
+                f"{{mujoco.mjtVisFlag.mjVIS_CONTACTPOINT: True}}; got {flags!r}"
+            )
+        for flag, value in flags.items():
+            # an int or a mujoco.mjtVisFlag (a pybind enum: it has __index__, it is no int)
+            index = -1 if isinstance(flag, bool) else getattr(flag, "__index__", lambda: -1)()
+            if not 0 <= index < n:
+                raise InvalidArgumentError(
+                    f"visual_options: key {flag!r} is not a mujoco.mjtVisFlag (0-{n - 1}, e.g. "
+                    "mujoco.mjtVisFlag.mjVIS_CONTACTPOINT)"
+                )
+            if not isinstance(value, bool | np.bool_):
+                raise InvalidArgumentError(
+                    f"visual_options[{flag!r}]: True or False; got {value!r}"
+                )
+
+
+def _is_real(value: Any) -> bool:
+    """A finite real number (not a bool, not a string)."""
+    return (
+        isinstance(value, int | float | np.integer | np.floating)
+        and not isinstance(value, bool | np.bool_)
+        and bool(np.isfinite(value))
+    )

@@ -26,7 +26,12 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import ArrayLike
 
 from medrob_gym.envs._checks import check_action, check_buffer, check_count, check_reset_options
-from medrob_gym.envs._vector import check_reset_first, check_vector_args, sub_env_seeds
+from medrob_gym.envs._vector import (
+    check_autoreset_mode,
+    check_reset_first,
+    check_vector_args,
+    sub_env_seeds,
+)
 from medrob_gym.envs.teleop import MasterFeed, TeleopEnv
 from medrob_gym.signals.splits import episode_rng
 from medrob_gym.teleop.controller import VECTOR
@@ -68,13 +73,21 @@ class TeleopVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
     as the single env does. ``reset`` takes no options (None or ``{}``; anything else raises
     InvalidArgumentError).
 
-    Autoreset follows gymnasium's ``SAME_STEP`` mode (what ``SyncVectorEnv(...,
-    autoreset_mode=AutoresetMode.SAME_STEP)`` returns): a sub-env whose episode ended is
-    reset in the same step; the returned observation is its new episode's first,
-    ``info["final_obs"]`` / ``info["final_info"]`` hold the last observation and step info
-    of the ended episode, and its entries of the other info keys are those of the reset
-    (keys only a step reports are masked out for it). No ``episode_metrics`` (use the single
-    env for physical metrics).
+    Autoreset follows ``autoreset_mode`` (gymnasium's :class:`~gymnasium.vector.AutoresetMode`,
+    or its value), as ``SyncVectorEnv(..., autoreset_mode=...)`` of single envs does. The
+    sub-envs start together and their episodes have one length, so they end together.
+
+    * ``SAME_STEP`` (the default; what the SB3 adapter expects): a sub-env whose episode ended
+      is reset in the same step; the returned observation is its new episode's first,
+      ``info["final_obs"]`` / ``info["final_info"]`` hold the last observation and step info
+      of the ended episode, and its entries of the other info keys are those of the reset
+      (keys only a step reports are masked out for it).
+    * ``NEXT_STEP`` (gymnasium's default; its vector observation wrappers, such as
+      ``NormalizeObservation``, need it): the step returns the last observations; the next
+      ``step`` ignores its actions and resets the sub-envs (reward 0, no end flags, the reset
+      infos).
+
+    No ``episode_metrics`` (use the single env for physical metrics).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}  # noqa: RUF012
@@ -84,9 +97,11 @@ class TeleopVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         num_envs: int = 1,
         max_episode_steps: int = 2000,
         render_mode: str | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.SAME_STEP,
         **kwargs: Any,
     ) -> None:
         self.num_envs = check_vector_args("Teleop", num_envs, MAX_NUM_ENVS, render_mode)
+        self.autoreset_mode = check_autoreset_mode(autoreset_mode)
         self.max_episode_steps = check_count(max_episode_steps, "max_episode_steps", 1, 10**6)
         # the single env checks every argument and derives every constant (one template)
         self._template = env = TeleopEnv(**kwargs)
@@ -110,7 +125,11 @@ class TeleopVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
             "lower num_envs or max_episode_steps",
         )
         self.render_mode = None
-        self.metadata = {**self.metadata, "render_fps": env.metadata["render_fps"]}
+        self.metadata = {
+            **self.metadata,
+            "render_fps": env.metadata["render_fps"],
+            "autoreset_mode": self.autoreset_mode,
+        }
         self.single_action_space = copy.deepcopy(env.action_space)
         self.single_observation_space = copy.deepcopy(env.observation_space)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -137,6 +156,7 @@ class TeleopVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         self._feeds = [MasterFeed.like(env) for _ in range(n)]
         self._rngs = [seeding.np_random(None)[0] for _ in range(n)]
         self._ready = False  # reset() was called (step() refuses to run before it)
+        self._autoreset = False  # NEXT_STEP: the episodes ended, the next step resets them
 
     @staticmethod
     def _act_dims(env: TeleopEnv) -> tuple[int, ...]:
@@ -186,11 +206,16 @@ class TeleopVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
     ) -> tuple[Float32Array, dict[str, Any]]:
         """Reset every sub-env (``seed``: an int, seeding sub-env e with ``seed + e``, or a list)."""
         check_reset_options(options, "TeleopVectorEnv")  # before anything changes
-        seeds = sub_env_seeds(seed, self.num_envs)
+        self._ready = True
+        return self._new_episodes(sub_env_seeds(seed, self.num_envs))
+
+    def _new_episodes(self, seeds: Sequence[int | None]) -> tuple[Float32Array, dict[str, Any]]:
+        """Reset every sub-env (``seeds[e]``, None: its generator goes on); the first
+        observations and the reset info."""
         for e, s in enumerate(seeds):
             self._reset_env(e, s)
         self._in_step = True
-        self._ready = True
+        self._autoreset = False
         info = self._reset_info(self._rows)
         for key in _RESET_KEYS:
             info[f"_{key}"] = np.ones(self.num_envs, dtype=bool)
@@ -225,6 +250,10 @@ class TeleopVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
     ) -> tuple[Float32Array, FloatArray, BoolArray, BoolArray, dict[str, Any]]:
         actions = check_action(actions, self._act_shape, "actions")  # before anything changes
         check_reset_first(self._ready, self)
+        if self._autoreset:  # NEXT_STEP: the step after the episodes' end resets them all
+            obs, reset_info = self._new_episodes([None] * self.num_envs)
+            flags = np.zeros(self.num_envs, dtype=bool)
+            return obs, np.zeros(self.num_envs), flags, flags.copy(), reset_info
         p = self.params
         rows, k = self._rows, self._k
         act = clip_action(VECTOR, list(np.asarray(actions, dtype=np.float64).T))
@@ -265,7 +294,13 @@ class TeleopVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         terminated = np.zeros(n, dtype=bool)
         truncated = self._steps >= self.max_episode_steps
         masks = {f"_{key}": np.ones(n, dtype=bool) for key in info}
-        if truncated.any():
+        if truncated.any() and self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            # the sub-envs end together (one start, one length; only the private _reset_env
+            # restarts one alone, which NEXT_STEP does not support)
+            if not truncated.all():
+                raise RuntimeError("TeleopVectorEnv: NEXT_STEP needs the sub-envs in step")
+            self._autoreset = True
+        elif truncated.any():
             ended = np.flatnonzero(truncated)
             final_obs = np.full(n, None, dtype=object)
             final_info: dict[str, Any] = {}

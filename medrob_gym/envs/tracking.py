@@ -357,6 +357,8 @@ class TrackingEnv(gym.Env[Float32Array, Float32Array]):
     def render(self) -> NDArray[np.uint8] | None:  # type: ignore[override]
         if self.render_mode != "rgb_array":
             return None
+        if self._n == 0:  # no episode yet: not a blank frame, the same error as a step's
+            raise RuntimeError("TrackingEnv.render() called before reset(); call reset()")
         if self._figure is None:
             self._figure = SeriesFigure()
         i, dt = self._i, 1.0 / self.sample_rate_hz

@@ -32,28 +32,18 @@ from medrob_gym.envs._tracking_core import (
     reward,
     transition,
 )
-from medrob_gym.envs._vector import check_reset_first, check_vector_args, episode_limit, reseed
-from medrob_gym.errors import InvalidArgumentError
+from medrob_gym.envs._vector import (
+    check_autoreset_mode,
+    check_reset_first,
+    check_vector_args,
+    episode_limit,
+    reseed,
+)
 from medrob_gym.signals.breathing import BreathingModel, BreathingPrior
 from medrob_gym.signals.splits import episode_rng
 from medrob_gym.typing import BoolArray, Float32Array, FloatArray
 
 __all__ = ["MAX_NUM_ENVS", "TrackingVectorEnv"]
-
-_AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
-
-
-def _autoreset_mode(mode: Any) -> AutoresetMode:
-    """``autoreset_mode`` as an AutoresetMode (NEXT_STEP or SAME_STEP; a string value too)."""
-    values = [m.value for m in _AUTORESET_MODES]
-    if isinstance(mode, AutoresetMode) and mode in _AUTORESET_MODES:
-        return mode
-    if isinstance(mode, str) and mode in values:
-        return AutoresetMode(mode)
-    raise InvalidArgumentError(
-        f"autoreset_mode: must be AutoresetMode.NEXT_STEP or SAME_STEP (or {values}); got {mode!r}"
-    )
-
 
 #: the most sub-envs one vector env runs
 MAX_NUM_ENVS = 65536
@@ -123,7 +113,7 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
     ) -> None:
         self.num_envs = check_vector_args("Tracking", num_envs, MAX_NUM_ENVS, render_mode)
-        self.autoreset_mode = _autoreset_mode(autoreset_mode)
+        self.autoreset_mode = check_autoreset_mode(autoreset_mode)
         self.params = p = TrackingParams.pick(locals())
         #: episodes are truncated after this many steps (a full episode, or max_episode_steps)
         self.max_episode_steps: int = episode_limit(max_episode_steps, p.n_steps)

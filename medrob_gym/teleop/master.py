@@ -87,7 +87,10 @@ class MasterParams:
         if self.tremor_band_hz[1] * (len(self.harmonics) + 1) >= self.sample_rate_hz / 2:
             raise InvalidArgumentError(
                 f"sample_rate_hz: {self.sample_rate_hz} Hz is too low for tremor harmonics up to "
-                f"{self.tremor_band_hz[1] * (len(self.harmonics) + 1)} Hz; raise it or drop harmonics"
+                f"{self.tremor_band_hz[1] * (len(self.harmonics) + 1)} Hz (the band's top "
+                f"{self.tremor_band_hz[1]} Hz times {len(self.harmonics) + 1}); raise it above "
+                f"{2 * self.tremor_band_hz[1] * (len(self.harmonics) + 1)} Hz, or pass a "
+                "MasterParams with fewer harmonics or a lower tremor_band_hz"
             )
         check_positive(self.drift_hz, "drift_hz", allow_zero=True)
         check_positive(self.drift_time_s, "drift_time_s")
