@@ -368,3 +368,27 @@ def test_autoreset_mode_is_checked(env_id: str, bad: Any) -> None:
         gym.make_vec(
             env_id, num_envs=2, vectorization_mode="vector_entry_point", autoreset_mode=bad
         )
+
+
+@pytest.mark.parametrize(
+    ("env_id", "kwargs"),
+    [
+        ("MedRob/Correlation-v0", {"episode_s": 1.0}),
+        ("MedRob/PIDTuning-v0", {"iterations": 2, "duration_s": 1.0, "disturbance_time_s": 0.5}),
+        ("MedRob/Teleop-v0", {"max_episode_steps": 8}),
+        ("MedRob/Tracking-v1", {"episode_s": 1.0}),
+    ],
+    ids=["correlation", "pid", "teleop", "tracking"],
+)
+def test_np_random_seed_is_the_sub_envs_as_in_sync(env_id: str, kwargs: dict[str, Any]) -> None:
+    """Caught (a new-user test): the native vector envs' ``np_random_seed`` was VectorEnv's
+    own, a random 128-bit number after ``reset(seed=3)``; SyncVectorEnv reports each sub-env's."""
+    ours = gym.make_vec(env_id, num_envs=3, vectorization_mode="vector_entry_point", **kwargs)
+    theirs = gym.make_vec(env_id, num_envs=3, vectorization_mode="sync", **kwargs)
+    fresh = ours.unwrapped.np_random_seed  # drawn from entropy, one per sub-env
+    assert len(fresh) == 3 and len(set(fresh)) == 3
+    for reset in ({"seed": 3}, {}, {"seed": [7, None, 9]}):
+        ours.reset(**reset)
+        theirs.reset(**reset)
+        assert ours.unwrapped.np_random_seed == theirs.np_random_seed  # {}: (3, 4, 5) kept
+    assert ours.unwrapped.np_random_seed == (7, 4, 9) == theirs.np_random_seed

@@ -15,10 +15,12 @@ from medrob_gym.errors import InvalidArgumentError
 
 __all__ = [
     "AUTORESET_MODES",
+    "SubEnvSeeds",
     "check_autoreset_mode",
     "check_reset_first",
     "check_vector_args",
     "episode_limit",
+    "new_rngs",
     "reseed",
     "sub_env_seeds",
 ]
@@ -52,17 +54,41 @@ def sub_env_seeds(seed: int | Sequence[int | None] | None, num_envs: int) -> lis
     return seeds
 
 
+def new_rngs(num_envs: int) -> tuple[list[np.random.Generator], list[int]]:
+    """A generator per sub-env, seeded from entropy (as a single env's before its first
+    seeded reset), and their seeds (for :class:`SubEnvSeeds`)."""
+    pairs = [seeding.np_random(None) for _ in range(num_envs)]
+    return [rng for rng, _ in pairs], [int(s) for _, s in pairs]
+
+
 def reseed(
-    rngs: list[np.random.Generator], seed: int | Sequence[int | None] | None
+    rngs: list[np.random.Generator],
+    seed: int | Sequence[int | None] | None,
+    generator_seeds: list[int] | None = None,
 ) -> list[int | None]:
     """The per-sub-env seeds of ``reset(seed=...)`` (:func:`sub_env_seeds`), with each seeded
-    sub-env's generator in ``rngs`` replaced as ``gym.Env.reset(seed=s)`` does. An unseeded
-    sub-env's generator goes on, as a single env's does."""
+    sub-env's generator in ``rngs`` replaced as ``gym.Env.reset(seed=s)`` does (and its seed
+    in ``generator_seeds``). An unseeded sub-env's generator goes on, as a single env's does."""
     seeds = sub_env_seeds(seed, len(rngs))
     for e, s in enumerate(seeds):
         if s is not None:
             rngs[e] = seeding.np_random(s)[0]
+            if generator_seeds is not None:
+                generator_seeds[e] = int(s)
     return seeds
+
+
+class SubEnvSeeds:
+    """``np_random_seed`` as gymnasium's ``SyncVectorEnv`` of single envs reports it: per
+    sub-env, the seed of its generator (its last seeded reset's; drawn from entropy before
+    one). The env keeps them in ``_seeds`` (:func:`new_rngs`, :func:`reseed`)."""
+
+    _seeds: list[int]
+
+    @property
+    def np_random_seed(self) -> tuple[int, ...]:
+        """The seed of each sub-env's generator (``reset(seed=s)``: ``s + e``)."""
+        return tuple(self._seeds)
 
 
 def check_vector_args(env: str, num_envs: Any, limit: int, render_mode: str | None) -> int:

@@ -19,7 +19,6 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
-from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import ArrayLike
@@ -27,10 +26,12 @@ from numpy.typing import ArrayLike
 from medrob_gym.envs._checks import check_action, check_buffer, check_reset_options
 from medrob_gym.envs._tracking_core import reward, transition
 from medrob_gym.envs._vector import (
+    SubEnvSeeds,
     check_autoreset_mode,
     check_reset_first,
     check_vector_args,
     episode_limit,
+    new_rngs,
     reseed,
 )
 from medrob_gym.envs.correlation import CorrelationEnv, draw_episode
@@ -49,7 +50,8 @@ _STEP_KEYS = ("target_mm", "abs_error_mm", "no_prediction_error_mm")
 _RESET_KEYS = ("xray_history_mm", "xray_history_surrogate_mm", "reference_mm")
 
 
-class CorrelationVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
+# np_random_seed is a tuple (SubEnvSeeds), as SyncVectorEnv's, not VectorEnv's int
+class CorrelationVectorEnv(SubEnvSeeds, VectorEnv[Float32Array, Float32Array, FloatArray]):  # type: ignore[misc]
     """``num_envs`` Correlation-v0 environments batched with NumPy (autoreset: same step, or next).
 
     Takes the keyword arguments of :class:`~medrob_gym.envs.correlation.CorrelationEnv`
@@ -148,7 +150,7 @@ class CorrelationVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         self._zero = np.zeros((n_env, d))
         self._k = -1  # the decision of every sub-env; -1: not reset yet
         self._act_shape = (n_env, d)
-        self._rngs = [seeding.np_random(None)[0] for _ in range(n_env)]
+        self._rngs, self._seeds = new_rngs(n_env)
         self._autoreset = False  # NEXT_STEP: the episodes ended, the next step resets them
 
     # -- episodes ---------------------------------------------------------------------------
@@ -186,7 +188,7 @@ class CorrelationVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
     ) -> tuple[Float32Array, dict[str, Any]]:
         """Reset every sub-env (``seed``: an int, seeding sub-env e with ``seed + e``, or a list)."""
         check_reset_options(options, "CorrelationVectorEnv")  # before anything changes
-        seeds = reseed(self._rngs, seed)
+        seeds = reseed(self._rngs, seed, self._seeds)
         info = self._reset_all(seeds)
         self._autoreset = False
         return self._obs[0].copy(), info

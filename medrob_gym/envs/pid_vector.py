@@ -23,13 +23,18 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import ArrayLike
 
 from medrob_gym.envs._checks import check_action, check_count
-from medrob_gym.envs._vector import check_autoreset_mode, check_vector_args, reseed
+from medrob_gym.envs._vector import (
+    SubEnvSeeds,
+    check_autoreset_mode,
+    check_vector_args,
+    new_rngs,
+    reseed,
+)
 from medrob_gym.envs.pid_tuning import PIDTuningEnv, tuning_reward
 from medrob_gym.pid.experiments import Identification
 from medrob_gym.pid.plant import JointParams
@@ -43,7 +48,8 @@ __all__ = ["MAX_NUM_ENVS", "PIDTuningVectorEnv", "batch_infos"]
 MAX_NUM_ENVS = 65536
 
 
-class PIDTuningVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
+# np_random_seed is a tuple (SubEnvSeeds), as SyncVectorEnv's, not VectorEnv's int
+class PIDTuningVectorEnv(SubEnvSeeds, VectorEnv[Float32Array, Float32Array, FloatArray]):  # type: ignore[misc]
     """``num_envs`` PIDTuning-v0 environments, their trials simulated as one batch
     (autoreset: same step).
 
@@ -104,7 +110,7 @@ class PIDTuningVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         self.action_space = batch_space(self.single_action_space, n_env)
         self.observation_space = batch_space(self.single_observation_space, n_env)
         self._act_shape = (n_env, len(t.gain_low) + int(t.feedforward))
-        self._rngs = [seeding.np_random(None)[0] for _ in range(n_env)]
+        self._rngs, self._seeds = new_rngs(n_env)
         # per sub-env: the episode's joint and identification, and the tuning state
         self._plants: list[JointParams] = [t.plant] * n_env
         self._batch = PlantArrays.from_params(self._plants)
@@ -178,7 +184,7 @@ class PIDTuningVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         options: dict[str, Any] | None = None,
     ) -> tuple[Float32Array, dict[str, Any]]:
         """Reset every sub-env (``seed``: an int, seeding sub-env e with ``seed + e``, or a list)."""
-        seeds = reseed(self._rngs, seed)
+        seeds = reseed(self._rngs, seed, self._seeds)
         infos = self._reset_envs(range(self.num_envs), seeds, options)
         self._ready = True
         self._autoreset = np.zeros(self.num_envs, dtype=bool)

@@ -27,9 +27,11 @@ from numpy.typing import ArrayLike
 
 from medrob_gym.envs._checks import check_action, check_buffer, check_count, check_reset_options
 from medrob_gym.envs._vector import (
+    SubEnvSeeds,
     check_autoreset_mode,
     check_reset_first,
     check_vector_args,
+    new_rngs,
     sub_env_seeds,
 )
 from medrob_gym.envs.teleop import MasterFeed, TeleopEnv
@@ -54,7 +56,8 @@ MAX_NUM_ENVS = 4096
 _RESET_KEYS = ("master_mm", "master_age_ms", "tip_mm", "intended_mm")
 
 
-class TeleopVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
+# np_random_seed is a tuple (SubEnvSeeds), as SyncVectorEnv's, not VectorEnv's int
+class TeleopVectorEnv(SubEnvSeeds, VectorEnv[Float32Array, Float32Array, FloatArray]):  # type: ignore[misc]
     """``num_envs`` Teleop environments batched with NumPy (autoreset: same step).
 
     Takes the keyword arguments of :class:`~medrob_gym.envs.teleop.TeleopEnv` (except
@@ -154,7 +157,7 @@ class TeleopVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         self._rows = np.arange(n)
         self._in_step = True  # every sub-env at the same sample (see _at)
         self._feeds = [MasterFeed.like(env) for _ in range(n)]
-        self._rngs = [seeding.np_random(None)[0] for _ in range(n)]
+        self._rngs, self._seeds = new_rngs(n)
         self._ready = False  # reset() was called (step() refuses to run before it)
         self._autoreset = False  # NEXT_STEP: the episodes ended, the next step resets them
 
@@ -169,6 +172,7 @@ class TeleopVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         """A new episode for sub-env ``e`` (the draws of ``TeleopEnv.reset_model``)."""
         if seed is not None:
             self._rngs[e] = seeding.np_random(seed)[0]
+            self._seeds[e] = int(seed)
         draws = episode_rng(self.split, seed, self._rngs[e])
         feed = self._feeds[e]
         feed.start(draws, self._t)

@@ -15,7 +15,6 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
-from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import ArrayLike
@@ -33,10 +32,12 @@ from medrob_gym.envs._tracking_core import (
     transition,
 )
 from medrob_gym.envs._vector import (
+    SubEnvSeeds,
     check_autoreset_mode,
     check_reset_first,
     check_vector_args,
     episode_limit,
+    new_rngs,
     reseed,
 )
 from medrob_gym.signals.breathing import BreathingModel, BreathingPrior
@@ -49,7 +50,8 @@ __all__ = ["MAX_NUM_ENVS", "TrackingVectorEnv"]
 MAX_NUM_ENVS = 65536
 
 
-class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
+# np_random_seed is a tuple (SubEnvSeeds), as SyncVectorEnv's, not VectorEnv's int
+class TrackingVectorEnv(SubEnvSeeds, VectorEnv[Float32Array, Float32Array, FloatArray]):  # type: ignore[misc]
     """``num_envs`` Tracking-v0 (or, ``causal=True``, Tracking-v1) environments batched with
     NumPy (autoreset: next step).
 
@@ -182,7 +184,7 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
         self._in_step = True  # all envs at the same step (see _decision_rows)
         self._pair = np.arange(2)[:, None]  # a decision's rows (now, next), out of step
         self._win = np.arange(p.history + 1)[:, None]  # window rows, out of step
-        self._rngs = [seeding.np_random(None)[0] for _ in range(n_env)]
+        self._rngs, self._seeds = new_rngs(n_env)
         # the seed of each sub-env's next episode (a seeded reset), else None (drawn; see
         # medrob_gym.signals.splits.episode_rng), as the single env's reset(seed=...)
         self._pending_seeds: list[int | None] = [None] * n_env
@@ -274,7 +276,7 @@ class TrackingVectorEnv(VectorEnv[Float32Array, Float32Array, FloatArray]):
             hint="use the single env's reset(options={'trace': k}) to play one chosen trace",
         )
         # a seeded sub-env restarts its generator; an unseeded one goes on (as a single env)
-        seeds = reseed(self._rngs, seed)
+        seeds = reseed(self._rngs, seed, self._seeds)
         self._pending_seeds = list(seeds)
         self._reset_envs(range(self.num_envs))
         self._in_step = True
