@@ -328,15 +328,17 @@ def test_pid_next_step_resets_and_steps_in_one_step() -> None:
     assert mixed >= 1
 
 
+#: one short-episode id per native vector env
+ONE_PER_VECTOR_ENV = {
+    "correlation": ("MedRob/Correlation-v0", {"episode_s": 1.0}),
+    "pid": ("MedRob/PIDTuning-v0", {"iterations": 2, "duration_s": 1.0, "disturbance_time_s": 0.5}),
+    "teleop": ("MedRob/Teleop-v0", {"max_episode_steps": 8}),
+    "tracking": ("MedRob/Tracking-v1", {"episode_s": 1.0}),
+}
+
+
 @pytest.mark.parametrize(
-    ("env_id", "kwargs"),
-    [
-        ("MedRob/Correlation-v0", {"episode_s": 1.0}),
-        ("MedRob/PIDTuning-v0", {"iterations": 2, "duration_s": 1.0, "disturbance_time_s": 0.5}),
-        ("MedRob/Teleop-v0", {"max_episode_steps": 8}),
-        ("MedRob/Tracking-v0", {"episode_s": 1.0}),
-    ],
-    ids=["correlation", "pid", "teleop", "tracking"],
+    ("env_id", "kwargs"), ONE_PER_VECTOR_ENV.values(), ids=ONE_PER_VECTOR_ENV.keys()
 )
 def test_gymnasiums_vector_observation_wrappers_take_the_native_envs(
     env_id: str, kwargs: dict[str, Any]
@@ -371,14 +373,7 @@ def test_autoreset_mode_is_checked(env_id: str, bad: Any) -> None:
 
 
 @pytest.mark.parametrize(
-    ("env_id", "kwargs"),
-    [
-        ("MedRob/Correlation-v0", {"episode_s": 1.0}),
-        ("MedRob/PIDTuning-v0", {"iterations": 2, "duration_s": 1.0, "disturbance_time_s": 0.5}),
-        ("MedRob/Teleop-v0", {"max_episode_steps": 8}),
-        ("MedRob/Tracking-v1", {"episode_s": 1.0}),
-    ],
-    ids=["correlation", "pid", "teleop", "tracking"],
+    ("env_id", "kwargs"), ONE_PER_VECTOR_ENV.values(), ids=ONE_PER_VECTOR_ENV.keys()
 )
 def test_np_random_seed_is_the_sub_envs_as_in_sync(env_id: str, kwargs: dict[str, Any]) -> None:
     """Caught (a new-user test): the native vector envs' ``np_random_seed`` was VectorEnv's
