@@ -188,3 +188,12 @@ def test_the_sb3_adapter_trains_on_it() -> None:
     np.testing.assert_allclose(obs[0], first, atol=1e-5)
     assert not np.allclose(infos[0]["terminal_observation"], obs[0])
     assert infos[0]["TimeLimit.truncated"]
+
+
+def test_max_episode_steps_none_is_the_registered_length_as_for_gym_make() -> None:
+    """Caught (a new-user test): ``max_episode_steps=None``, which ``gym.make`` and the sync
+    vector env take (the registration's 2000), was refused by the native vector env."""
+    vec = native("MedRob/Teleop-v1", n=1, max_episode_steps=None).unwrapped
+    single = gym.make("MedRob/Teleop-v1", max_episode_steps=None)
+    assert vec.max_episode_steps == 2000 == single.spec.max_episode_steps
+    assert native("MedRob/Teleop-v1", n=1, max_episode_steps=7).unwrapped.max_episode_steps == 7

@@ -65,7 +65,8 @@ class TeleopVectorEnv(SubEnvSeeds, VectorEnv[Float32Array, Float32Array, FloatAr
     plus ``num_envs`` (1-4096, and at most 1 GiB of episode buffers: about 300 kB per sub-env
     at the defaults, the whole episode of master, channel and observation features is drawn
     at its reset) and ``max_episode_steps`` (the episode length: 2000 by the registration,
-    as the single env's TimeLimit; ``gym.make_vec(..., max_episode_steps=N)`` passes it).
+    as the single env's TimeLimit, also for None; ``gym.make_vec(..., max_episode_steps=N)``
+    passes it).
     Observations ``(num_envs, obs_dim)``, actions ``(num_envs, action_dim)``, ``info`` the
     single env's keys as ``(num_envs, ...)`` arrays with gymnasium's ``_key`` masks; every
     array returned is the caller's own. ``reset(seed=s)`` seeds sub-env e with ``s + e``.
@@ -98,14 +99,16 @@ class TeleopVectorEnv(SubEnvSeeds, VectorEnv[Float32Array, Float32Array, FloatAr
     def __init__(
         self,
         num_envs: int = 1,
-        max_episode_steps: int = 2000,
+        max_episode_steps: int | None = 2000,
         render_mode: str | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.SAME_STEP,
         **kwargs: Any,
     ) -> None:
         self.num_envs = check_vector_args("Teleop", num_envs, MAX_NUM_ENVS, render_mode)
         self.autoreset_mode = check_autoreset_mode(autoreset_mode)
-        self.max_episode_steps = check_count(max_episode_steps, "max_episode_steps", 1, 10**6)
+        # None: the registration's 2000, as gym.make(..., max_episode_steps=None) of the single env
+        limit = 2000 if max_episode_steps is None else max_episode_steps
+        self.max_episode_steps = check_count(limit, "max_episode_steps", 1, 10**6)
         # the single env checks every argument and derives every constant (one template)
         self._template = env = TeleopEnv(**kwargs)
         self.params = env.params
