@@ -227,11 +227,10 @@ class PIDTuningVectorEnv(SubEnvSeeds, VectorEnv[Float32Array, Float32Array, Floa
         for e in live.tolist():
             infos[e] = self._info(e)
             infos[e]["unstable"] = bool(unstable[e])
-        if pending.any():
-            resets = self._reset_envs(
-                np.flatnonzero(pending).tolist(), [None] * int(pending.sum()), None
-            )
-            for e, info in zip(np.flatnonzero(pending).tolist(), resets, strict=True):
+        if pending.any():  # their generators go on, as a single env's reset() without a seed
+            starting = np.flatnonzero(pending).tolist()
+            resets = self._reset_envs(starting, [None] * len(starting), None)
+            for e, info in zip(starting, resets, strict=True):
                 infos[e] = info
         obs = self._observations()
         done = np.flatnonzero(terminated | truncated)
