@@ -79,6 +79,7 @@ MUTATION_TESTS.predictors.svr       := test_predictors.py test_svr_reference.py
 MUTATION_TESTS.predictors.simple    := test_predictors.py test_mutation_predictors.py
 MUTATION_TESTS.predictors.ridge     := test_ridge.py test_predictors.py test_mutation_ridge.py
 MUTATION_TESTS.predictors.fast_lane := test_predictors.py test_mutation_ridge.py
+MUTATION_TESTS.predictors.protocol  := test_predict_cli.py test_causal.py test_mutation_protocol.py
 MUTATION_TESTS.predictors.base      := test_predictors.py test_mutation_predictors.py test_predictor_base.py
 MUTATION_TESTS.signals.pairs        := test_signals.py
 MUTATION_TESTS.signals.splits       := test_splits.py

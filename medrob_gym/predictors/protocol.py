@@ -24,6 +24,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -142,8 +143,13 @@ def _json_params(params: dict[str, Any]) -> dict[str, Any]:
 
 
 def check_trace(trace: Trace, warmup_s: float, horizon: int) -> int:
-    """The first scored sample of ``trace``; :class:`DataError` if nothing is left to score."""
-    start = round(float(warmup_s) * float(trace.sample_rate_hz))
+    """The first scored sample of ``trace``, the first ``n ≥ warmup_s · f_s``;
+    :class:`DataError` if fewer than two predictions are left to score (one has no jitter)."""
+    # ⌈warmup_s · f_s⌉, not round(): round(2.5) = 2 scored a sample inside the warm-up. The
+    # product is taken within 1e-9 of an integer as that integer: ExtMarker's rates read as
+    # 10.000000000000568 Hz, and 20 s of them is 200 samples, not 201
+    x = float(warmup_s) * float(trace.sample_rate_hz)
+    start = math.ceil(x - 1e-9 * max(1.0, x))
     if start >= trace.n_samples - horizon - 1:
         raise DataError(
             f"{trace.source or trace.name}: trace is {trace.duration_s:.1f} s long, too short for "
