@@ -123,7 +123,8 @@ def analyse_relay(
     up = np.flatnonzero((u[start + 1 :] > 0) & (u[start:-1] <= 0)) + start + 1
     if len(up) < 3:
         raise InvalidArgumentError(
-            "relay: fewer than 3 limit-cycle periods in the analysed record; "
+            "relay: fewer than 2 whole limit-cycle periods (3 upward relay switches) in the "
+            "analysed record; "
             "increase duration_s or the relay height"
         )
     period = float(np.diff(up).mean() * dt_s)
@@ -152,9 +153,9 @@ def relay_experiment(
     With ``target_amplitude_rad``, a first pass with ``relay_height_nm`` measures the amplitude
     and two more passes rescale the height towards ``target_amplitude_rad`` (capped at
     ``max_height_fraction`` of the torque limit); the last pass is returned. A pass whose
-    analysed half holds fewer than 3 limit-cycle periods (a lightly damped joint's cycle is
-    slower) is run again with twice the duration, up to ``max_duration_s``; passes that
-    succeed at ``duration_s`` are unchanged by this.
+    analysed half holds fewer than 2 whole limit-cycle periods (3 upward relay switches; a
+    lightly damped joint's cycle is slower) is run again with twice the duration, up to
+    ``max_duration_s``; passes that succeed at ``duration_s`` are unchanged by this.
     """
     check_positive(relay_height_nm, "relay_height_nm")
     h = relay_height_nm
@@ -171,7 +172,8 @@ def relay_experiment(
             except InvalidArgumentError:
                 if 2 * dur > max_duration_s:
                     raise InvalidArgumentError(
-                        f"relay: fewer than 3 limit-cycle periods in the analysed half of "
+                        f"relay: fewer than 2 whole limit-cycle periods (3 upward relay "
+                        f"switches) in the analysed half of "
                         f"{dur:g} s of relay feedback (max_duration_s) on {plant}; the joint "
                         "does not settle into a limit cycle"
                     ) from None
