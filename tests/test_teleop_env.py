@@ -294,8 +294,8 @@ def test_channel_jitter_loss_hold_last_and_blocks() -> None:
 def test_human_rendering_without_a_display_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
     """Caught: with no display, ``render_mode="human"`` aborted the whole Python process at
     reset (GLFW's C assertion ``monitor != NULL``), with no exception to catch."""
-    if not sys.platform.startswith("linux"):
-        pytest.skip("the display check is Linux's (DISPLAY / WAYLAND_DISPLAY)")
+    # the check is Linux's (DISPLAY / WAYLAND_DISPLAY): run as on Linux wherever the test runs
+    monkeypatch.setattr(sys, "platform", "linux")
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     with pytest.raises(InvalidArgumentError) as exc:
@@ -306,6 +306,9 @@ def test_human_rendering_without_a_display_is_refused(monkeypatch: pytest.Monkey
         "and keep the frames, e.g. with gymnasium.wrappers.RecordVideo"
     )
     monkeypatch.setenv("DISPLAY", ":99")  # a display is named: the window is GLFW's to open
+    TeleopEnv(render_mode="human").close()
+    monkeypatch.delenv("DISPLAY")
+    monkeypatch.setattr(sys, "platform", "darwin")  # no DISPLAY to look for elsewhere
     TeleopEnv(render_mode="human").close()
 
 

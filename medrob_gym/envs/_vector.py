@@ -64,7 +64,7 @@ def new_rngs(num_envs: int) -> tuple[list[np.random.Generator], list[int]]:
 def reseed(
     rngs: list[np.random.Generator],
     seed: int | Sequence[int | None] | None,
-    generator_seeds: list[int] | None = None,
+    generator_seeds: list[int],
 ) -> list[int | None]:
     """The per-sub-env seeds of ``reset(seed=...)`` (:func:`sub_env_seeds`), with each seeded
     sub-env's generator in ``rngs`` replaced as ``gym.Env.reset(seed=s)`` does (and its seed
@@ -73,8 +73,7 @@ def reseed(
     for e, s in enumerate(seeds):
         if s is not None:
             rngs[e] = seeding.np_random(s)[0]
-            if generator_seeds is not None:
-                generator_seeds[e] = int(s)
+            generator_seeds[e] = int(s)
     return seeds
 
 

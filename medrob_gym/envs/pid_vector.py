@@ -51,7 +51,7 @@ MAX_NUM_ENVS = 65536
 # np_random_seed is a tuple (SubEnvSeeds), as SyncVectorEnv's, not VectorEnv's int
 class PIDTuningVectorEnv(SubEnvSeeds, VectorEnv[Float32Array, Float32Array, FloatArray]):  # type: ignore[misc]
     """``num_envs`` PIDTuning-v0 environments, their trials simulated as one batch
-    (autoreset: same step).
+    (autoreset: same step, or next).
 
     Takes the keyword arguments of :class:`~medrob_gym.envs.pid_tuning.PIDTuningEnv` (except
     ``render_mode``; ``split`` included), checked by it, plus ``num_envs`` (1-65536) and

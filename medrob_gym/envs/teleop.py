@@ -640,7 +640,7 @@ class TeleopEnv(MujocoEnv, utils.EzPickle, MasterFeed):
         # checked before anything changes; then plain floats: numpy's per-call overhead
         # dominates for 2-3 numbers
         act = clip_action(SCALAR, check_action(action, self._act_shape).tolist())
-        if self._k >= self._received.shape[0]:  # no episode yet (the buffers are empty)
+        if not self._has_episode:
             raise RuntimeError("TeleopEnv.step() called before reset(); call reset()")
         ctrl = self.controller
         tau, ctrl.q_d_ = command(
@@ -700,8 +700,13 @@ class TeleopEnv(MujocoEnv, utils.EzPickle, MasterFeed):
             "intended_mm": self._intended[k].copy(),
         }
 
+    @property
+    def _has_episode(self) -> bool:
+        """reset() has drawn an episode (before it the buffers are empty)."""
+        return bool(self._k < self._received.shape[0])
+
     def render(self) -> Any:
-        if self._k >= self._received.shape[0]:  # no episode yet (the buffers are empty)
+        if not self._has_episode:
             raise RuntimeError("TeleopEnv.render() called before reset(); call reset()")
         # the marker at the intended position now; mj_kinematics moves the mocap body (and
         # the arm to its current joint angles) for the frame only: the next mj_step
